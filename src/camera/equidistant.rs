@@ -1,0 +1,37 @@
+//! Equidistant model, Table 1: r* = φ, domain φ < 180°.
+
+use super::{Camera, Distortion, ProjectionModel};
+
+pub const MAX_ANGLE: f64 = std::f64::consts::PI;
+
+pub fn in_domain(phi: f64) -> bool {
+    phi < MAX_ANGLE
+}
+
+pub fn radius(phi: f64) -> f64 {
+    phi
+}
+
+pub fn radius_derivative(_phi: f64) -> f64 {
+    1.0
+}
+
+pub fn angle(r: f64) -> Option<f64> {
+    (0.0..MAX_ANGLE).contains(&r).then_some(r)
+}
+
+/// Parameter sets for tests and examples: 200° lenses on 1280×960 sensors.
+pub fn sample_cameras() -> Vec<Camera> {
+    vec![
+        Camera::new(ProjectionModel::Equidistant, [1280, 960], 270.0, 270.0, 640.0, 480.0, Distortion::NONE),
+        Camera::new(
+            ProjectionModel::Equidistant,
+            [1280, 960],
+            265.0,
+            266.5,
+            645.1,
+            472.9,
+            Distortion { k1: 0.01, k2: -0.002, k3: 0.0001, p1: 2e-4, p2: 1e-4 },
+        ),
+    ]
+}

@@ -1,0 +1,37 @@
+//! Equisolid-angle model, Table 1: r* = sin(φ/2), domain φ < 180°.
+
+use super::{Camera, Distortion, ProjectionModel};
+
+pub const MAX_ANGLE: f64 = std::f64::consts::PI;
+
+pub fn in_domain(phi: f64) -> bool {
+    phi < MAX_ANGLE
+}
+
+pub fn radius(phi: f64) -> f64 {
+    (0.5 * phi).sin()
+}
+
+pub fn radius_derivative(phi: f64) -> f64 {
+    0.5 * (0.5 * phi).cos()
+}
+
+pub fn angle(r: f64) -> Option<f64> {
+    (0.0..1.0).contains(&r).then(|| 2.0 * r.asin())
+}
+
+/// Parameter sets for tests and examples: the paper's lens (Table 2) and a 200° lens.
+pub fn sample_cameras() -> Vec<Camera> {
+    vec![
+        Camera::new(ProjectionModel::Equisolid, [500, 260], 308.8, 308.3, 245.78, 129.20, Distortion::NONE),
+        Camera::new(
+            ProjectionModel::Equisolid,
+            [1280, 960],
+            600.0,
+            601.0,
+            642.5,
+            477.5,
+            Distortion { k1: 0.02, k2: -0.01, k3: 0.001, p1: 1e-4, p2: -3e-4 },
+        ),
+    ]
+}

@@ -1,0 +1,38 @@
+//! Perspective (pinhole) model, Table 1: r* = tan φ, domain φ < 90° (Z > 0).
+
+use super::{Camera, Distortion, ProjectionModel};
+
+pub const MAX_ANGLE: f64 = std::f64::consts::FRAC_PI_2;
+
+pub fn in_domain(phi: f64) -> bool {
+    phi < MAX_ANGLE
+}
+
+pub fn radius(phi: f64) -> f64 {
+    phi.tan()
+}
+
+pub fn radius_derivative(phi: f64) -> f64 {
+    let c = phi.cos();
+    1.0 / (c * c)
+}
+
+pub fn angle(r: f64) -> Option<f64> {
+    (r >= 0.0).then(|| r.atan())
+}
+
+/// Parameter sets for tests and examples: a 640×480 lens of ~ 100° and a wide one.
+pub fn sample_cameras() -> Vec<Camera> {
+    vec![
+        Camera::new(ProjectionModel::Perspective, [640, 480], 520.0, 518.0, 321.3, 239.1, Distortion::NONE),
+        Camera::new(
+            ProjectionModel::Perspective,
+            [1280, 960],
+            400.0,
+            401.5,
+            640.2,
+            479.6,
+            Distortion { k1: -0.02, k2: 0.001, k3: 0.0, p1: 2e-4, p2: -1e-4 },
+        ),
+    ]
+}

@@ -1,0 +1,38 @@
+//! Stereographic model, Table 1: r* = tan(φ/2), domain φ < 180°.
+
+use super::{Camera, Distortion, ProjectionModel};
+
+pub const MAX_ANGLE: f64 = std::f64::consts::PI;
+
+pub fn in_domain(phi: f64) -> bool {
+    phi < MAX_ANGLE
+}
+
+pub fn radius(phi: f64) -> f64 {
+    (0.5 * phi).tan()
+}
+
+pub fn radius_derivative(phi: f64) -> f64 {
+    let c = (0.5 * phi).cos();
+    0.5 / (c * c)
+}
+
+pub fn angle(r: f64) -> Option<f64> {
+    (r >= 0.0).then(|| 2.0 * r.atan())
+}
+
+/// Parameter sets for tests and examples: 200° lenses on 1280×960 sensors.
+pub fn sample_cameras() -> Vec<Camera> {
+    vec![
+        Camera::new(ProjectionModel::Stereographic, [1280, 960], 400.0, 400.0, 640.0, 480.0, Distortion::NONE),
+        Camera::new(
+            ProjectionModel::Stereographic,
+            [1280, 960],
+            390.0,
+            392.0,
+            633.7,
+            488.2,
+            Distortion { k1: 0.015, k2: -0.003, k3: 0.0002, p1: 3e-4, p2: -2e-4 },
+        ),
+    ]
+}

@@ -1,0 +1,30 @@
+//! File formats of FORMATS.md: JSON helpers, PFM maps, images, and safe writing.
+
+pub mod image_io;
+pub(crate) mod json;
+pub mod pfm;
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// Write `bytes` to `path` through a temporary file and a rename, so a reader never
+/// sees half a file. An existing file is only replaced when `overwrite` is set.
+pub fn write_file(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()> {
+    if !overwrite && path.exists() {
+        return Err(Error::WouldOverwrite { path: path.to_path_buf() });
+    }
+    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
+}
+
+/// Read a text file, naming it in the error.
+pub fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })
+}

@@ -1,0 +1,19 @@
+//! # fisheye-stereo
+//!
+//! Calibration and epipolar rectification of fish-eye stereo rigs after Abraham &
+//! Förstner, *Fish-Eye-Stereo Calibration and Epipolar Rectification*, with the
+//! rectification maps evaluated by WGSL compute shaders on any wgpu device (lavapipe
+//! included) and a CPU twin in f64 for every kernel.
+#![forbid(unsafe_code)]
+
+pub mod camera;
+pub mod error;
+pub mod io;
+pub mod rectify;
+pub mod rig;
+
+pub use camera::{Camera, Distortion, ProjectionModel};
+pub use error::{Error, Result};
+pub use io::image_io::Image8;
+pub use rectify::{RectificationMap, RectificationModel, VirtualOptions, VirtualStereo};
+pub use rig::{RelativeOrientation, Side, StereoRig};
