@@ -17,3 +17,5 @@ pub use error::{Error, Result};
 pub use io::image_io::Image8;
 pub use rectify::{RectificationMap, RectificationModel, VirtualOptions, VirtualStereo};
 pub use rig::{RelativeOrientation, Side, StereoRig};
+pub mod gpu;
+pub mod synth;

@@ -66,9 +66,11 @@ impl RectificationModel {
     }
 
     /// Largest |x*|, |y*| a default virtual image covers. Perspective and cylindrical
-    /// images grow without bound towards 90°, so their defaults stop at ±60° / ±70°.
+    /// images grow without bound towards 90°, so their defaults stop at ±60° / ±70°;
+    /// epipolar-stereographic rows grow without bound towards β = ±180°: stop at ±160°.
     pub fn default_extent(self) -> DVec2 {
         match self {
+            RectificationModel::EpipolarStereographic => DVec2::new(1.0, 80f64.to_radians().tan()),
             RectificationModel::Perspective => DVec2::splat(60f64.to_radians().tan()),
             RectificationModel::Cylindrical => DVec2::new(70f64.to_radians().tan(), PI),
             m => m.domain(),

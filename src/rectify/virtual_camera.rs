@@ -55,7 +55,10 @@ impl VirtualStereo {
     /// * Size and principal point: the directions seen by *both* real cameras inside
     ///   their images are sampled every 0.5° of ψ and β; the virtual image is the bounding
     ///   box of their (x*, y*), widened by one sample, so nothing both cameras see is cut.
-    ///   Perspective and cylindrical defaults stop at ±60° (±70° for cylindrical ψ).
+    ///   The poles (|ψ| > 80°, towards the baseline, where all epipolar planes meet and
+    ///   no depth can be measured) are left out; perspective defaults stop at ±60°,
+    ///   cylindrical at ψ = ±70°, epipolar-stereographic at β = ±160°, where these models
+    ///   grow without bound.
     ///
     /// `options` override size, principal distances or principal point: with only a size,
     /// the resolution is lowered or raised until the common field fits; with only c, the
@@ -104,6 +107,20 @@ impl VirtualStereo {
         let xh = options.xh.unwrap_or(0.5 * (size[0] as f64 - 1.0) - cx * centre.x);
         let yh = options.yh.unwrap_or(0.5 * (size[1] as f64 - 1.0) - cy * centre.y);
         Ok(VirtualStereo { model, size, cx, cy, xh, yh, left_rotation, right_rotation, baseline: rig.baseline() })
+    }
+
+    /// The same virtual camera with pixel coordinates scaled by `factor` (a preview or a
+    /// pyramid level): same field of view, `factor` times the resolution.
+    pub fn scaled(&self, factor: f64) -> Self {
+        let side = |n: u32| ((n as f64 - 1.0) * factor).floor().max(0.0) as u32 + 1;
+        VirtualStereo {
+            size: [side(self.size[0]), side(self.size[1])],
+            cx: self.cx * factor,
+            cy: self.cy * factor,
+            xh: self.xh * factor,
+            yh: self.yh * factor,
+            ..self.clone()
+        }
     }
 
     pub fn rotation(&self, side: Side) -> DMat3 {
@@ -226,6 +243,10 @@ fn default_orientation(rig: &StereoRig) -> Result<DMat3> {
     Ok(DMat3::from_cols(x, z.cross(x), z))
 }
 
+/// The default field stops this far from the poles (the baseline direction), where
+/// every epipolar plane meets, rows degenerate and no depth can be measured.
+pub const DEFAULT_MAX_PSI_DEG: f64 = 80.0;
+
 /// Bounding box of (x*, y*) of the directions both real cameras image inside their
 /// frames, sampled every 0.5° in (ψ, β) and widened by one sample.
 fn common_field(
@@ -238,10 +259,11 @@ fn common_field(
     let extent = model.default_extent();
     let mut lo = DVec2::splat(f64::INFINITY);
     let mut hi = DVec2::splat(f64::NEG_INFINITY);
-    let n_psi = (std::f64::consts::PI / step).round() as i32;
+    let max_psi = DEFAULT_MAX_PSI_DEG.to_radians();
+    let n_psi = (2.0 * max_psi / step).round() as i32;
     let n_beta = (2.0 * std::f64::consts::PI / step).round() as i32;
     for i in 0..=n_psi {
-        let psi = -std::f64::consts::FRAC_PI_2 + i as f64 * step;
+        let psi = -max_psi + i as f64 * step;
         for j in 0..n_beta {
             let beta = -std::f64::consts::PI + (j as f64 + 0.5) * step;
             let v = DVec3::new(psi.sin(), psi.cos() * beta.sin(), psi.cos() * beta.cos());

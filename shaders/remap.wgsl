@@ -1,0 +1,77 @@
+// Sampling kernel: bilinear interpolation by hand with textureLoad (no sampler, so every
+// driver gives the same result), from the look-up table or with the map computed per
+// pixel. Output rows are packed u32 (RGBA: one pixel, gray: four pixels) with a row
+// stride of `stride` words, ready for a buffer-to-texture copy.
+
+struct RemapParams {
+    virt: VirtualCamera,
+    real: RealCamera,
+    stride: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: RemapParams;
+@group(0) @binding(1) var src: texture_2d<f32>;
+@group(0) @binding(2) var<storage, read> map_in: array<vec2<f32>>;
+@group(0) @binding(3) var<storage, read_write> out_words: array<u32>;
+
+fn bilinear(p: vec2<f32>) -> vec4<f32> {
+    if (!(p.x >= 0.0 && p.y >= 0.0)) { return vec4<f32>(0.0); }
+    let dims = textureDimensions(src);
+    let p0 = floor(p);
+    let f = p - p0;
+    let x0 = min(u32(p0.x), dims.x - 1u);
+    let y0 = min(u32(p0.y), dims.y - 1u);
+    let x1 = min(x0 + 1u, dims.x - 1u);
+    let y1 = min(y0 + 1u, dims.y - 1u);
+    let a = textureLoad(src, vec2<u32>(x0, y0), 0);
+    let b = textureLoad(src, vec2<u32>(x1, y0), 0);
+    let c = textureLoad(src, vec2<u32>(x0, y1), 0);
+    let d = textureLoad(src, vec2<u32>(x1, y1), 0);
+    let top = a + (b - a) * f.x;
+    let bottom = c + (d - c) * f.x;
+    return top + (bottom - top) * f.y;
+}
+
+fn unorm8(v: f32) -> u32 {
+    return u32(0.5 + 255.0 * clamp(v, 0.0, 1.0));
+}
+
+fn source_of(x: u32, y: u32, on_the_fly: bool) -> vec2<f32> {
+    if (on_the_fly) {
+        return virtual_to_real(params.virt, params.real, vec2<f32>(f32(x), f32(y)));
+    }
+    return map_in[y * params.virt.width + x];
+}
+
+fn remap_rgba(id: vec3<u32>, on_the_fly: bool) {
+    if (id.x >= params.virt.width || id.y >= params.virt.height) { return; }
+    out_words[id.y * params.stride + id.x] = pack4x8unorm(bilinear(source_of(id.x, id.y, on_the_fly)));
+}
+
+// Four horizontally adjacent gray pixels per invocation, one packed word.
+fn remap_gray(id: vec3<u32>, on_the_fly: bool) {
+    let x = id.x * 4u;
+    if (x >= params.virt.width || id.y >= params.virt.height) { return; }
+    var word = 0u;
+    for (var i = 0u; i < 4u; i++) {
+        if (x + i < params.virt.width) {
+            word |= unorm8(bilinear(source_of(x + i, id.y, on_the_fly)).r) << (8u * i);
+        }
+    }
+    out_words[id.y * params.stride + id.x] = word;
+}
+
+@compute @workgroup_size(16, 16, 1)
+fn remap_rgba_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_rgba(id, false); }
+
+@compute @workgroup_size(16, 16, 1)
+fn remap_rgba_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_rgba(id, true); }
+
+@compute @workgroup_size(16, 16, 1)
+fn remap_gray_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id, false); }
+
+@compute @workgroup_size(16, 16, 1)
+fn remap_gray_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id, true); }

@@ -1,0 +1,12 @@
+//! The GPU side: WGSL kernels composed and validated with naga, uniform structs, a
+//! headless context, and [`StereoRectifier`] for real-time use on a user's device.
+
+mod context;
+pub mod params;
+mod rectifier;
+pub mod shaders;
+pub mod trig;
+
+pub use context::GpuContext;
+pub use rectifier::{storage_pipeline, PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
+pub use shaders::Kernel;

@@ -1,0 +1,89 @@
+//! Uniform structs shared with WGSL: `#[repr(C)]` + bytemuck, laid out exactly as the
+//! structs of `shaders/camera.wgsl`, `virtual.wgsl` and the kernels (a test checks the
+//! offsets against naga's reflection).
+
+use crate::camera::Camera;
+use crate::rectify::VirtualStereo;
+use crate::rig::Side;
+use bytemuck::{Pod, Zeroable};
+
+/// `struct RealCamera` of `shaders/camera.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct RealCameraParams {
+    pub model: u32,
+    pub width: u32,
+    pub height: u32,
+    pub _pad0: u32,
+    pub c: [f32; 2],
+    pub h: [f32; 2],
+    pub k: [f32; 4],
+    pub p2: f32,
+    pub _pad1: [f32; 3],
+}
+
+/// `struct VirtualCamera` of `shaders/virtual.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct VirtualCameraParams {
+    pub model: u32,
+    pub width: u32,
+    pub height: u32,
+    pub _pad0: u32,
+    pub c: [f32; 2],
+    pub h: [f32; 2],
+    /// Rows of R_{C,V}, padded to vec4.
+    pub rot: [[f32; 4]; 3],
+}
+
+/// `struct MapParams` of `shaders/rectify_map.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct MapParams {
+    pub virt: VirtualCameraParams,
+    pub real: RealCameraParams,
+}
+
+/// `struct RemapParams` of `shaders/remap.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct RemapParams {
+    pub virt: VirtualCameraParams,
+    pub real: RealCameraParams,
+    /// Output row stride in u32 words.
+    pub stride: u32,
+    pub _pad: [u32; 3],
+}
+
+impl RealCameraParams {
+    pub fn new(cam: &Camera) -> Self {
+        let d = &cam.distortion;
+        RealCameraParams {
+            model: cam.model.gpu_id(),
+            width: cam.image_size[0],
+            height: cam.image_size[1],
+            _pad0: 0,
+            c: [cam.cx as f32, cam.cy as f32],
+            h: [cam.xh as f32, cam.yh as f32],
+            k: [d.k1 as f32, d.k2 as f32, d.k3 as f32, d.p1 as f32],
+            p2: d.p2 as f32,
+            _pad1: [0.0; 3],
+        }
+    }
+}
+
+impl VirtualCameraParams {
+    pub fn new(rect: &VirtualStereo, side: Side) -> Self {
+        let r = rect.rotation(side);
+        let row = |i: usize| [r.x_axis[i] as f32, r.y_axis[i] as f32, r.z_axis[i] as f32, 0.0];
+        VirtualCameraParams {
+            model: rect.model.gpu_id(),
+            width: rect.size[0],
+            height: rect.size[1],
+            _pad0: 0,
+            c: [rect.cx as f32, rect.cy as f32],
+            h: [rect.xh as f32, rect.yh as f32],
+            rot: [row(0), row(1), row(2)],
+        }
+    }
+}

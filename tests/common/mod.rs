@@ -1,0 +1,44 @@
+//! Shared test helpers: sample rigs and the GPU context (which fails loudly without an adapter).
+#![allow(dead_code)]
+
+use fisheye_stereo::gpu::GpuContext;
+use fisheye_stereo::{Camera, ProjectionModel, RelativeOrientation, StereoRig};
+use glam::{DMat3, DVec3};
+
+/// Rotation from a rotation vector in degrees.
+pub fn rot_deg(rx: f64, ry: f64, rz: f64) -> DMat3 {
+    let v = DVec3::new(rx, ry, rz) * std::f64::consts::PI / 180.0;
+    if v.length() == 0.0 {
+        return DMat3::IDENTITY;
+    }
+    DMat3::from_axis_angle(v.normalize(), v.length())
+}
+
+/// A rig of two cameras of `model` (its second sample parameter set for the left, the
+/// first for the right), 120 mm baseline, rotated by a few degrees.
+pub fn sample_rig(model: ProjectionModel) -> StereoRig {
+    let samples = model.sample_cameras();
+    let left = samples[samples.len() - 1];
+    let mut right: Camera = samples[0];
+    if right.image_size != left.image_size {
+        right = left;
+        right.cx *= 1.01;
+        right.xh += 3.0;
+    }
+    StereoRig::new(
+        left,
+        right,
+        RelativeOrientation { rotation: rot_deg(1.5, -2.0, 0.8), translation: DVec3::new(120.0, 1.5, -2.0) },
+    )
+}
+
+/// The GPU context; panics (fails the test) when there is no adapter.
+pub fn gpu() -> GpuContext {
+    match GpuContext::headless() {
+        Ok(ctx) => {
+            eprintln!("GPU adapter: {}", ctx.describe());
+            ctx
+        }
+        Err(e) => panic!("GPU tests need an adapter (lavapipe: apt-get install mesa-vulkan-drivers): {e}"),
+    }
+}
