@@ -17,5 +17,8 @@ pub use error::{Error, Result};
 pub use io::image_io::Image8;
 pub use rectify::{RectificationMap, RectificationModel, VirtualOptions, VirtualStereo};
 pub use rig::{RelativeOrientation, Side, StereoRig};
+pub mod bench;
+pub mod demo;
 pub mod gpu;
+pub mod pipeline;
 pub mod synth;

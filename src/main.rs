@@ -1,1 +1,277 @@
-fn main() {}
+//! `fisheye-stereo`: a thin command line over the library.
+#![forbid(unsafe_code)]
+
+use clap::{Parser, Subcommand, ValueEnum};
+use fisheye_stereo::gpu::SamplingMode;
+use fisheye_stereo::pipeline::{rectify_pair, write_rectification, Backend};
+use fisheye_stereo::{Error, Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "fisheye-stereo",
+    version,
+    about = "Fish-eye stereo: epipolar rectification for lenses up to and beyond 180° (Abraham & Förstner)",
+    long_about = "Fish-eye stereo: epipolar rectification for lenses up to and beyond 180°, after Abraham & \
+Förstner, 'Fish-Eye-Stereo Calibration and Epipolar Rectification'.\n\n\
+Rectification maps both images into a virtual stereo camera whose rows are epipolar lines: \
+row y of the left and right images sees the same plane through the baseline. The \
+epipolar-equidistant (x' = c·ψ, y' = c·β) and epipolar-stereographic models keep more than \
+180° of field; perspective is the classical pinhole rectification.\n\n\
+Start with `fisheye-stereo demo --out demo`, then see `fisheye-stereo rectify --help`."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendArg {
+    /// WGSL compute shaders through wgpu (lavapipe when there is no GPU); falls back to cpu with a warning
+    Gpu,
+    /// Rust on all cores
+    Cpu,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModeArg {
+    /// Build a look-up table once, then sample from it
+    Lut,
+    /// Evaluate the map per pixel (no table in memory)
+    OnTheFly,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModelArg {
+    /// x' = c·ψ, y' = c·β (eq 7): angles in both directions, > 180° possible
+    EpipolarEquidistant,
+    /// x' = c·tan(ψ/2), y' = c·tan(β/2) (eq 9): no trigonometry, > 180° possible
+    EpipolarStereographic,
+    /// Pinhole rectification (< 180°; large distortion towards the edges)
+    Perspective,
+    /// x' = c·tan ψ, y' = c·β (Roy et al.)
+    Cylindrical,
+}
+
+impl From<ModelArg> for RectificationModel {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::EpipolarEquidistant => RectificationModel::EpipolarEquidistant,
+            ModelArg::EpipolarStereographic => RectificationModel::EpipolarStereographic,
+            ModelArg::Perspective => RectificationModel::Perspective,
+            ModelArg::Cylindrical => RectificationModel::Cylindrical,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+struct VirtualArgs {
+    /// Rectification model of the virtual camera (ignored with --virtual)
+    #[arg(long, value_enum, default_value = "epipolar-equidistant")]
+    model: ModelArg,
+    /// Virtual image width in pixels (default: fits the common field of view at the real centre's resolution)
+    #[arg(long)]
+    width: Option<u32>,
+    /// Virtual image height in pixels
+    #[arg(long)]
+    height: Option<u32>,
+    /// Virtual principal distance c_xV in pixels per normalised unit
+    #[arg(long)]
+    cx: Option<f64>,
+    /// Virtual principal distance c_yV
+    #[arg(long)]
+    cy: Option<f64>,
+    /// Virtual principal point x_HV (pixels)
+    #[arg(long)]
+    xh: Option<f64>,
+    /// Virtual principal point y_HV (pixels)
+    #[arg(long)]
+    yh: Option<f64>,
+}
+
+impl VirtualArgs {
+    fn build(&self, rig: &StereoRig) -> Result<VirtualStereo, Error> {
+        let size = match (self.width, self.height) {
+            (Some(w), Some(h)) => Some([w, h]),
+            (None, None) => None,
+            _ => {
+                return Err(Error::InvalidArgument {
+                    name: "--width/--height".into(),
+                    message: "give both or neither".into(),
+                })
+            }
+        };
+        let opts = VirtualOptions { size, cx: self.cx, cy: self.cy, xh: self.xh, yh: self.yh };
+        VirtualStereo::for_rig(rig, self.model.into(), &opts)
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Rectify a stereo pair: writes DIR/left.png, DIR/right.png, DIR/rectification.json and
+    /// DIR/{left,right}_map_{x,y}.pfm (maps usable as-is by cv2.remap; −1 = no source)
+    #[command(
+        after_help = "Examples:\n  fisheye-stereo rectify --calibration cal.json --left l.png --right r.png --out rect\n  \
+fisheye-stereo rectify --calibration cal.json --model epipolar-stereographic --width 1280 --height 960 --left l.png --right r.png --out rect\n  \
+fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json --left l2.png --right r2.png --out rect2"
+    )]
+    Rectify {
+        /// calibration@1 file of the rig
+        #[arg(long)]
+        calibration: PathBuf,
+        /// rectification@1 file: use this virtual camera exactly as given
+        #[arg(long = "virtual", conflicts_with_all = ["width", "height", "cx", "cy", "xh", "yh"])]
+        virtual_file: Option<PathBuf>,
+        #[command(flatten)]
+        virt: VirtualArgs,
+        /// Left image (PNG/JPEG/TIFF, 8 or 16 bit, gray or colour)
+        #[arg(long)]
+        left: PathBuf,
+        /// Right image
+        #[arg(long)]
+        right: PathBuf,
+        /// Output folder (created if needed)
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "gpu")]
+        backend: BackendArg,
+        #[arg(long, value_enum, default_value = "lut")]
+        mode: ModeArg,
+        /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
+    /// Write the default virtual camera (rectification@1) of a calibration, to inspect or edit
+    Virtual {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[command(flatten)]
+        virt: VirtualArgs,
+        /// Output rectification@1 file
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Render a fish-eye pair (> 180° lenses) of a built-in room, rectify it with both epipolar
+    /// models, and write the pairs side by side with epipolar rows drawn
+    Demo {
+        #[arg(long, default_value = "demo")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "gpu")]
+        backend: BackendArg,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Time LUT building and per-frame rectification (1280×960 RGB pair) on the CPU and GPU
+    /// backends; prints a Markdown table
+    Bench {
+        /// Timed repetitions per row (the median is reported)
+        #[arg(long, default_value_t = 15)]
+        runs: usize,
+        /// Skip the GPU rows
+        #[arg(long)]
+        cpu_only: bool,
+    },
+}
+
+fn backend_of(b: BackendArg) -> Backend {
+    match b {
+        BackendArg::Gpu => Backend::Gpu,
+        BackendArg::Cpu => Backend::Cpu,
+    }
+}
+
+/// Run on the GPU, falling back to the CPU with a one-line warning when no adapter exists.
+fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
+    match f(backend) {
+        Err(Error::NoAdapter(why)) if backend == Backend::Gpu => {
+            eprintln!("warning: no GPU adapter ({why}); using the CPU backend");
+            f(Backend::Cpu)
+        }
+        r => r,
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Error> {
+    match cli.command {
+        Command::Rectify { calibration, virtual_file, virt, left, right, out, backend, mode, force } => {
+            let rig = StereoRig::load(&calibration)?;
+            let rect = match &virtual_file {
+                Some(path) => {
+                    let rect = VirtualStereo::load(path)?;
+                    if let Some(note) = rect.mismatch_with(&rig) {
+                        eprintln!("warning: {}: {note}", path.display());
+                    }
+                    rect
+                }
+                None => virt.build(&rig)?,
+            };
+            let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+            let mode = match mode {
+                ModeArg::Lut => SamplingMode::Lut,
+                ModeArg::OnTheFly => SamplingMode::OnTheFly,
+            };
+            let pair = with_fallback(backend_of(backend), |b| rectify_pair(&rig, &rect, &l, &r, b, mode))?;
+            let files = write_rectification(&out, &rect, &pair, force)?;
+            let via = pair.adapter.clone().unwrap_or_else(|| "CPU".into());
+            println!(
+                "{} {}×{} via {via}; {:.1} % / {:.1} % of the virtual pixels have a source (left/right)",
+                rect.model,
+                rect.size[0],
+                rect.size[1],
+                100.0 * pair.maps[0].coverage(),
+                100.0 * pair.maps[1].coverage()
+            );
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+        }
+        Command::Virtual { calibration, virt, out, force } => {
+            let rig = StereoRig::load(&calibration)?;
+            let rect = virt.build(&rig)?;
+            rect.save(&out, force)?;
+            println!(
+                "wrote {} ({} {}×{}, c = {:.2}/{:.2})",
+                out.display(),
+                rect.model,
+                rect.size[0],
+                rect.size[1],
+                rect.cx,
+                rect.cy
+            );
+        }
+        Command::Demo { out, backend, force } => {
+            eprintln!("rendering a 1280×960 fish-eye pair of the built-in room and rectifying it …");
+            let report = with_fallback(backend_of(backend), |b| fisheye_stereo::demo::run_demo(&out, b, force))?;
+            println!("backend: {}", report.adapter.as_deref().unwrap_or("CPU"));
+            for (m, size, cov) in &report.models {
+                println!("{m}: {}×{} virtual image, {:.1} % with a source", size[0], size[1], 100.0 * cov);
+            }
+            for f in &report.files {
+                println!("wrote {}", f.display());
+            }
+            println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
+        }
+        Command::Bench { runs, cpu_only } => {
+            let (rows, adapter) = fisheye_stereo::bench::run(runs.max(1), !cpu_only, |s| eprintln!("… {s}"))?;
+            println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            if let Some(a) = adapter {
+                println!("GPU adapter: {a}");
+            }
+            print!("{}", fisheye_stereo::bench::table(&rows));
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

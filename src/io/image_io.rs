@@ -41,7 +41,8 @@ impl Image8 {
         out
     }
 
-    /// Drop alpha of an RGBA image, or keep the first `channels` of each pixel.
+    /// Convert between gray, RGB and RGBA by dropping channels or repeating the last one
+    /// (gray → RGB repeats the gray value; RGBA → RGB drops alpha).
     pub fn with_channels(&self, channels: u32) -> Image8 {
         if channels == self.channels {
             return self.clone();

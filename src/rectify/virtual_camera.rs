@@ -55,8 +55,10 @@ impl VirtualStereo {
     /// * Size and principal point: the directions seen by *both* real cameras inside
     ///   their images are sampled every 0.5° of ψ and β; the virtual image is the bounding
     ///   box of their (x*, y*), widened by one sample, so nothing both cameras see is cut.
-    ///   The poles (|ψ| > 80°, towards the baseline, where all epipolar planes meet and
-    ///   no depth can be measured) are left out; perspective defaults stop at ±60°,
+    ///   The poles (towards the baseline, where all epipolar planes meet and no depth can
+    ///   be measured) are left out: columns cover |ψ| ≤ 80°, rows the β seen within
+    ///   |ψ| ≤ 30° (near a pole a > 180° lens sees every β, and the corners of a
+    ///   frame-filling fish-eye see far behind the camera); perspective defaults stop at ±60°,
     ///   cylindrical at ψ = ±70°, epipolar-stereographic at β = ±160°, where these models
     ///   grow without bound.
     ///
@@ -246,6 +248,8 @@ fn default_orientation(rig: &StereoRig) -> Result<DMat3> {
 /// The default field stops this far from the poles (the baseline direction), where
 /// every epipolar plane meets, rows degenerate and no depth can be measured.
 pub const DEFAULT_MAX_PSI_DEG: f64 = 80.0;
+/// The default rows (β range) cover the common field of the directions within this ψ.
+pub const DEFAULT_ROW_PSI_DEG: f64 = 30.0;
 
 /// Bounding box of (x*, y*) of the directions both real cameras image inside their
 /// frames, sampled every 0.5° in (ψ, β) and widened by one sample.
@@ -275,8 +279,15 @@ fn common_field(
             if n.x.abs() > extent.x || n.y.abs() > extent.y {
                 continue;
             }
-            lo = lo.min(n);
-            hi = hi.max(n);
+            // Rows (β) are sized by the directions away from the poles only: near a pole every
+            // β is seen in a tiny solid angle and would make the image 360° tall.
+            let row_extent_too = psi.abs() <= DEFAULT_ROW_PSI_DEG.to_radians();
+            lo.x = lo.x.min(n.x);
+            hi.x = hi.x.max(n.x);
+            if row_extent_too {
+                lo.y = lo.y.min(n.y);
+                hi.y = hi.y.max(n.y);
+            }
         }
     }
     if !lo.is_finite() {

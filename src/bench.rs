@@ -1,0 +1,140 @@
+//! `fisheye-stereo bench`: rectification speed for a 1280×960 RGB pair → 1280×960
+//! virtual pair, printed as a Markdown table.
+
+use crate::demo::demo_rig;
+use crate::error::Result;
+use crate::gpu::{GpuContext, PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
+
+use crate::rectify::{cpu, RectificationModel, VirtualOptions, VirtualStereo};
+use crate::rig::Side;
+use crate::synth::Room;
+use std::time::Instant;
+
+/// One row of the table.
+#[derive(Debug, Clone)]
+pub struct BenchRow {
+    pub what: String,
+    pub median_ms: f64,
+    /// Megapixels per second (output pixels of the pair), where it applies.
+    pub mpx_per_s: Option<f64>,
+}
+
+fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    f()?; // warm-up
+    let mut t = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let start = Instant::now();
+        f()?;
+        t.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    t.sort_by(|a, b| a.total_cmp(b));
+    Ok(t[t.len() / 2])
+}
+
+/// Run the benchmark; `gpu` false skips the GPU rows. `runs` timed repetitions per row.
+pub fn run(runs: usize, gpu: bool, mut progress: impl FnMut(&str)) -> Result<(Vec<BenchRow>, Option<String>)> {
+    let rig = demo_rig();
+    let rect = VirtualStereo::for_rig(
+        &rig,
+        RectificationModel::EpipolarEquidistant,
+        &VirtualOptions { size: Some([1280, 960]), ..Default::default() },
+    )?;
+    progress("rendering the test pair");
+    let [left, right] = Room::default().render_pair(&rig);
+    let pair_mpx = 2.0 * (rect.size[0] * rect.size[1]) as f64 / 1e6;
+    let mut rows = Vec::new();
+    let mut push = |what: &str, ms: f64, mpx: bool| {
+        rows.push(BenchRow { what: what.to_string(), median_ms: ms, mpx_per_s: mpx.then(|| pair_mpx / (ms / 1e3)) })
+    };
+
+    progress("CPU backend");
+    let t = median_ms(runs, || {
+        let _ = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
+        Ok(())
+    })?;
+    push("CPU: build both LUTs (f64)", t, false);
+    let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
+    let t = median_ms(runs, || {
+        let _ = (cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1]));
+        Ok(())
+    })?;
+    push("CPU: rectify RGB pair (LUT)", t, true);
+    let (gl, gr) = (left.with_channels(1), right.with_channels(1));
+    let t = median_ms(runs, || {
+        let _ = (cpu::remap(&gl, &maps[0]), cpu::remap(&gr, &maps[1]));
+        Ok(())
+    })?;
+    push("CPU: rectify gray pair (LUT)", t, true);
+    let t = median_ms(runs.min(3).max(1), || {
+        let _ = Side::BOTH
+            .map(|s| cpu::remap_on_the_fly(if s == Side::Left { &left } else { &right }, rig.camera(s), &rect, s));
+        Ok(())
+    })?;
+    push("CPU: rectify RGB pair (on the fly, f64)", t, true);
+
+    let mut adapter = None;
+    if gpu {
+        let ctx = GpuContext::headless()?;
+        adapter = Some(ctx.describe());
+        for (format, name, l, r) in [
+            (PixelFormat::Rgba8, "RGB", left.to_rgba(), right.to_rgba()),
+            (PixelFormat::Gray8, "gray", gl.clone(), gr.clone()),
+        ] {
+            progress(&format!("GPU {name}"));
+            let lut = StereoRectifier::new(
+                &ctx.device,
+                &ctx.queue,
+                &rig,
+                &rect,
+                RectifierOptions { mode: SamplingMode::Lut, format },
+            )?;
+            if format == PixelFormat::Rgba8 {
+                let t = median_ms(runs, || lut.build_luts())?;
+                push("GPU: build both LUTs", t, false);
+            }
+            let (tl, tr) = (lut.upload(&l)?, lut.upload(&r)?);
+            let t = median_ms(runs, || {
+                lut.rectify(&tl, &tr)?;
+                lut.wait()
+            })?;
+            push(&format!("GPU: rectify {name} pair (LUT, resident)"), t, true);
+            let t = median_ms(runs, || {
+                lut.write_texture(&tl, &l)?;
+                lut.write_texture(&tr, &r)?;
+                lut.rectify(&tl, &tr)?;
+                lut.download().map(|_| ())
+            })?;
+            push(&format!("GPU: rectify {name} pair (LUT, + upload/download)"), t, true);
+            let fly = StereoRectifier::new(
+                &ctx.device,
+                &ctx.queue,
+                &rig,
+                &rect,
+                RectifierOptions { mode: SamplingMode::OnTheFly, format },
+            )?;
+            let t = median_ms(runs, || {
+                fly.rectify(&tl, &tr)?;
+                fly.wait()
+            })?;
+            push(&format!("GPU: rectify {name} pair (on the fly, resident)"), t, true);
+            let t = median_ms(runs, || {
+                fly.write_texture(&tl, &l)?;
+                fly.write_texture(&tr, &r)?;
+                fly.rectify(&tl, &tr)?;
+                fly.download().map(|_| ())
+            })?;
+            push(&format!("GPU: rectify {name} pair (on the fly, + upload/download)"), t, true);
+        }
+    }
+    Ok((rows, adapter))
+}
+
+/// The rows as a Markdown table.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut s = String::from("| what (1280×960 pair → 1280×960 virtual pair) | median ms | Mpx/s |\n|---|---:|---:|\n");
+    for r in rows {
+        let mpx = r.mpx_per_s.map(|m| format!("{m:.0}")).unwrap_or_else(|| "–".into());
+        s.push_str(&format!("| {} | {:.2} | {} |\n", r.what, r.median_ms, mpx));
+    }
+    s
+}

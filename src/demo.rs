@@ -1,0 +1,113 @@
+//! `fisheye-stereo demo`: a built-in rig with > 180° lenses looking into a procedural
+//! room, rectified with both epipolar models, with epipolar rows drawn across each pair.
+
+use crate::camera::{Camera, Distortion, ProjectionModel};
+use crate::error::Result;
+use crate::gpu::SamplingMode;
+use crate::io::image_io::Image8;
+use crate::pipeline::{rectify_pair, Backend};
+use crate::rectify::{RectificationModel, VirtualOptions, VirtualStereo};
+use crate::rig::{RelativeOrientation, StereoRig};
+use crate::synth::Room;
+use glam::{DMat3, DVec3};
+use std::path::{Path, PathBuf};
+
+/// The demo's rig: two equisolid 1280×960 fish-eyes that see 200° across the width
+/// (φ = 100° at the left and right edges) and 140° top to bottom, 120 mm apart, slightly
+/// rotated and distorted.
+pub fn demo_rig() -> StereoRig {
+    let left = Camera::new(
+        ProjectionModel::Equisolid,
+        [1280, 960],
+        835.0,
+        836.0,
+        641.3,
+        478.2,
+        Distortion { k1: 0.01, k2: -0.004, k3: 0.0, p1: 2e-4, p2: -1e-4 },
+    );
+    let right = Camera::new(
+        ProjectionModel::Equisolid,
+        [1280, 960],
+        838.0,
+        837.5,
+        636.9,
+        482.6,
+        Distortion { k1: 0.012, k2: -0.005, k3: 0.0, p1: -1e-4, p2: 2e-4 },
+    );
+    let rotation = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.4).normalize(), 2.5f64.to_radians());
+    StereoRig::new(left, right, RelativeOrientation { rotation, translation: DVec3::new(120.0, 0.8, -1.5) })
+}
+
+/// Two images side by side (same height).
+pub fn side_by_side(a: &Image8, b: &Image8) -> Image8 {
+    let ch = a.channels;
+    let mut out = Image8::new(a.width + b.width, a.height.max(b.height), ch);
+    for y in 0..out.height {
+        for (img, x0) in [(a, 0), (b, a.width)] {
+            if y < img.height {
+                let src = &img.data[(y * img.width * ch) as usize..((y + 1) * img.width * ch) as usize];
+                let start = ((y * out.width + x0) * ch) as usize;
+                out.data[start..start + src.len()].copy_from_slice(src);
+            }
+        }
+    }
+    out
+}
+
+/// Draw `count` evenly spaced horizontal lines (alternating colours) across an RGB image.
+pub fn draw_rows(img: &mut Image8, count: u32) {
+    let colours = [[255, 255, 0], [0, 255, 255], [255, 0, 255]];
+    for i in 0..count {
+        let y = (i + 1) * img.height / (count + 1);
+        for x in 0..img.width {
+            let c = colours[i as usize % 3];
+            let px = img.pixel_mut(x, y);
+            let n = px.len().min(3);
+            px[..n].copy_from_slice(&c[..n]);
+        }
+    }
+}
+
+/// What the demo wrote and how.
+#[derive(Debug, Clone)]
+pub struct DemoReport {
+    pub files: Vec<PathBuf>,
+    pub backend: Backend,
+    pub adapter: Option<String>,
+    /// (model, virtual size, coverage of the left map).
+    pub models: Vec<(RectificationModel, [u32; 2], f64)>,
+}
+
+/// Render the built-in scene, rectify it with both epipolar models, and write
+/// `fisheye_pair.png`, `calibration.json`, and per model `<model>.png` (the rectified
+/// pair with epipolar rows) and `<model>.json` (its rectification@1).
+pub fn run_demo(dir: &Path, backend: Backend, overwrite: bool) -> Result<DemoReport> {
+    let rig = demo_rig();
+    let [left, right] = Room::default().render_pair(&rig);
+    let mut planned = vec![dir.join("fisheye_pair.png"), dir.join("calibration.json")];
+    let models = [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic];
+    for m in models {
+        planned.push(dir.join(format!("{}.png", m.name())));
+        planned.push(dir.join(format!("{}.json", m.name())));
+    }
+    if !overwrite {
+        if let Some(p) = planned.iter().find(|p| p.exists()) {
+            return Err(crate::Error::WouldOverwrite { path: p.clone() });
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
+    side_by_side(&left, &right).save_png(&planned[0], true)?;
+    rig.save(&planned[1], true)?;
+    let mut report = DemoReport { files: planned.clone(), backend, adapter: None, models: Vec::new() };
+    for (i, m) in models.into_iter().enumerate() {
+        let rect = VirtualStereo::for_rig(&rig, m, &VirtualOptions::default())?;
+        let pair = rectify_pair(&rig, &rect, &left, &right, backend, SamplingMode::Lut)?;
+        report.adapter = pair.adapter.clone();
+        let mut sbs = side_by_side(&pair.images[0], &pair.images[1]);
+        draw_rows(&mut sbs, 12);
+        sbs.save_png(&planned[2 + 2 * i], true)?;
+        rect.save(&planned[3 + 2 * i], true)?;
+        report.models.push((m, rect.size, pair.maps[0].coverage()));
+    }
+    Ok(report)
+}

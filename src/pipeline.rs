@@ -1,0 +1,123 @@
+//! The library functions behind the command line: rectify a pair of images on a chosen
+//! backend and write the outputs of FORMATS.md.
+
+use crate::error::{Error, Result};
+use crate::gpu::{PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
+use crate::io::{image_io::Image8, pfm};
+use crate::rectify::{cpu, RectificationMap, VirtualStereo};
+use crate::rig::{Side, StereoRig};
+use std::path::{Path, PathBuf};
+
+/// Where rectification runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// WGSL kernels on a wgpu adapter (lavapipe without a GPU).
+    #[default]
+    Gpu,
+    /// Rust on all cores (rayon): the CPU twins.
+    Cpu,
+}
+
+/// A rectified pair, the maps of both cameras and the backend that made the images.
+#[derive(Debug, Clone)]
+pub struct RectifiedPair {
+    pub images: [Image8; 2],
+    /// f64 CPU-twin maps (stored as f32): what `--out` writes as PFM.
+    pub maps: [RectificationMap; 2],
+    pub backend: Backend,
+    /// The adapter, for the GPU backend.
+    pub adapter: Option<String>,
+}
+
+/// Check that an image matches its camera's calibrated size.
+pub fn check_image_size(rig: &StereoRig, side: Side, img: &Image8, label: &str) -> Result<()> {
+    let cam = rig.camera(side);
+    if [img.width, img.height] != cam.image_size {
+        return Err(Error::arg(
+            side.name(),
+            format!(
+                "{label} is {}×{}, the calibration's {} camera is {}×{}",
+                img.width,
+                img.height,
+                side.name(),
+                cam.image_size[0],
+                cam.image_size[1]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Rectify a pair. With [`Backend::Gpu`] and no adapter this fails with
+/// [`Error::NoAdapter`]; callers that want a fallback call again with [`Backend::Cpu`].
+pub fn rectify_pair(
+    rig: &StereoRig,
+    rect: &VirtualStereo,
+    left: &Image8,
+    right: &Image8,
+    backend: Backend,
+    mode: SamplingMode,
+) -> Result<RectifiedPair> {
+    check_image_size(rig, Side::Left, left, "the left image")?;
+    check_image_size(rig, Side::Right, right, "the right image")?;
+    let channels = if left.channels == 1 && right.channels == 1 { 1 } else { 3 };
+    let (left, right) = (left.with_channels(channels), right.with_channels(channels));
+    let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), rect, s));
+    let (images, adapter) = match backend {
+        Backend::Gpu => {
+            let format = if channels == 1 { PixelFormat::Gray8 } else { PixelFormat::Rgba8 };
+            let (r, ctx) = StereoRectifier::headless(rig, rect, RectifierOptions { mode, format })?;
+            let [l, rr] = r.rectify_images(&left, &right)?;
+            ([l.with_channels(channels), rr.with_channels(channels)], Some(ctx.describe()))
+        }
+        Backend::Cpu => {
+            let images = match mode {
+                SamplingMode::Lut => [cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1])],
+                SamplingMode::OnTheFly => Side::BOTH.map(|s| {
+                    let src = if s == Side::Left { &left } else { &right };
+                    cpu::remap_on_the_fly(src, rig.camera(s), rect, s)
+                }),
+            };
+            (images, None)
+        }
+    };
+    Ok(RectifiedPair { images, maps, backend, adapter })
+}
+
+/// Write `left.png`, `right.png`, `rectification.json` and `{left,right}_map_{x,y}.pfm`
+/// into `dir` (created if needed). Existing files are only replaced with `overwrite`;
+/// nothing is written if any of them would be replaced without it.
+pub fn write_rectification(
+    dir: &Path,
+    rect: &VirtualStereo,
+    pair: &RectifiedPair,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
+    let names = [
+        "left.png",
+        "right.png",
+        "rectification.json",
+        "left_map_x.pfm",
+        "left_map_y.pfm",
+        "right_map_x.pfm",
+        "right_map_y.pfm",
+    ];
+    let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(n)).collect();
+    if !overwrite {
+        if let Some(p) = paths.iter().find(|p| p.exists()) {
+            return Err(Error::WouldOverwrite { path: p.clone() });
+        }
+    }
+    pair.images[0].save_png(&paths[0], true)?;
+    pair.images[1].save_png(&paths[1], true)?;
+    rect.save(&paths[2], true)?;
+    for (i, m) in pair.maps.iter().enumerate() {
+        for (j, img) in [m.map_x(), m.map_y()].iter().enumerate() {
+            let path = &paths[3 + 2 * i + j];
+            let bytes = pfm::encode(img, &path.display().to_string())?;
+            crate::io::write_file(path, &bytes, true)?;
+        }
+    }
+    Ok(paths)
+}
