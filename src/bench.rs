@@ -65,7 +65,7 @@ pub fn run(runs: usize, gpu: bool, mut progress: impl FnMut(&str)) -> Result<(Ve
         Ok(())
     })?;
     push("CPU: rectify gray pair (LUT)", t, true);
-    let t = median_ms(runs.min(3).max(1), || {
+    let t = median_ms(runs.clamp(1, 3), || {
         let _ = Side::BOTH
             .map(|s| cpu::remap_on_the_fly(if s == Side::Left { &left } else { &right }, rig.camera(s), &rect, s));
         Ok(())

@@ -164,6 +164,8 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
         #[arg(long)]
         force: bool,
     },
+    /// Print the GPU adapter wgpu finds (lavapipe on a machine without a GPU)
+    Info,
     /// Time LUT building and per-frame rectification (1280×960 RGB pair) on the CPU and GPU
     /// backends; prints a Markdown table
     Bench {
@@ -253,6 +255,10 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
+        }
+        Command::Info => {
+            let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
+            println!("GPU adapter: {}", ctx.describe());
         }
         Command::Bench { runs, cpu_only } => {
             let (rows, adapter) = fisheye_stereo::bench::run(runs.max(1), !cpu_only, |s| eprintln!("… {s}"))?;

@@ -52,7 +52,8 @@ fn calibration_reads_the_papers_rig_and_round_trips() {
 
 #[test]
 fn bad_calibration_files_name_the_file_and_key() {
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    type Mutation = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Mutation, &str)> = vec![
         (Box::new(|v| v["format"] = json!("fisheye-stereo/calibration@2")), "`format`"),
         (Box::new(|v| v["left"]["model"] = json!("fisheye")), "`left.model`"),
         (Box::new(|v| v["right"]["cx"] = json!("300")), "`right.cx`"),

@@ -83,7 +83,7 @@ impl Distortion {
             let (d, j, _) = self.apply_with_jacobians(p);
             let residual = d - distorted;
             let det = j.determinant();
-            if !(det > 0.0) {
+            if det.is_nan() || det <= 0.0 {
                 return None;
             }
             if residual.length() <= tolerance {

@@ -108,7 +108,7 @@ impl StereoRectifier {
     ) -> Result<Self> {
         let [w, h] = rect.size;
         let lut_bytes = w as u64 * h as u64 * 8;
-        let max = device.limits().max_storage_buffer_binding_size as u64;
+        let max = device.limits().max_storage_buffer_binding_size;
         if lut_bytes > max {
             return Err(Error::arg(
                 "size",

@@ -1,0 +1,148 @@
+//! The command line end to end: rectify writes what FORMATS.md says, matches the CPU
+//! twin, never overwrites without --force, and bad input gives one clear error.
+
+mod common;
+
+use fisheye_stereo::io::pfm;
+use fisheye_stereo::rectify::cpu;
+use fisheye_stereo::synth::Room;
+use fisheye_stereo::{Image8, ProjectionModel, Side, StereoRig, VirtualStereo};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fisheye-stereo-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small rig, its calibration file and a rendered pair on disk.
+fn inputs(dir: &Path) -> StereoRig {
+    let mut rig = common::sample_rig(ProjectionModel::Equidistant);
+    for cam in [&mut rig.left, &mut rig.right] {
+        // a quarter-size sensor keeps the test quick
+        cam.image_size = [320, 240];
+        cam.cx /= 4.0;
+        cam.cy /= 4.0;
+        cam.xh /= 4.0;
+        cam.yh /= 4.0;
+    }
+    rig.save(&dir.join("cal.json"), false).unwrap();
+    let [l, r] = Room::default().render_pair(&rig);
+    l.save_png(&dir.join("l.png"), false).unwrap();
+    r.save_png(&dir.join("r.png"), false).unwrap();
+    rig
+}
+
+fn run(cmd: &mut Command) -> (bool, String, String) {
+    let out = cmd.output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn rectify_writes_maps_images_and_rectification() {
+    let dir = scratch("rectify");
+    let rig = inputs(&dir);
+    let out = dir.join("out");
+    let args = |cmd: &mut Command| {
+        cmd.args(["rectify", "--calibration"]).arg(dir.join("cal.json")).arg("--left").arg(dir.join("l.png"));
+        cmd.arg("--right").arg(dir.join("r.png")).arg("--out").arg(&out).args(["--model", "epipolar-stereographic"]);
+    };
+    let mut cmd = bin();
+    args(&mut cmd);
+    let (ok, stdout, stderr) = run(&mut cmd);
+    assert!(ok, "{stderr}");
+    assert!(!stderr.contains("using the CPU backend"), "the GPU backend must not fall back in tests: {stderr}");
+    assert!(stdout.contains("llvmpipe") || stdout.contains("via"), "{stdout}");
+    let rect = VirtualStereo::load(&out.join("rectification.json")).unwrap();
+    for side in Side::BOTH {
+        let cam = rig.camera(side);
+        let mx = pfm::decode(&std::fs::read(out.join(format!("{}_map_x.pfm", side.name()))).unwrap(), "x").unwrap();
+        let my = pfm::decode(&std::fs::read(out.join(format!("{}_map_y.pfm", side.name()))).unwrap(), "y").unwrap();
+        assert_eq!([mx.width, mx.height], rect.size);
+        let mut valid = 0;
+        for y in (0..rect.size[1]).step_by(7) {
+            for x in (0..rect.size[0]).step_by(5) {
+                let p = cpu::rectify_map_pixel(cam, &rect, side, glam::DVec2::new(x as f64, y as f64));
+                let (gx, gy) = (mx.get(x, y), my.get(x, y));
+                match p {
+                    Some(p) => {
+                        assert!((gx as f64 - p.x).abs() < 1e-3 && (gy as f64 - p.y).abs() < 1e-3);
+                        valid += 1;
+                    }
+                    None => assert_eq!((gx, gy), (-1.0, -1.0)),
+                }
+            }
+        }
+        assert!(valid > 100);
+        let img = Image8::load(&out.join(format!("{}.png", side.name()))).unwrap();
+        assert_eq!((img.width, img.height, img.channels), (rect.size[0], rect.size[1], 3));
+    }
+    // Running again must not overwrite without --force, and must leave the files as they were.
+    let before = std::fs::read(out.join("left.png")).unwrap();
+    let mut cmd = bin();
+    args(&mut cmd);
+    let (ok, _, stderr) = run(&mut cmd);
+    assert!(!ok && stderr.contains("exists already") && stderr.contains("--force"), "{stderr}");
+    assert_eq!(before, std::fs::read(out.join("left.png")).unwrap());
+    let mut cmd = bin();
+    args(&mut cmd);
+    cmd.arg("--force").args(["--backend", "cpu"]);
+    let (ok, _, stderr) = run(&mut cmd);
+    assert!(ok, "{stderr}");
+    // --virtual uses the file exactly as given
+    let mut cmd = bin();
+    cmd.args(["rectify", "--calibration"])
+        .arg(dir.join("cal.json"))
+        .arg("--virtual")
+        .arg(out.join("rectification.json"));
+    cmd.arg("--left").arg(dir.join("l.png")).arg("--right").arg(dir.join("r.png")).arg("--out").arg(dir.join("out2"));
+    let (ok, _, stderr) = run(&mut cmd);
+    assert!(ok, "{stderr}");
+    assert_eq!(VirtualStereo::load(&dir.join("out2/rectification.json")).unwrap(), rect);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_input_gives_one_clear_error() {
+    let dir = scratch("bad");
+    inputs(&dir);
+    std::fs::write(dir.join("corrupt.png"), b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+    std::fs::write(dir.join("bad.json"), r#"{"format": "fisheye-stereo/calibration@1", "left": {}}"#).unwrap();
+    Image8::new(100, 80, 3).save_png(&dir.join("small.png"), false).unwrap();
+    let cases: [(&str, &str, &str, &str); 4] = [
+        ("cal.json", "corrupt.png", "r.png", "corrupt.png"),
+        ("bad.json", "l.png", "r.png", "key `left.model`"),
+        ("cal.json", "small.png", "r.png", "100×80"),
+        ("missing.json", "l.png", "r.png", "missing.json"),
+    ];
+    for (cal, l, r, expect) in cases {
+        let mut cmd = bin();
+        cmd.args(["rectify", "--calibration"]).arg(dir.join(cal)).arg("--left").arg(dir.join(l));
+        cmd.arg("--right").arg(dir.join(r)).arg("--out").arg(dir.join("o"));
+        let (ok, _, stderr) = run(&mut cmd);
+        let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error:")).collect();
+        assert!(!ok && errors.len() == 1 && errors[0].contains(expect), "{cal}/{l}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(!dir.join("o/left.png").exists(), "nothing written on error");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn help_teaches() {
+    let (ok, stdout, _) = run(bin().args(["rectify", "--help"]));
+    assert!(ok);
+    for word in ["--calibration", "--virtual", "epipolar-equidistant", "cv2.remap", "Examples"] {
+        assert!(stdout.contains(word), "rectify --help lacks {word}");
+    }
+}
