@@ -17,22 +17,21 @@ struct RemapParams {
 @group(0) @binding(2) var<storage, read> map_in: array<vec2<f32>>;
 @group(0) @binding(3) var<storage, read_write> out_words: array<u32>;
 
+// Branch-free (SIMD lanes stay together): clamp into the image, use the last cell at the
+// right/bottom edge (weight 1 on its far side), and zero the result where p < 0.
 fn bilinear(p: vec2<f32>) -> vec4<f32> {
-    if (!(p.x >= 0.0 && p.y >= 0.0)) { return vec4<f32>(0.0); }
-    let dims = textureDimensions(src);
-    let p0 = floor(p);
-    let f = p - p0;
-    let x0 = min(u32(p0.x), dims.x - 1u);
-    let y0 = min(u32(p0.y), dims.y - 1u);
-    let x1 = min(x0 + 1u, dims.x - 1u);
-    let y1 = min(y0 + 1u, dims.y - 1u);
-    let a = textureLoad(src, vec2<u32>(x0, y0), 0);
-    let b = textureLoad(src, vec2<u32>(x1, y0), 0);
-    let c = textureLoad(src, vec2<u32>(x0, y1), 0);
-    let d = textureLoad(src, vec2<u32>(x1, y1), 0);
+    let hi = vec2<f32>(f32(params.real.width) - 1.0, f32(params.real.height) - 1.0);
+    let q = clamp(p, vec2<f32>(0.0), hi);
+    let p0 = min(floor(q), hi - 1.0);
+    let f = q - p0;
+    let i0 = vec2<u32>(p0);
+    let a = textureLoad(src, i0, 0);
+    let b = textureLoad(src, i0 + vec2<u32>(1u, 0u), 0);
+    let c = textureLoad(src, i0 + vec2<u32>(0u, 1u), 0);
+    let d = textureLoad(src, i0 + vec2<u32>(1u, 1u), 0);
     let top = a + (b - a) * f.x;
     let bottom = c + (d - c) * f.x;
-    return top + (bottom - top) * f.y;
+    return select(vec4<f32>(0.0), top + (bottom - top) * f.y, p.x >= 0.0);
 }
 
 fn unorm8(v: f32) -> u32 {
@@ -64,14 +63,14 @@ fn remap_gray(id: vec3<u32>, on_the_fly: bool) {
     out_words[id.y * params.stride + id.x] = word;
 }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(64, 4, 1)
 fn remap_rgba_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_rgba(id, false); }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(64, 4, 1)
 fn remap_rgba_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_rgba(id, true); }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(64, 4, 1)
 fn remap_gray_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id, false); }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(64, 4, 1)
 fn remap_gray_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id, true); }

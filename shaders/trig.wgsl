@@ -65,13 +65,12 @@ fn fs_sincos(x: f32) -> vec2<f32> {
     let r = ((x - k * 1.5703125) - k * 4.837512969970703125e-4) - k * 7.549789954891882e-8;
     let s = fs_sin_core(r);
     let c = fs_cos_core(r);
-    let q = i32(k) & 3;
-    switch q {
-        case 0: { return vec2<f32>(s, c); }
-        case 1: { return vec2<f32>(c, -s); }
-        case 2: { return vec2<f32>(-s, -c); }
-        default: { return vec2<f32>(-c, s); }
-    }
+    // quadrant k mod 4: (s, c), (c, -s), (-s, -c), (-c, s); branch-free for SIMD lanes
+    let q = u32(i32(k) & 3);
+    let swapped = select(vec2<f32>(s, c), vec2<f32>(c, s), (q & 1u) == 1u);
+    let sin_sign = select(1.0, -1.0, q >= 2u);
+    let cos_sign = select(1.0, -1.0, q == 1u || q == 2u);
+    return vec2<f32>(sin_sign * swapped.x, cos_sign * swapped.y);
 }
 
 fn fs_sin(x: f32) -> f32 {

@@ -32,7 +32,15 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 }
 
 /// Run the benchmark; `gpu` false skips the GPU rows. `runs` timed repetitions per row.
-pub fn run(runs: usize, gpu: bool, mut progress: impl FnMut(&str)) -> Result<(Vec<BenchRow>, Option<String>)> {
+/// With `inputs_out`, the fish-eye pair and its f32 maps are written there first
+/// (`fisheye_{left,right}.png`, `{left,right}_map_{x,y}.pfm`), so another tool
+/// (`benches/opencv_baseline.py`) can time the same work.
+pub fn run(
+    runs: usize,
+    gpu: bool,
+    inputs_out: Option<&std::path::Path>,
+    mut progress: impl FnMut(&str),
+) -> Result<(Vec<BenchRow>, Option<String>)> {
     let rig = demo_rig();
     let rect = VirtualStereo::for_rig(
         &rig,
@@ -41,6 +49,18 @@ pub fn run(runs: usize, gpu: bool, mut progress: impl FnMut(&str)) -> Result<(Ve
     )?;
     progress("rendering the test pair");
     let [left, right] = Room::default().render_pair(&rig);
+    if let Some(dir) = inputs_out {
+        std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
+        left.save_png(&dir.join("fisheye_left.png"), true)?;
+        right.save_png(&dir.join("fisheye_right.png"), true)?;
+        for s in Side::BOTH {
+            let m = cpu::rectify_map(rig.camera(s), &rect, s);
+            for (axis, img) in [("x", m.map_x()), ("y", m.map_y())] {
+                let path = dir.join(format!("{}_map_{axis}.pfm", s.name()));
+                crate::io::write_file(&path, &crate::io::pfm::encode(&img, &path.display().to_string())?, true)?;
+            }
+        }
+    }
     let pair_mpx = 2.0 * (rect.size[0] * rect.size[1]) as f64 / 1e6;
     let mut rows = Vec::new();
     let mut push = |what: &str, ms: f64, mpx: bool| {
@@ -55,16 +75,31 @@ pub fn run(runs: usize, gpu: bool, mut progress: impl FnMut(&str)) -> Result<(Ve
     push("CPU: build both LUTs (f64)", t, false);
     let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
     let t = median_ms(runs, || {
-        let _ = (cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1]));
+        let _ = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
+        Ok(())
+    })?;
+    push("CPU: fixed-point tables from the f32 maps", t, false);
+    let luts = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
+    let mut outs = [left.clone(), right.clone()].map(|i| crate::Image8::new(rect.size[0], rect.size[1], i.channels));
+    let t = median_ms(runs, || {
+        luts[0].remap_into(&left, &mut outs[0]);
+        luts[1].remap_into(&right, &mut outs[1]);
         Ok(())
     })?;
     push("CPU: rectify RGB pair (LUT)", t, true);
     let (gl, gr) = (left.with_channels(1), right.with_channels(1));
+    let mut gouts = outs.clone().map(|i| i.with_channels(1));
     let t = median_ms(runs, || {
-        let _ = (cpu::remap(&gl, &maps[0]), cpu::remap(&gr, &maps[1]));
+        luts[0].remap_into(&gl, &mut gouts[0]);
+        luts[1].remap_into(&gr, &mut gouts[1]);
         Ok(())
     })?;
     push("CPU: rectify gray pair (LUT)", t, true);
+    let t = median_ms(runs, || {
+        let _ = (cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1]));
+        Ok(())
+    })?;
+    push("CPU: rectify RGB pair (f32 twin of the shader)", t, true);
     let t = median_ms(runs.clamp(1, 3), || {
         let _ = Side::BOTH
             .map(|s| cpu::remap_on_the_fly(if s == Side::Left { &left } else { &right }, rig.camera(s), &rect, s));

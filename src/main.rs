@@ -175,6 +175,9 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
         /// Skip the GPU rows
         #[arg(long)]
         cpu_only: bool,
+        /// Also write the input pair and its maps here (for benches/opencv_baseline.py)
+        #[arg(long)]
+        inputs_out: Option<PathBuf>,
     },
 }
 
@@ -260,8 +263,9 @@ fn run(cli: Cli) -> Result<(), Error> {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
             println!("GPU adapter: {}", ctx.describe());
         }
-        Command::Bench { runs, cpu_only } => {
-            let (rows, adapter) = fisheye_stereo::bench::run(runs.max(1), !cpu_only, |s| eprintln!("… {s}"))?;
+        Command::Bench { runs, cpu_only, inputs_out } => {
+            let (rows, adapter) =
+                fisheye_stereo::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| eprintln!("… {s}"))?;
             println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
             if let Some(a) = adapter {
                 println!("GPU adapter: {a}");

@@ -72,7 +72,8 @@ pub fn rectify_pair(
         }
         Backend::Cpu => {
             let images = match mode {
-                SamplingMode::Lut => [cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1])],
+                SamplingMode::Lut => [(&left, Side::Left), (&right, Side::Right)]
+                    .map(|(img, s)| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size).remap(img)),
                 SamplingMode::OnTheFly => Side::BOTH.map(|s| {
                     let src = if s == Side::Left { &left } else { &right };
                     cpu::remap_on_the_fly(src, rig.camera(s), rect, s)

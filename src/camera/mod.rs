@@ -190,7 +190,11 @@ impl Camera {
 
     /// Ideal normalised coordinates (x*, y*) of a ray, `None` outside the model's domain.
     pub fn ideal(&self, ray: DVec3) -> Option<DVec2> {
-        ideal_with_jacobian(self.model, ray).map(|(p, _)| p)
+        let (rho, phi, n2) = polar(self.model, ray)?;
+        if rho <= 1e-12 * n2.sqrt() {
+            return Some(ray.truncate() * (self.model.radius_derivative(0.0) / ray.z));
+        }
+        Some(ray.truncate() * (self.model.radius(phi) / rho))
     }
 
     /// Pixel of a ray (eq 3), `None` where the model cannot image it. The pixel may lie
@@ -259,21 +263,21 @@ impl Camera {
     }
 }
 
+/// (ρ, φ, |X|²) of a ray inside the model's domain.
+fn polar(model: ProjectionModel, ray: DVec3) -> Option<(f64, f64, f64)> {
+    let n2 = ray.length_squared();
+    if !n2.is_finite() || n2 == 0.0 {
+        return None;
+    }
+    let rho = (ray.x * ray.x + ray.y * ray.y).sqrt();
+    let phi = rho.atan2(ray.z);
+    model.in_domain(phi).then_some((rho, phi, n2))
+}
+
 /// Ray → (x*, y*) with its 2×3 Jacobian.
 fn ideal_with_jacobian(model: ProjectionModel, ray: DVec3) -> Option<(DVec2, [[f64; 3]; 2])> {
-    if !ray.is_finite() {
-        return None;
-    }
+    let (rho, phi, n2) = polar(model, ray)?;
     let (x, y, z) = (ray.x, ray.y, ray.z);
-    let rho = x.hypot(y);
-    let n2 = ray.length_squared();
-    if n2 == 0.0 {
-        return None;
-    }
-    let phi = rho.atan2(z);
-    if !model.in_domain(phi) {
-        return None;
-    }
     let r = model.radius(phi);
     let dr = model.radius_derivative(phi);
     if rho <= 1e-12 * n2.sqrt() {

@@ -94,7 +94,8 @@ pub struct StereoRectifier {
     sides: [SideResources; 2],
 }
 
-const WORKGROUP: u32 = 16;
+/// `@workgroup_size(64, 4, 1)` of the kernels: wide rows suit lavapipe's SIMD lanes.
+const WORKGROUP: [u32; 2] = [64, 4];
 
 impl StereoRectifier {
     /// Build pipelines, uniforms and output textures on `device`, and (for
@@ -247,7 +248,7 @@ impl StereoRectifier {
         pass.set_pipeline(&self.map_pipeline);
         pass.set_bind_group(0, &bind, &[]);
         let [w, h] = self.rect.size;
-        pass.dispatch_workgroups(w.div_ceil(WORKGROUP), h.div_ceil(WORKGROUP), 1);
+        pass.dispatch_workgroups(w.div_ceil(WORKGROUP[0]), h.div_ceil(WORKGROUP[1]), 1);
     }
 
     /// The look-up tables of both cameras, computed by the map kernel (in on-the-fly mode
@@ -337,12 +338,12 @@ impl StereoRectifier {
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("remap"), timestamp_writes: None });
             pass.set_pipeline(&self.remap_pipeline);
             let groups_x = match self.options.format {
-                PixelFormat::Rgba8 => w.div_ceil(WORKGROUP),
-                PixelFormat::Gray8 => w.div_ceil(4).div_ceil(WORKGROUP),
+                PixelFormat::Rgba8 => w.div_ceil(WORKGROUP[0]),
+                PixelFormat::Gray8 => w.div_ceil(4).div_ceil(WORKGROUP[0]),
             };
             for bind in &binds {
                 pass.set_bind_group(0, bind, &[]);
-                pass.dispatch_workgroups(groups_x, h.div_ceil(WORKGROUP), 1);
+                pass.dispatch_workgroups(groups_x, h.div_ceil(WORKGROUP[1]), 1);
             }
         }
         for res in &self.sides {

@@ -115,26 +115,49 @@ impl RectificationModel {
 
     /// (x*, y*) → unit virtual ray; `None` outside [`domain`](Self::domain).
     pub fn unproject(self, n: DVec2) -> Option<DVec3> {
-        let d = self.domain();
-        if !n.is_finite() || n.x.abs() > d.x || n.y.abs() > d.y {
+        Some(self.ray_from_factors(self.column_factors(n.x)?, self.row_factors(n.y)?))
+    }
+
+    /// Every inverse here is separable: T_V⁻¹(x*, y*) ∝ (a, b·c, b·d) with (a, b) depending
+    /// on the column x* only and (c, d) on the row y* only, so a look-up table needs
+    /// trigonometry once per column and once per row. This is (a, b).
+    pub fn column_factors(self, x: f64) -> Option<(f64, f64)> {
+        if !x.is_finite() || x.abs() > self.domain().x {
             return None;
         }
-        let (x, y) = (n.x, n.y);
         Some(match self {
-            // eq 8
-            RectificationModel::EpipolarEquidistant => DVec3::new(x.sin(), x.cos() * y.sin(), x.cos() * y.cos()),
-            // eq 10 as corrected by ERRATA.md
-            RectificationModel::EpipolarStereographic => {
-                let s = (1.0 - x * x) / (1.0 + x * x);
-                let q = 1.0 + y * y;
-                DVec3::new(2.0 * x / (1.0 + x * x), s * 2.0 * y / q, s * (1.0 - y * y) / q)
-            }
-            RectificationModel::Perspective => DVec3::new(x, y, 1.0).normalize(),
+            // eq 8: (sin x, cos x sin y, cos x cos y)
+            RectificationModel::EpipolarEquidistant => (x.sin(), x.cos()),
+            // eq 10 (ERRATA.md): X = 2x/(1 + x²), s = (1 − x²)/(1 + x²)
+            RectificationModel::EpipolarStereographic => (2.0 * x / (1.0 + x * x), (1.0 - x * x) / (1.0 + x * x)),
+            RectificationModel::Perspective => (x, 1.0),
+            // ψ = atan x: (sin ψ, cos ψ sin β, cos ψ cos β)
             RectificationModel::Cylindrical => {
                 let c = 1.0 / (1.0 + x * x).sqrt();
-                DVec3::new(x * c, c * y.sin(), c * y.cos())
+                (x * c, c)
             }
         })
+    }
+
+    /// (c, d) of [`column_factors`](Self::column_factors), from the row y*.
+    pub fn row_factors(self, y: f64) -> Option<(f64, f64)> {
+        if !y.is_finite() || y.abs() > self.domain().y {
+            return None;
+        }
+        Some(match self {
+            RectificationModel::EpipolarEquidistant | RectificationModel::Cylindrical => (y.sin(), y.cos()),
+            RectificationModel::EpipolarStereographic => (2.0 * y / (1.0 + y * y), (1.0 - y * y) / (1.0 + y * y)),
+            RectificationModel::Perspective => (y, 1.0),
+        })
+    }
+
+    /// The unit ray (a, b·c, b·d) of column and row factors.
+    pub fn ray_from_factors(self, (a, b): (f64, f64), (c, d): (f64, f64)) -> DVec3 {
+        let v = DVec3::new(a, b * c, b * d);
+        match self {
+            RectificationModel::Perspective => v.normalize(),
+            _ => v,
+        }
     }
 }
 

@@ -39,24 +39,24 @@ pub fn remap_on_the_fly(src: &Image8, camera: &Camera, rect: &VirtualStereo, sid
     out
 }
 
-/// Bilinear sample at real pixel (mx, my); writes zeros where mx < 0 (no source).
+/// Bilinear sample at real pixel (mx, my), as `bilinear` of the shader: clamp into the
+/// image, use the last cell at the right/bottom edge, zeros where mx < 0 (no source).
 #[inline]
 pub fn sample_bilinear(src: &Image8, mx: f32, my: f32, out: &mut [u8]) {
-    if !(mx >= 0.0 && my >= 0.0) {
+    if mx.is_nan() || mx < 0.0 {
         out.fill(0);
         return;
     }
     let (w, h) = (src.width as usize, src.height as usize);
-    let x0f = mx.floor();
-    let y0f = my.floor();
-    let (fx, fy) = (mx - x0f, my - y0f);
-    let x0 = (x0f as usize).min(w - 1);
-    let y0 = (y0f as usize).min(h - 1);
-    let x1 = (x0 + 1).min(w - 1);
-    let y1 = (y0 + 1).min(h - 1);
+    let hi = [(w - 1) as f32, (h - 1) as f32];
+    let q = [mx.clamp(0.0, hi[0]), my.clamp(0.0, hi[1])];
+    let p0 = [q[0].floor().min(hi[0] - 1.0), q[1].floor().min(hi[1] - 1.0)];
+    let (fx, fy) = (q[0] - p0[0], q[1] - p0[1]);
+    let (x0, y0) = (p0[0] as usize, p0[1] as usize);
     let ch = src.channels as usize;
     let d = &src.data;
-    let (i00, i10, i01, i11) = ((y0 * w + x0) * ch, (y0 * w + x1) * ch, (y1 * w + x0) * ch, (y1 * w + x1) * ch);
+    let i00 = (y0 * w + x0) * ch;
+    let (i10, i01, i11) = (i00 + ch, i00 + w * ch, i00 + w * ch + ch);
     const INV: f32 = 1.0 / 255.0;
     for (c, o) in out.iter_mut().enumerate() {
         let a = d[i00 + c] as f32 * INV;
