@@ -4,18 +4,23 @@
 // avoid cancellation on both sides of 90 degrees.
 
 struct RealCamera {
-    model: u32,      // 0 perspective, 1 stereographic, 2 equidistant, 3 orthogonal, 4 equisolid
     width: u32,
     height: u32,
     _pad0: u32,
+    _pad1: u32,
     c: vec2<f32>,    // c_x, c_y
     h: vec2<f32>,    // x'_H, y'_H
     k: vec4<f32>,    // k1, k2, k3, p1
     p2: f32,
-    _pad1: f32,
     _pad2: f32,
     _pad3: f32,
+    _pad4: f32,
 }
+
+// The camera model, a pipeline-overridable constant so each pipeline is specialised and
+// the switch below folds away: 0 perspective, 1 stereographic, 2 equidistant,
+// 3 orthogonal, 4 equisolid (ProjectionModel::gpu_id).
+override CAMERA_MODEL: u32;
 
 // r*(phi) / rho of the ray; negative where the model has no image of it.
 fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
@@ -51,7 +56,7 @@ fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
 // Real pixel of a camera ray (eq 3); vec3(u, v, 1) inside [0, w-1] x [0, h-1], else (-1, -1, 0).
 fn project_real(cam: RealCamera, ray: vec3<f32>) -> vec3<f32> {
     let none = vec3<f32>(-1.0, -1.0, 0.0);
-    let s = radial_scale(cam.model, ray);
+    let s = radial_scale(CAMERA_MODEL, ray);
     if (!(s >= 0.0)) { return none; }
     let x = s * ray.x;
     let y = s * ray.y;

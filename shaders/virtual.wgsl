@@ -2,10 +2,10 @@
 // rotation of eq 6: virtual pixel -> ray in the real camera's coordinates.
 
 struct VirtualCamera {
-    model: u32,      // 0 epipolar-equidistant, 1 epipolar-stereographic, 2 perspective, 3 cylindrical
     width: u32,
     height: u32,
     _pad0: u32,
+    _pad1: u32,
     c: vec2<f32>,    // c_xV, c_yV
     h: vec2<f32>,    // x_HV, y_HV
     rot0: vec4<f32>, // rows of R_{C,V} (xyz; w unused)
@@ -13,33 +13,57 @@ struct VirtualCamera {
     rot2: vec4<f32>,
 }
 
+// As CAMERA_MODEL, the rectification model: 0 epipolar-equidistant,
+// 1 epipolar-stereographic, 2 perspective, 3 cylindrical (RectificationModel::gpu_id).
+override VIRTUAL_MODEL: u32;
+
 // Ray (not necessarily unit) in virtual coordinates; w = 0 where the pixel has none.
-fn virtual_ray(vc: VirtualCamera, px: vec2<f32>) -> vec4<f32> {
-    let n = (px - vc.h) / vc.c;
-    let none = vec4<f32>(0.0);
-    switch vc.model {
+// Every inverse is separable: T_V^-1(x*, y*) ~ (a, b c, b d) with (a, b) from the column
+// and (c, d) from the row, as in the CPU twin (RectificationModel::column_factors). The
+// third component is 1 where the column (row) lies in the model's domain, else 0.
+fn column_factors(vc: VirtualCamera, x_pixel: f32) -> vec3<f32> {
+    let x = (x_pixel - vc.h.x) / vc.c.x;
+    switch VIRTUAL_MODEL {
         case 0u: { // eq 8: (sin x, cos x sin y, cos x cos y)
-            if (abs(n.x) > FS_HALF_PI || abs(n.y) > FS_PI) { return none; }
-            let a = fs_sincos(n.x);
-            let b = fs_sincos(n.y);
-            return vec4<f32>(a.x, a.y * b.x, a.y * b.y, 1.0);
+            return vec3<f32>(fs_sincos(x), select(0.0, 1.0, abs(x) <= FS_HALF_PI));
         }
-        case 1u: { // eq 10 (ERRATA.md)
-            if (abs(n.x) > 1.0) { return none; }
-            let qx = 1.0 + n.x * n.x;
-            let qy = 1.0 + n.y * n.y;
-            let s = (1.0 - n.x * n.x) / qx;
-            return vec4<f32>(2.0 * n.x / qx, s * 2.0 * n.y / qy, s * (1.0 - n.y * n.y) / qy, 1.0);
+        case 1u: { // eq 10 (ERRATA.md): X = 2x/(1 + x^2), s = (1 - x^2)/(1 + x^2)
+            let q = 1.0 + x * x;
+            return vec3<f32>(2.0 * x / q, (1.0 - x * x) / q, select(0.0, 1.0, abs(x) <= 1.0));
         }
-        case 2u: { // perspective
-            return vec4<f32>(n.x, n.y, 1.0, 1.0);
+        case 2u: { // perspective: (x, y, 1)
+            return vec3<f32>(x, 1.0, 1.0);
         }
-        default: { // cylindrical: x* = tan(psi), y* = beta; (tan psi, sin beta, cos beta) is along the ray
-            if (abs(n.y) > FS_PI) { return none; }
-            let b = fs_sincos(n.y);
-            return vec4<f32>(n.x, b.x, b.y, 1.0);
+        default: { // cylindrical, x* = tan(psi): (tan psi, sin beta, cos beta) is along the ray
+            return vec3<f32>(x, 1.0, 1.0);
         }
     }
+}
+
+fn row_factors(vc: VirtualCamera, y_pixel: f32) -> vec3<f32> {
+    let y = (y_pixel - vc.h.y) / vc.c.y;
+    switch VIRTUAL_MODEL {
+        case 1u: {
+            let q = 1.0 + y * y;
+            return vec3<f32>(2.0 * y / q, (1.0 - y * y) / q, 1.0);
+        }
+        case 2u: {
+            return vec3<f32>(y, 1.0, 1.0);
+        }
+        default: { // epipolar-equidistant and cylindrical: y* = beta
+            return vec3<f32>(fs_sincos(y), select(0.0, 1.0, abs(y) <= FS_PI));
+        }
+    }
+}
+
+// Ray (not necessarily unit) in virtual coordinates from column and row factors; w = 0
+// where the pixel has none.
+fn ray_from_factors(col: vec3<f32>, row: vec3<f32>) -> vec4<f32> {
+    return vec4<f32>(col.x, col.y * row.x, col.y * row.y, col.z * row.z);
+}
+
+fn virtual_ray(vc: VirtualCamera, px: vec2<f32>) -> vec4<f32> {
+    return ray_from_factors(column_factors(vc, px.x), row_factors(vc, px.y));
 }
 
 // eq 6: X_C = R_{C,V} X_V.

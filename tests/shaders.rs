@@ -65,7 +65,6 @@ fn uniform_layouts_match_naga_reflection() {
         Kernel::RectifyMap,
         "RealCamera",
         &[
-            ("model", offset_of!(RealCameraParams, model)),
             ("width", offset_of!(RealCameraParams, width)),
             ("height", offset_of!(RealCameraParams, height)),
             ("c", offset_of!(RealCameraParams, c)),
@@ -79,7 +78,6 @@ fn uniform_layouts_match_naga_reflection() {
         Kernel::RectifyMap,
         "VirtualCamera",
         &[
-            ("model", offset_of!(VirtualCameraParams, model)),
             ("width", offset_of!(VirtualCameraParams, width)),
             ("height", offset_of!(VirtualCameraParams, height)),
             ("c", offset_of!(VirtualCameraParams, c)),

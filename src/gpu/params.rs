@@ -1,6 +1,12 @@
 //! Uniform structs shared with WGSL: `#[repr(C)]` + bytemuck, laid out exactly as the
 //! structs of `shaders/camera.wgsl`, `virtual.wgsl` and the kernels (a test checks the
-//! offsets against naga's reflection).
+//! offsets against naga's reflection). The models are not here: they are the pipeline
+//! constants `CAMERA_MODEL` and `VIRTUAL_MODEL` ([`pipeline_constants`]).
+
+/// The override constants that specialise a kernel for one camera and one rectification model.
+pub fn pipeline_constants(cam: &Camera, rect: &VirtualStereo) -> [(&'static str, f64); 2] {
+    [("CAMERA_MODEL", cam.model.gpu_id() as f64), ("VIRTUAL_MODEL", rect.model.gpu_id() as f64)]
+}
 
 use crate::camera::Camera;
 use crate::rectify::VirtualStereo;
@@ -11,10 +17,9 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct RealCameraParams {
-    pub model: u32,
     pub width: u32,
     pub height: u32,
-    pub _pad0: u32,
+    pub _pad0: [u32; 2],
     pub c: [f32; 2],
     pub h: [f32; 2],
     pub k: [f32; 4],
@@ -26,10 +31,9 @@ pub struct RealCameraParams {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct VirtualCameraParams {
-    pub model: u32,
     pub width: u32,
     pub height: u32,
-    pub _pad0: u32,
+    pub _pad0: [u32; 2],
     pub c: [f32; 2],
     pub h: [f32; 2],
     /// Rows of R_{C,V}, padded to vec4.
@@ -59,10 +63,9 @@ impl RealCameraParams {
     pub fn new(cam: &Camera) -> Self {
         let d = &cam.distortion;
         RealCameraParams {
-            model: cam.model.gpu_id(),
             width: cam.image_size[0],
             height: cam.image_size[1],
-            _pad0: 0,
+            _pad0: [0; 2],
             c: [cam.cx as f32, cam.cy as f32],
             h: [cam.xh as f32, cam.yh as f32],
             k: [d.k1 as f32, d.k2 as f32, d.k3 as f32, d.p1 as f32],
@@ -77,10 +80,9 @@ impl VirtualCameraParams {
         let r = rect.rotation(side);
         let row = |i: usize| [r.x_axis[i] as f32, r.y_axis[i] as f32, r.z_axis[i] as f32, 0.0];
         VirtualCameraParams {
-            model: rect.model.gpu_id(),
             width: rect.size[0],
             height: rect.size[1],
-            _pad0: 0,
+            _pad0: [0; 2],
             c: [rect.cx as f32, rect.cy as f32],
             h: [rect.xh as f32, rect.yh as f32],
             rot: [row(0), row(1), row(2)],

@@ -2,7 +2,7 @@
 //! pipelines, uniforms, look-up tables and output textures created once.
 
 use super::context::{map_and_read, read_buffer, wait, GpuContext};
-use super::params::{MapParams, RealCameraParams, RemapParams, VirtualCameraParams};
+use super::params::{pipeline_constants, MapParams, RealCameraParams, RemapParams, VirtualCameraParams};
 use super::shaders::Kernel;
 use crate::error::{Error, Result};
 use crate::io::image_io::Image8;
@@ -86,9 +86,10 @@ pub struct StereoRectifier {
     rig: StereoRig,
     rect: VirtualStereo,
     options: RectifierOptions,
-    map_pipeline: wgpu::ComputePipeline,
+    /// Per camera: kernels specialised for its model and the rectification model.
+    map_pipelines: [wgpu::ComputePipeline; 2],
     map_layout: wgpu::BindGroupLayout,
-    remap_pipeline: wgpu::ComputePipeline,
+    remap_pipelines: [wgpu::ComputePipeline; 2],
     remap_layout: wgpu::BindGroupLayout,
     stride_words: u32,
     sides: [SideResources; 2],
@@ -118,14 +119,17 @@ impl StereoRectifier {
         }
         let map_layout = storage_layout(device, "rectify_map layout", false);
         let remap_layout = storage_layout(device, "remap layout", true);
-        let map_pipeline = pipeline(device, Kernel::RectifyMap, "rectify_map", &map_layout);
+        let constants = |side: Side| pipeline_constants(rig.camera(side), rect);
+        let map_pipelines =
+            Side::BOTH.map(|s| pipeline(device, Kernel::RectifyMap, "rectify_map", &map_layout, &constants(s)));
+
         let entry = match (options.format, options.mode) {
             (PixelFormat::Rgba8, SamplingMode::Lut) => "remap_rgba_lut",
             (PixelFormat::Rgba8, SamplingMode::OnTheFly) => "remap_rgba_fly",
             (PixelFormat::Gray8, SamplingMode::Lut) => "remap_gray_lut",
             (PixelFormat::Gray8, SamplingMode::OnTheFly) => "remap_gray_fly",
         };
-        let remap_pipeline = pipeline(device, Kernel::Remap, entry, &remap_layout);
+        let remap_pipelines = Side::BOTH.map(|s| pipeline(device, Kernel::Remap, entry, &remap_layout, &constants(s)));
         let row_bytes = w * options.format.bytes_per_pixel();
         let padded = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let stride_words = padded / 4;
@@ -183,9 +187,9 @@ impl StereoRectifier {
             rig: rig.clone(),
             rect: rect.clone(),
             options,
-            map_pipeline,
+            map_pipelines,
             map_layout,
-            remap_pipeline,
+            remap_pipelines,
             remap_layout,
             stride_words,
             sides,
@@ -245,9 +249,9 @@ impl StereoRectifier {
         });
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rectify_map"), timestamp_writes: None });
-        pass.set_pipeline(&self.map_pipeline);
         pass.set_bind_group(0, &bind, &[]);
         let [w, h] = self.rect.size;
+        pass.set_pipeline(&self.map_pipelines[side as usize]);
         pass.dispatch_workgroups(w.div_ceil(WORKGROUP[0]), h.div_ceil(WORKGROUP[1]), 1);
     }
 
@@ -336,12 +340,12 @@ impl StereoRectifier {
         {
             let mut pass = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("remap"), timestamp_writes: None });
-            pass.set_pipeline(&self.remap_pipeline);
             let groups_x = match self.options.format {
                 PixelFormat::Rgba8 => w.div_ceil(WORKGROUP[0]),
                 PixelFormat::Gray8 => w.div_ceil(4).div_ceil(WORKGROUP[0]),
             };
-            for bind in &binds {
+            for (bind, pipeline) in binds.iter().zip(&self.remap_pipelines) {
+                pass.set_pipeline(pipeline);
                 pass.set_bind_group(0, bind, &[]);
                 pass.dispatch_workgroups(groups_x, h.div_ceil(WORKGROUP[1]), 1);
             }
@@ -508,6 +512,7 @@ pub(crate) fn pipeline(
     kernel: Kernel,
     entry: &str,
     layout: &wgpu::BindGroupLayout,
+    constants: &[(&str, f64)],
 ) -> wgpu::ComputePipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(kernel.name()),
@@ -523,7 +528,7 @@ pub(crate) fn pipeline(
         layout: Some(&pipeline_layout),
         module: &module,
         entry_point: Some(entry),
-        compilation_options: Default::default(),
+        compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
         cache: None,
     })
 }
@@ -552,5 +557,5 @@ pub fn storage_pipeline(
         .collect();
     let layout =
         device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(entry), entries: &entries });
-    (pipeline(device, kernel, entry, &layout), layout)
+    (pipeline(device, kernel, entry, &layout, &[]), layout)
 }
