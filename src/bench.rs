@@ -111,54 +111,32 @@ pub fn run(
     if gpu {
         let ctx = GpuContext::headless()?;
         adapter = Some(ctx.describe());
-        for (format, name, l, r) in [
+        for (format, name, l, rimg) in [
             (PixelFormat::Rgba8, "RGB", left.to_rgba(), right.to_rgba()),
             (PixelFormat::Gray8, "gray", gl.clone(), gr.clone()),
         ] {
             progress(&format!("GPU {name}"));
-            let lut = StereoRectifier::new(
-                &ctx.device,
-                &ctx.queue,
-                &rig,
-                &rect,
-                RectifierOptions { mode: SamplingMode::Lut, format },
-            )?;
-            if format == PixelFormat::Rgba8 {
-                let t = median_ms(runs, || lut.build_luts())?;
-                push("GPU: build both LUTs", t, false);
+            for (mode, mode_name) in [(SamplingMode::Lut, "LUT"), (SamplingMode::OnTheFly, "on the fly")] {
+                let options = RectifierOptions { mode, format };
+                let r = StereoRectifier::new(&ctx.device, &ctx.queue, &rig, &rect, options)?;
+                if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
+                    let t = median_ms(runs, || r.build_luts())?;
+                    push("GPU: build both LUTs", t, false);
+                }
+                let (tl, tr) = (r.upload(&l)?, r.upload(&rimg)?);
+                let t = median_ms(runs, || {
+                    r.rectify(&tl, &tr)?;
+                    r.wait()
+                })?;
+                push(&format!("GPU: rectify {name} pair ({mode_name}, resident)"), t, true);
+                let t = median_ms(runs, || {
+                    r.write_texture(&tl, &l)?;
+                    r.write_texture(&tr, &rimg)?;
+                    r.rectify(&tl, &tr)?;
+                    r.download().map(|_| ())
+                })?;
+                push(&format!("GPU: rectify {name} pair ({mode_name}, + upload/download)"), t, true);
             }
-            let (tl, tr) = (lut.upload(&l)?, lut.upload(&r)?);
-            let t = median_ms(runs, || {
-                lut.rectify(&tl, &tr)?;
-                lut.wait()
-            })?;
-            push(&format!("GPU: rectify {name} pair (LUT, resident)"), t, true);
-            let t = median_ms(runs, || {
-                lut.write_texture(&tl, &l)?;
-                lut.write_texture(&tr, &r)?;
-                lut.rectify(&tl, &tr)?;
-                lut.download().map(|_| ())
-            })?;
-            push(&format!("GPU: rectify {name} pair (LUT, + upload/download)"), t, true);
-            let fly = StereoRectifier::new(
-                &ctx.device,
-                &ctx.queue,
-                &rig,
-                &rect,
-                RectifierOptions { mode: SamplingMode::OnTheFly, format },
-            )?;
-            let t = median_ms(runs, || {
-                fly.rectify(&tl, &tr)?;
-                fly.wait()
-            })?;
-            push(&format!("GPU: rectify {name} pair (on the fly, resident)"), t, true);
-            let t = median_ms(runs, || {
-                fly.write_texture(&tl, &l)?;
-                fly.write_texture(&tr, &r)?;
-                fly.rectify(&tl, &tr)?;
-                fly.download().map(|_| ())
-            })?;
-            push(&format!("GPU: rectify {name} pair (on the fly, + upload/download)"), t, true);
         }
     }
     Ok((rows, adapter))
