@@ -1,0 +1,186 @@
+//! Real fish-eye stereo pairs (FISHEYE_DATA, see ../shared/data/*/SOURCE.md): with the
+//! source's own OpenCV calibration converted to this crate's model, rectified rows line up
+//! (textured patches of the left image are found by NCC in the same row of the right image,
+//! no systematic offset), and clearly better than with a virtual camera 1° off — the control.
+
+// The reference values are copied digit for digit from SOURCE.md.
+#![allow(clippy::excessive_precision)]
+
+use fisheye_stereo::gpu::SamplingMode;
+use fisheye_stereo::pipeline::{rectify_pair, Backend};
+use fisheye_stereo::{
+    Camera, Distortion, Image8, ProjectionModel, RectificationModel, RelativeOrientation, StereoRig, VirtualOptions,
+    VirtualStereo,
+};
+use glam::{DMat3, DVec3};
+use std::path::PathBuf;
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = PathBuf::from(std::env::var_os("FISHEYE_DATA")?).join("sourishg-fisheye-stereo");
+    dir.join("SOURCE.md").exists().then_some(dir)
+}
+
+/// Fit θ(1 + a1θ² + a2θ⁴ + a3θ⁶) to OpenCV's θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸) by least squares
+/// over θ ∈ [0, 1.2 rad] (69°; the rows are checked well inside it); returns (a1, a2, a3) and the largest
+/// difference in radians.
+fn fit_without_k4(k: [f64; 4]) -> ([f64; 3], f64) {
+    let thetas: Vec<f64> = (0..=400).map(|i| 1.2 * i as f64 / 400.0).collect();
+    let basis = |t: f64| [t.powi(3), t.powi(5), t.powi(7)];
+    let target = |t: f64| k[0] * t.powi(3) + k[1] * t.powi(5) + k[2] * t.powi(7) + k[3] * t.powi(9);
+    let (mut n, mut b) = (glam::DMat3::ZERO, DVec3::ZERO);
+    for &t in &thetas {
+        let f = DVec3::from_array(basis(t));
+        n += glam::DMat3::from_cols(f * f.x, f * f.y, f * f.z);
+        b += f * target(t);
+    }
+    let a = n.inverse() * b;
+    let err = thetas.iter().map(|&t| (DVec3::from_array(basis(t)).dot(a) - target(t)).abs()).fold(0.0, f64::max);
+    (a.to_array(), err)
+}
+
+/// SOURCE.md's reference (OpenCV fisheye: θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)). That is the
+/// equidistant model with radial distortion on r* = θ; k4 has no counterpart here, so k1..k3 are
+/// refitted to the whole polynomial (the fit's error is asserted below 0.2 px).
+/// OpenCV's X_R = R X_L + T is eq 2 with t = −Rᵀ T (mm).
+fn reference_rig() -> StereoRig {
+    let cam = |k: [f64; 4], d: [f64; 4]| {
+        let (a, err) = fit_without_k4(d);
+        assert!(err * k[0] < 0.2, "k4 refit error {:.3} px", err * k[0]);
+        Camera::new(
+            ProjectionModel::Equidistant,
+            [960, 600],
+            k[0],
+            k[1],
+            k[2],
+            k[3],
+            Distortion { k1: a[0], k2: a[1], k3: a[2], p1: 0.0, p2: 0.0 },
+        )
+    };
+    let left = cam(
+        [2.2750744488053189e+02, 2.2702521428699586e+02, 4.7238657542377592e+02, 3.0739834016088594e+02],
+        [1.2859899764153051e-02, 2.6601517038215153e-03, -5.8691339612657262e-03, 1.2578107543810778e-03],
+    );
+    let right = cam(
+        [2.2685825428425480e+02, 2.2600341713162445e+02, 4.7780421917084459e+02, 2.9615788550621158e+02],
+        [2.0135754805252818e-02, -1.5476457075718731e-02, 2.0050891948510570e-02, -9.8079718162947492e-03],
+    );
+    let r = [
+        [9.9999604461793556e-01, -2.3154294286072429e-03, -1.5967263525422982e-03],
+        [2.3242822449594173e-03, 9.9998181425737487e-01, 5.5649677963920795e-03],
+        [1.5838120246828237e-03, -5.5686570275295319e-03, 9.9998324065875244e-01],
+    ];
+    let rotation = DMat3::from_cols_array_2d(&r).transpose();
+    let t = DVec3::new(-1.0995575263878363e-01, 4.3325053142132761e-04, 1.0159552508102005e-03);
+    StereoRig::new(left, right, RelativeOrientation { rotation, translation: -(rotation.transpose() * t) * 1000.0 })
+}
+
+/// Vertical offsets (sub-pixel) of textured left patches found in the right image by NCC.
+fn row_offsets(left: &Image8, right: &Image8) -> Vec<f64> {
+    let (w, h) = (left.width as i64, left.height as i64);
+    let at = |img: &Image8, x: i64, y: i64| img.data[(y * w + x) as usize] as f64;
+    let r = 7;
+    let mut out = Vec::new();
+    for cy in (40..h - 40).step_by(12) {
+        for cx in (100..w - 40).step_by(12) {
+            let patch: Vec<f64> = (-r..=r)
+                .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
+                .map(|(dx, dy)| at(left, cx + dx, cy + dy))
+                .collect();
+            let mean = patch.iter().sum::<f64>() / patch.len() as f64;
+            let var = patch.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
+            if var / (patch.len() as f64) < 400.0 || patch.contains(&0.0) {
+                continue; // flat, or touching the no-source border
+            }
+            let ncc = |x: i64, y: i64| {
+                let q: Vec<f64> = (-r..=r)
+                    .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
+                    .map(|(dx, dy)| at(right, x + dx, y + dy))
+                    .collect();
+                let qm = q.iter().sum::<f64>() / q.len() as f64;
+                let (mut num, mut qv) = (0.0, 0.0);
+                for (p, qq) in patch.iter().zip(&q) {
+                    num += (p - mean) * (qq - qm);
+                    qv += (qq - qm).powi(2);
+                }
+                num / (var * qv).sqrt().max(1e-9)
+            };
+            let mut best = (f64::MIN, 0, 0);
+            for dy in -6..=6 {
+                for d in -2..=80 {
+                    let (x, y) = (cx - d, cy + dy);
+                    if x - r < 0 || y - r < 0 || y + r >= h {
+                        continue;
+                    }
+                    let s = ncc(x, y);
+                    if s > best.0 {
+                        best = (s, d, dy);
+                    }
+                }
+            }
+            let (s, d, dy) = best;
+            if s < 0.9 || dy.abs() == 6 {
+                continue;
+            }
+            // parabola through the scores at dy − 1, dy, dy + 1
+            let (a, b, c) = (ncc(cx - d, cy + dy - 1), s, ncc(cx - d, cy + dy + 1));
+            let denom = a - 2.0 * b + c;
+            let sub = if denom < 0.0 { 0.5 * (a - c) / denom } else { 0.0 };
+            out.push(dy as f64 + sub.clamp(-0.5, 0.5));
+        }
+    }
+    out
+}
+
+fn median_signed(v: &[f64]) -> f64 {
+    let mut a = v.to_vec();
+    a.sort_by(|x, y| x.total_cmp(y));
+    a[a.len() / 2]
+}
+
+fn median_abs(v: &[f64]) -> f64 {
+    let mut a: Vec<f64> = v.iter().map(|x| x.abs()).collect();
+    a.sort_by(|x, y| x.total_cmp(y));
+    a[a.len() / 2]
+}
+
+#[test]
+fn real_pairs_rectify_onto_common_rows() {
+    let Some(dir) = data_dir() else {
+        eprintln!("FISHEYE_DATA not set (or no sourishg-fisheye-stereo in it): real-image rectification NOT tested");
+        return;
+    };
+    let rig = reference_rig();
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let mut tilted = rig.clone();
+    tilted.relative.rotation = DMat3::from_rotation_x(1f64.to_radians()) * rig.relative.rotation;
+    // the control uses the real rig's virtual camera: rows then disagree by about 1° · c
+    for pair in [3, 11, 24] {
+        let l = Image8::load(&dir.join(format!("left/left{pair}.jpg"))).unwrap().with_channels(1);
+        let r = Image8::load(&dir.join(format!("right/right{pair}.jpg"))).unwrap().with_channels(1);
+        let good = rectify_pair(&rig, &rect, &l, &r, Backend::Gpu, SamplingMode::Lut).unwrap();
+        let dys = row_offsets(&good.images[0], &good.images[1]);
+        let mut bad_rect = rect.clone();
+        bad_rect.right_rotation = tilted.relative.rotation * rect.left_rotation;
+        let bad = rectify_pair(&rig, &bad_rect, &l, &r, Backend::Gpu, SamplingMode::Lut).unwrap();
+        let bad_dys = row_offsets(&bad.images[0], &bad.images[1]);
+        eprintln!(
+            "pair {pair}: {} patches, median |Δrow| {:.2} px (signed median {:+.2}); control (1° tilt): {} patches, median |Δrow| {:.2} px",
+            dys.len(),
+            median_abs(&dys),
+            median_signed(&dys),
+            bad_dys.len(),
+            median_abs(&bad_dys)
+        );
+        assert!(dys.len() >= 30, "pair {pair}: only {} matched patches", dys.len());
+        // Patch matching on a real, strongly distorted pair is noisy (±1 px per patch), so the
+        // test asks for no systematic row offset and a clear margin over a 1° rotation error.
+        assert!(median_signed(&dys).abs() <= 0.5, "pair {pair}: rows are offset by {:.2} px", median_signed(&dys));
+        assert!(
+            median_abs(&dys) <= 0.5 * median_abs(&bad_dys),
+            "pair {pair}: |Δrow| {:.2} px is not clearly below the 1° control's {:.2} px",
+            median_abs(&dys),
+            median_abs(&bad_dys)
+        );
+    }
+}
