@@ -27,6 +27,8 @@ pub enum Error {
     InvalidArgument { name: String, message: String },
     #[error("the virtual camera cannot be built: {0}")]
     Rectification(String),
+    #[error("calibration: {0}")]
+    Calibration(String),
     #[error("no GPU adapter: {0}")]
     NoAdapter(String),
     #[error("GPU error: {0}")]

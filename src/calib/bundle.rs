@@ -1,0 +1,378 @@
+//! The self-calibrating bundle adjustment (paper section 4): Levenberg–Marquardt over the
+//! cameras' intrinsics, the relative orientation (eq 2), one pose per view (eq 1) and,
+//! optionally, the target points, with analytic Jacobians and the normal equations reduced
+//! by the Schur complement over the per-view poses (so the cost grows linearly with the
+//! number of views).
+
+// Index loops read like the matrix algebra they implement.
+#![allow(clippy::needless_range_loop)]
+
+use super::linalg::{exp_so3, skew, Mat};
+use crate::camera::{Camera, N_INTRINSICS};
+use crate::rig::RelativeOrientation;
+use glam::{DMat3, DVec2, DVec3};
+
+/// A view's pose (R, t) of eq 1: X_C = R (X − t).
+pub type Pose = (DMat3, DVec3);
+
+/// One measured image point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    pub view: usize,
+    /// 0 = the reference (left) camera, 1 = the second (right) camera.
+    pub cam: usize,
+    pub point: usize,
+    pub pixel: DVec2,
+}
+
+/// Everything being estimated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// One or two cameras; the first is the reference of the poses.
+    pub cameras: Vec<Camera>,
+    /// Eq 2, present with two cameras.
+    pub relative: Option<RelativeOrientation>,
+    /// Per view (R, t) of eq 1: X_C0 = R (X − t).
+    pub poses: Vec<Pose>,
+    pub target: Vec<DVec3>,
+}
+
+/// What is free.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Per camera, the indices (into `Camera::intrinsics`) that are estimated.
+    pub free_intrinsics: Vec<Vec<usize>>,
+    /// Target coordinates (point, axis) that are estimated (empty: the target is fixed).
+    pub free_target: Vec<(usize, usize)>,
+    pub max_iterations: usize,
+}
+
+/// The outcome of an adjustment.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// Ω, the sum of squared residuals over all coordinates.
+    pub omega: f64,
+    pub redundancy: i64,
+    pub sigma0: f64,
+    /// RMS of the residual vector length per observed point.
+    pub rms: f64,
+    pub iterations: usize,
+    pub converged: bool,
+    /// Residual (observed − predicted) per observation; `None` where the point has no image.
+    pub residuals: Vec<Option<DVec2>>,
+    /// σ̂0² (JᵀJ)⁻¹ of the global parameters (intrinsics, relative, target), in layout order.
+    pub covariance: Mat,
+    pub layout: Layout,
+}
+
+/// Where each global parameter sits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// Start of each camera's free intrinsics.
+    pub camera_start: Vec<usize>,
+    /// Start of the relative orientation (δ rotation 3, translation 3), if any.
+    pub relative_start: Option<usize>,
+    pub target_start: usize,
+    pub n_global: usize,
+}
+
+impl Layout {
+    fn new(state: &State, settings: &Settings) -> Self {
+        let mut k = 0;
+        let mut camera_start = Vec::new();
+        for f in &settings.free_intrinsics {
+            camera_start.push(k);
+            k += f.len();
+        }
+        let relative_start = state.relative.map(|_| {
+            let s = k;
+            k += 6;
+            s
+        });
+        let target_start = k;
+        k += settings.free_target.len();
+        Layout { camera_start, relative_start, target_start, n_global: k }
+    }
+}
+
+/// Prediction of one observation with its Jacobians: global (sparse) and pose (2×6).
+struct Linearised {
+    pixel: DVec2,
+    global: Vec<(usize, [f64; 2])>,
+    pose: [[f64; 6]; 2],
+}
+
+fn mat_rows(j: &[[f64; 3]; 2], m: DMat3) -> [[f64; 3]; 2] {
+    // (2×3) · (3×3)
+    let mut out = [[0.0; 3]; 2];
+    for (r, row) in out.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|k| j[r][k] * m.col(c)[k]).sum();
+        }
+    }
+    out
+}
+
+fn linearise(
+    state: &State,
+    settings: &Settings,
+    layout: &Layout,
+    target_index: &[[Option<usize>; 3]],
+    o: &Obs,
+) -> Option<Linearised> {
+    let (r, t) = state.poses[o.view];
+    let x = state.target[o.point];
+    let q = r * (x - t);
+    let cam = &state.cameras[o.cam];
+    let (ray, to_ray) = match (o.cam, state.relative) {
+        (0, _) => (q, DMat3::IDENTITY),
+        (_, Some(rel)) => (rel.rotation * (q - rel.translation), rel.rotation),
+        _ => return None,
+    };
+    let (pixel, j) = cam.project_with_jacobians(ray)?;
+    let mut global = Vec::with_capacity(24);
+    for (k, &p) in settings.free_intrinsics[o.cam].iter().enumerate() {
+        global.push((layout.camera_start[o.cam] + k, [j.intrinsics[0][p], j.intrinsics[1][p]]));
+    }
+    if o.cam == 1 {
+        let rel = state.relative.unwrap();
+        let s = layout.relative_start.unwrap();
+        let d_rot = mat_rows(&j.ray, -skew(ray));
+        let d_t = mat_rows(&j.ray, -rel.rotation);
+        for k in 0..3 {
+            global.push((s + k, [d_rot[0][k], d_rot[1][k]]));
+            global.push((s + 3 + k, [d_t[0][k], d_t[1][k]]));
+        }
+    }
+    // d ray / d q = to_ray; q = R (X − t)
+    let j_q = mat_rows(&j.ray, to_ray);
+    let d_pose_rot = mat_rows(&j_q, -skew(q));
+    let d_pose_t = mat_rows(&j_q, -r);
+    let mut pose = [[0.0; 6]; 2];
+    for row in 0..2 {
+        for k in 0..3 {
+            pose[row][k] = d_pose_rot[row][k];
+            pose[row][3 + k] = d_pose_t[row][k];
+        }
+    }
+    if !settings.free_target.is_empty() {
+        let d_x = mat_rows(&j_q, r);
+        for (axis, slot) in target_index[o.point].iter().enumerate() {
+            if let Some(g) = slot {
+                global.push((layout.target_start + g, [d_x[0][axis], d_x[1][axis]]));
+            }
+        }
+    }
+    Some(Linearised { pixel, global, pose })
+}
+
+fn cost(state: &State, obs: &[Obs]) -> Option<f64> {
+    let mut omega = 0.0;
+    for o in obs {
+        let (r, t) = state.poses[o.view];
+        let q = r * (state.target[o.point] - t);
+        let ray = match (o.cam, state.relative) {
+            (0, _) => q,
+            (_, Some(rel)) => rel.rotation * (q - rel.translation),
+            _ => return None,
+        };
+        let p = state.cameras[o.cam].project(ray)?;
+        omega += (o.pixel - p).length_squared();
+    }
+    Some(omega)
+}
+
+struct Normal {
+    u: Mat,
+    bg: Vec<f64>,
+    v: Vec<[[f64; 6]; 6]>,
+    w: Vec<Vec<[f64; 6]>>,
+    bp: Vec<[f64; 6]>,
+    omega: f64,
+}
+
+fn build(
+    state: &State,
+    settings: &Settings,
+    layout: &Layout,
+    target_index: &[[Option<usize>; 3]],
+    obs: &[Obs],
+) -> Option<Normal> {
+    let g = layout.n_global;
+    let nv = state.poses.len();
+    let mut n = Normal {
+        u: Mat::zeros(g),
+        bg: vec![0.0; g],
+        v: vec![[[0.0; 6]; 6]; nv],
+        w: vec![vec![[0.0; 6]; g]; nv],
+        bp: vec![[0.0; 6]; nv],
+        omega: 0.0,
+    };
+    for o in obs {
+        let l = linearise(state, settings, layout, target_index, o)?;
+        let e = o.pixel - l.pixel;
+        let e = [e.x, e.y];
+        n.omega += e[0] * e[0] + e[1] * e[1];
+        for &(i, ji) in &l.global {
+            n.bg[i] += ji[0] * e[0] + ji[1] * e[1];
+            for &(k, jk) in &l.global {
+                n.u.add(i, k, ji[0] * jk[0] + ji[1] * jk[1]);
+            }
+            let w = &mut n.w[o.view][i];
+            for (p, wp) in w.iter_mut().enumerate() {
+                *wp += ji[0] * l.pose[0][p] + ji[1] * l.pose[1][p];
+            }
+        }
+        let v = &mut n.v[o.view];
+        for a in 0..6 {
+            n.bp[o.view][a] += l.pose[0][a] * e[0] + l.pose[1][a] * e[1];
+            for b in 0..6 {
+                v[a][b] += l.pose[0][a] * l.pose[0][b] + l.pose[1][a] * l.pose[1][b];
+            }
+        }
+    }
+    Some(n)
+}
+
+/// Solve the damped normal equations by the Schur complement; returns (Δglobal, Δposes, S).
+fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
+    let g = n.u.n;
+    let mut s = n.u.clone();
+    for i in 0..g {
+        s.a[i * g + i] += lambda * n.u.at(i, i) + 1e-12;
+    }
+    let mut rhs = n.bg.clone();
+    let mut vinv_all = Vec::with_capacity(n.v.len());
+    for (j, v) in n.v.iter().enumerate() {
+        let mut m = Mat::zeros(6);
+        for a in 0..6 {
+            for b in 0..6 {
+                m.a[a * 6 + b] = v[a][b];
+            }
+            m.a[a * 6 + a] += lambda * v[a][a] + 1e-12;
+        }
+        let vinv = m.cholesky()?.cholesky_inverse();
+        // Y = W V⁻¹ (g × 6)
+        let w = &n.w[j];
+        let y: Vec<[f64; 6]> = w
+            .iter()
+            .map(|wi| {
+                let mut r = [0.0; 6];
+                for (b, rb) in r.iter_mut().enumerate() {
+                    *rb = (0..6).map(|a| wi[a] * vinv.at(a, b)).sum();
+                }
+                r
+            })
+            .collect();
+        for i in 0..g {
+            if y[i].iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            for k in 0..g {
+                let d: f64 = (0..6).map(|a| y[i][a] * w[k][a]).sum();
+                s.a[i * g + k] -= d;
+            }
+            rhs[i] -= (0..6).map(|a| y[i][a] * n.bp[j][a]).sum::<f64>();
+        }
+        vinv_all.push(vinv);
+    }
+    let dg = if g > 0 { s.cholesky()?.cholesky_solve(&rhs) } else { Vec::new() };
+    let dp = (0..n.v.len())
+        .map(|j| {
+            let mut r = [0.0; 6];
+            let mut b = n.bp[j];
+            for (a, ba) in b.iter_mut().enumerate() {
+                *ba -= (0..g).map(|i| n.w[j][i][a] * dg[i]).sum::<f64>();
+            }
+            for (a, ra) in r.iter_mut().enumerate() {
+                *ra = (0..6).map(|c| vinv_all[j].at(a, c) * b[c]).sum();
+            }
+            r
+        })
+        .collect();
+    Some((dg, dp, s))
+}
+
+fn apply(state: &State, settings: &Settings, layout: &Layout, dg: &[f64], dp: &[[f64; 6]]) -> State {
+    let mut s = state.clone();
+    for (c, free) in settings.free_intrinsics.iter().enumerate() {
+        let mut p = s.cameras[c].intrinsics();
+        for (k, &idx) in free.iter().enumerate() {
+            p[idx] += dg[layout.camera_start[c] + k];
+        }
+        s.cameras[c] = s.cameras[c].with_intrinsics(p);
+    }
+    if let (Some(rel), Some(st)) = (s.relative.as_mut(), layout.relative_start) {
+        rel.rotation = exp_so3(DVec3::new(dg[st], dg[st + 1], dg[st + 2])) * rel.rotation;
+        rel.translation += DVec3::new(dg[st + 3], dg[st + 4], dg[st + 5]);
+    }
+    for (k, &(pt, axis)) in settings.free_target.iter().enumerate() {
+        s.target[pt][axis] += dg[layout.target_start + k];
+    }
+    for (j, d) in dp.iter().enumerate() {
+        let (r, t) = s.poses[j];
+        s.poses[j] = (exp_so3(DVec3::new(d[0], d[1], d[2])) * r, t + DVec3::new(d[3], d[4], d[5]));
+    }
+    s
+}
+
+/// Run Levenberg–Marquardt from `state` (updated in place).
+pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit> {
+    assert_eq!(settings.free_intrinsics.len(), state.cameras.len());
+    let layout = Layout::new(state, settings);
+    let mut target_index = vec![[None; 3]; state.target.len()];
+    for (k, &(p, a)) in settings.free_target.iter().enumerate() {
+        target_index[p][a] = Some(k);
+    }
+    let mut lambda = 1e-3;
+    let mut current = cost(state, obs)?;
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < settings.max_iterations {
+        iterations += 1;
+        let n = build(state, settings, &layout, &target_index, obs)?;
+        let mut improved = false;
+        for _ in 0..12 {
+            let Some((dg, dp, _)) = solve(&n, lambda) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let candidate = apply(state, settings, &layout, &dg, &dp);
+            match cost(&candidate, obs) {
+                Some(c) if c < current => {
+                    let relative_drop = (current - c) / current.max(1e-300);
+                    *state = candidate;
+                    current = c;
+                    lambda = (lambda / 3.0).max(1e-12);
+                    improved = true;
+                    if relative_drop < 1e-10 {
+                        converged = true;
+                    }
+                    break;
+                }
+                _ => lambda *= 4.0,
+            }
+        }
+        if !improved {
+            // No step lowers the cost: at a minimum up to round-off.
+            converged = true;
+        }
+        if converged {
+            break;
+        }
+    }
+    let n = build(state, settings, &layout, &target_index, obs)?;
+    let n_params = layout.n_global + 6 * state.poses.len();
+    let redundancy = 2 * obs.len() as i64 - n_params as i64;
+    let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
+    let (_, _, s) = solve(&n, 0.0)?;
+    let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
+    covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
+    let residuals: Vec<Option<DVec2>> =
+        obs.iter().map(|o| linearise(state, settings, &layout, &target_index, o).map(|l| o.pixel - l.pixel)).collect();
+    let rms = (n.omega / obs.len().max(1) as f64).sqrt();
+    Some(Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout })
+}
+
+/// All intrinsics free.
+pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8];

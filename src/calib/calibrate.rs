@@ -1,0 +1,335 @@
+//! `calibrate`: observations → calibration@1, with model selection by σ̂0 (paper section 4),
+//! iterative outlier rejection and the paper's quality figures.
+
+use super::bundle::{adjust, Fit, Obs, Settings, State};
+use super::init::{init_camera, relative_from_poses};
+use super::linalg::log_so3;
+use super::observations::Observations;
+use crate::camera::{Camera, ProjectionModel, INTRINSIC_NAMES};
+use crate::error::{Error, Result};
+use crate::rig::StereoRig;
+use glam::{DVec2, DVec3};
+use serde_json::{json, Value};
+
+/// Which distortion terms are estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DistortionTerms {
+    None,
+    /// k1, k2, k3.
+    #[default]
+    Radial,
+    /// k1, k2, k3, p1, p2.
+    RadTan,
+}
+
+impl DistortionTerms {
+    pub fn free_intrinsics(self) -> Vec<usize> {
+        match self {
+            DistortionTerms::None => vec![0, 1, 2, 3],
+            DistortionTerms::Radial => vec![0, 1, 2, 3, 4, 5, 6],
+            DistortionTerms::RadTan => vec![0, 1, 2, 3, 4, 5, 6, 7, 8],
+        }
+    }
+}
+
+/// Options of [`calibrate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationOptions {
+    /// `None`: every Table 1 model that can image the observed field, the smallest σ̂0 wins.
+    pub model: Option<ProjectionModel>,
+    pub distortion: DistortionTerms,
+    pub max_iterations: usize,
+    /// Observations whose residual exceeds this many σ̂0 are removed, iteratively.
+    pub outlier_sigmas: f64,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        CalibrationOptions {
+            model: None,
+            distortion: DistortionTerms::Radial,
+            max_iterations: 100,
+            outlier_sigmas: 3.4,
+        }
+    }
+}
+
+/// A removed observation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outlier {
+    pub view: String,
+    pub camera: &'static str,
+    pub point: usize,
+    pub residual_px: f64,
+}
+
+/// The result of a calibration.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// With `quality` and (for model selection) `model_selection` filled in.
+    pub rig: StereoRig,
+    pub fit: Fit,
+    pub views_used: Vec<String>,
+    pub views_skipped: Vec<(String, String)>,
+    pub warnings: Vec<String>,
+    pub outliers: Vec<Outlier>,
+    /// (model, σ̂0 or the reason it failed), for every model tried.
+    pub model_table: Vec<(ProjectionModel, std::result::Result<f64, String>)>,
+    /// Per used view, RMS of its residuals (px).
+    pub view_rms: Vec<(String, f64)>,
+    /// The observations used in the final fit and their residuals (for reports).
+    pub residuals: Vec<(Obs, DVec2)>,
+}
+
+/// One model's adjusted state, fit, the observations kept and the outliers removed.
+type ModelFit = (State, Fit, Vec<Obs>, Vec<Outlier>);
+
+fn err(message: impl Into<String>) -> Error {
+    Error::Calibration(message.into())
+}
+
+/// Calibrate a stereo rig from target observations.
+pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Calibration> {
+    let mut warnings = Vec::new();
+    let mut views_skipped = Vec::new();
+    if obs.target.len() < 6 {
+        return Err(err(format!("the target has {} points; at least 6 are needed", obs.target.len())));
+    }
+    if collinear(&obs.target) {
+        return Err(err("the target points are collinear: they cannot fix a pose"));
+    }
+    // Per camera, per view: the observations kept (≥ 6 points).
+    let mut lists: [Vec<Vec<(usize, DVec2)>>; 2] = [Vec::new(), Vec::new()];
+    for v in &obs.views {
+        for (c, side) in [(0, "left"), (1, "right")] {
+            let list: Vec<(usize, DVec2)> = v.camera(c == 1).iter().map(|o| (o.point, o.pixel)).collect();
+            if !list.is_empty() && list.len() < 6 {
+                warnings.push(format!("view `{}`: {side} camera has {} points (< 6), left out", v.name, list.len()));
+                lists[c].push(Vec::new());
+            } else {
+                lists[c].push(list);
+            }
+        }
+    }
+    let usable = |c: usize| lists[c].iter().filter(|l| !l.is_empty()).count();
+    for (c, side) in [(0, "left"), (1, "right")] {
+        if usable(c) < 3 {
+            return Err(err(format!("the {side} camera has {} usable views; at least 3 are needed", usable(c))));
+        }
+    }
+    let (cam_l, poses_l, _) = init_camera(obs.image_size[0], &obs.target, &lists[0])
+        .ok_or_else(|| err("no start found for the left camera"))?;
+    let (cam_r, poses_r, _) = init_camera(obs.image_size[1], &obs.target, &lists[1])
+        .ok_or_else(|| err("no start found for the right camera"))?;
+    let both: Vec<_> = (0..obs.views.len())
+        .filter_map(|j| match (poses_l[j], poses_r[j]) {
+            (Some(a), Some(b)) if !lists[0][j].is_empty() && !lists[1][j].is_empty() => Some((a, b)),
+            _ => None,
+        })
+        .collect();
+    let relative = relative_from_poses(&both).ok_or_else(|| err("no view is seen by both cameras"))?;
+    // Left-camera pose of every view (from the right camera where only it saw the target).
+    let mut used = Vec::new();
+    let mut poses = Vec::new();
+    for (j, v) in obs.views.iter().enumerate() {
+        let has = |c: usize| !lists[c][j].is_empty();
+        let pose = match (has(0).then_some(poses_l[j]).flatten(), has(1).then_some(poses_r[j]).flatten()) {
+            (Some(p), _) => Some(p),
+            (None, Some((rr, tr))) => {
+                let rl = relative.rotation.transpose() * rr;
+                Some((rl, tr - rl.transpose() * relative.translation))
+            }
+            (None, None) => None,
+        };
+        match pose {
+            Some(p) => {
+                used.push(j);
+                poses.push(p);
+            }
+            None if has(0) || has(1) => views_skipped.push((v.name.clone(), "no start pose found".to_string())),
+            None => views_skipped.push((v.name.clone(), "no camera has ≥ 6 points".to_string())),
+        }
+    }
+    if used.len() < 3 {
+        return Err(err(format!("only {} views could be started; at least 3 are needed", used.len())));
+    }
+    let mut all_obs = Vec::new();
+    for (k, &j) in used.iter().enumerate() {
+        for (c, list) in lists.iter().enumerate() {
+            for &(p, px) in &list[j] {
+                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
+            }
+        }
+    }
+    // The observed field: largest angle off the axis under the equidistant start.
+    let max_phi = all_obs
+        .iter()
+        .filter_map(|o| [cam_l, cam_r][o.cam].unproject(o.pixel))
+        .map(|r| r.z.acos())
+        .fold(0.0f64, f64::max);
+    let models: Vec<ProjectionModel> = match options.model {
+        Some(m) => vec![m],
+        None => ProjectionModel::ALL.into_iter().filter(|m| max_phi < 0.95 * m.max_angle()).collect(),
+    };
+    if let Some(m) = options.model {
+        if max_phi >= m.max_angle() {
+            return Err(err(format!(
+                "the {m} model cannot image the observed field (points up to {:.0}° off the axis)",
+                max_phi.to_degrees()
+            )));
+        }
+    }
+    let start = State { cameras: vec![cam_l, cam_r], relative: Some(relative), poses, target: obs.target.clone() };
+    let mut table = Vec::new();
+    let mut best: Option<(f64, ModelFit)> = None;
+    for model in models {
+        match fit_model(&start, &all_obs, model, options, max_phi) {
+            Ok(m) => {
+                table.push((model, Ok(m.1.sigma0)));
+                if best.as_ref().is_none_or(|b| m.1.sigma0 < b.0) {
+                    best = Some((m.1.sigma0, m));
+                }
+            }
+            Err(e) => table.push((model, Err(e))),
+        }
+    }
+    let Some((_, (state, fit, kept, raw_outliers))) = best else {
+        let reasons: Vec<String> =
+            table.iter().map(|(m, r)| format!("{m}: {}", r.as_ref().err().cloned().unwrap_or_default())).collect();
+        return Err(err(format!("no model could be fitted ({})", reasons.join("; "))));
+    };
+    let outliers = raw_outliers
+        .into_iter()
+        .map(|o| Outlier { view: obs.views[used[o.view.parse::<usize>().unwrap()]].name.clone(), ..o })
+        .collect::<Vec<_>>();
+    let views_used: Vec<String> = used.iter().map(|&j| obs.views[j].name.clone()).collect();
+    let residuals: Vec<(Obs, DVec2)> =
+        kept.iter().zip(&fit.residuals).filter_map(|(o, r)| r.map(|r| (*o, r))).collect();
+    let mut view_sq = vec![(0.0, 0usize); used.len()];
+    for (o, r) in &residuals {
+        view_sq[o.view].0 += r.length_squared();
+        view_sq[o.view].1 += 1;
+    }
+    let view_rms =
+        view_sq.iter().zip(&views_used).map(|((s, n), name)| (name.clone(), (s / (*n).max(1) as f64).sqrt())).collect();
+    let mut rig = StereoRig::new(state.cameras[0], state.cameras[1], state.relative.unwrap());
+    rig.quality = Some(quality_json(&state, &fit, options, &views_used, &views_skipped, &outliers));
+    if options.model.is_none() {
+        rig.model_selection = Some(Value::Array(
+            table
+                .iter()
+                .map(|(m, r)| match r {
+                    Ok(s) => json!({ "model": m.name(), "sigma0_px": s }),
+                    Err(e) => json!({ "model": m.name(), "error": e }),
+                })
+                .collect(),
+        ));
+    }
+    Ok(Calibration { rig, fit, views_used, views_skipped, warnings, outliers, model_table: table, view_rms, residuals })
+}
+
+fn collinear(points: &[DVec3]) -> bool {
+    let p0 = points[0];
+    let Some(p1) = points.iter().copied().find(|p| (*p - p0).length() > 0.0) else { return true };
+    let d = (p1 - p0).normalize();
+    let scale = points.iter().map(|p| (*p - p0).length()).fold(0.0, f64::max);
+    points.iter().all(|p| (*p - p0).cross(d).length() <= 1e-9 * scale)
+}
+
+/// Convert the equidistant start to `model` (same radius at the typical field angle), then
+/// adjust, removing outliers until none is left.
+fn fit_model(
+    start: &State,
+    obs: &[Obs],
+    model: ProjectionModel,
+    options: &CalibrationOptions,
+    max_phi: f64,
+) -> std::result::Result<ModelFit, String> {
+    let mut state = start.clone();
+    let phi_ref = (0.6 * max_phi).clamp(0.2, 1.2);
+    for cam in state.cameras.iter_mut() {
+        let k = phi_ref / model.radius(phi_ref);
+        *cam = Camera { model, cx: cam.cx * k, cy: cam.cy * k, ..*cam };
+    }
+    let mut kept = obs.to_vec();
+    let mut outliers = Vec::new();
+    let free = options.distortion.free_intrinsics();
+    let settings = Settings {
+        free_intrinsics: vec![free.clone(), free],
+        free_target: vec![],
+        max_iterations: options.max_iterations,
+    };
+    for _round in 0..10 {
+        let fit = adjust(&mut state, &kept, &settings)
+            .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
+        if !fit.converged {
+            return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
+        }
+        if !fit.sigma0.is_finite() {
+            return Err("no redundancy: too few observations for the parameters".into());
+        }
+        let limit = options.outlier_sigmas * fit.sigma0;
+        let mut next = Vec::with_capacity(kept.len());
+        let mut removed = 0;
+        for (o, r) in kept.iter().zip(&fit.residuals) {
+            match r {
+                Some(r) if r.length() > limit && fit.sigma0 > 0.0 => {
+                    outliers.push(Outlier {
+                        view: o.view.to_string(),
+                        camera: if o.cam == 0 { "left" } else { "right" },
+                        point: o.point,
+                        residual_px: r.length(),
+                    });
+                    removed += 1;
+                }
+                _ => next.push(*o),
+            }
+        }
+        if removed == 0 {
+            return Ok((state, fit, kept, outliers));
+        }
+        kept = next;
+    }
+    Err("outlier rejection did not settle in 10 rounds".into())
+}
+
+fn quality_json(
+    state: &State,
+    fit: &Fit,
+    options: &CalibrationOptions,
+    views_used: &[String],
+    views_skipped: &[(String, String)],
+    outliers: &[Outlier],
+) -> Value {
+    let sd = |i: usize| fit.covariance.at(i, i).max(0.0).sqrt();
+    let free = options.distortion.free_intrinsics();
+    let mut std = serde_json::Map::new();
+    for (c, side) in ["left", "right"].iter().enumerate() {
+        let mut m = serde_json::Map::new();
+        for (k, &p) in free.iter().enumerate() {
+            m.insert(INTRINSIC_NAMES[p].to_string(), json!(sd(fit.layout.camera_start[c] + k)));
+        }
+        std.insert(side.to_string(), Value::Object(m));
+    }
+    if let Some(s) = fit.layout.relative_start {
+        std.insert(
+            "relative".into(),
+            json!({
+                "rotation_vector_deg": [sd(s).to_degrees(), sd(s + 1).to_degrees(), sd(s + 2).to_degrees()],
+                "translation": [sd(s + 3), sd(s + 4), sd(s + 5)],
+            }),
+        );
+    }
+    let rv = state.relative.map(|r| log_so3(r.rotation)).unwrap_or(DVec3::ZERO);
+    json!({
+        "sigma0_px": fit.sigma0,
+        "redundancy": fit.redundancy,
+        "rms_px": fit.rms,
+        "iterations": fit.iterations,
+        "relative_rotation_vector_deg": [rv.x.to_degrees(), rv.y.to_degrees(), rv.z.to_degrees()],
+        "std": std,
+        "views_used": views_used.len(),
+        "views_skipped": views_skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect::<Vec<_>>(),
+        "outliers": outliers.iter().map(|o| json!({ "view": o.view, "camera": o.camera, "point": o.point, "residual_px": o.residual_px })).collect::<Vec<_>>(),
+    })
+}
