@@ -65,6 +65,40 @@ impl From<ModelArg> for RectificationModel {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum CameraModelArg {
+    Auto,
+    Perspective,
+    Stereographic,
+    Equidistant,
+    Orthogonal,
+    Equisolid,
+}
+
+impl CameraModelArg {
+    fn model(self) -> Option<fisheye_stereo::ProjectionModel> {
+        use fisheye_stereo::ProjectionModel as P;
+        match self {
+            CameraModelArg::Auto => None,
+            CameraModelArg::Perspective => Some(P::Perspective),
+            CameraModelArg::Stereographic => Some(P::Stereographic),
+            CameraModelArg::Equidistant => Some(P::Equidistant),
+            CameraModelArg::Orthogonal => Some(P::Orthogonal),
+            CameraModelArg::Equisolid => Some(P::Equisolid),
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DistortionArg {
+    /// No distortion terms
+    None,
+    /// k1, k2, k3
+    Radial,
+    /// k1, k2, k3, p1, p2
+    Radtan,
+}
+
 #[derive(clap::Args)]
 struct VirtualArgs {
     /// Rectification model of the virtual camera (ignored with --virtual)
@@ -164,6 +198,64 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
         #[arg(long)]
         force: bool,
     },
+    /// Calibrate a stereo rig from target observations (observations@1): self-calibrating bundle
+    /// adjustment, no initial guess needed, model selection by σ̂0 with --model auto
+    #[command(after_help = "Examples:\n  fisheye-stereo synth --out obs.json --model equisolid --half-fov 95\n  \
+fisheye-stereo calibrate obs.json --model auto --out cal.json --report report")]
+    Calibrate {
+        /// observations@1 file
+        observations: PathBuf,
+        /// Projection model of Table 1, or auto: every model that can image the observed field, smallest σ̂0 wins
+        #[arg(long, value_enum, default_value = "auto")]
+        model: CameraModelArg,
+        /// Distortion terms to estimate
+        #[arg(long, value_enum, default_value = "radial")]
+        distortion: DistortionArg,
+        /// Output calibration@1 file
+        #[arg(long, default_value = "calibration.json")]
+        out: PathBuf,
+        /// Write a Markdown report with residual plots into this folder
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
+    /// Generate synthetic observations (observations@1) of a rig with known truth
+    Synth {
+        /// Output observations@1 file
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the true rig (calibration@1) here
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "equisolid")]
+        model: CameraModelArg,
+        /// Half field of view across the image width, degrees
+        #[arg(long, default_value_t = 95.0)]
+        half_fov: f64,
+        #[arg(long, default_value_t = 30)]
+        views: usize,
+        /// Noise per image coordinate, pixels
+        #[arg(long, default_value_t = 0.1)]
+        noise: f64,
+        /// Fraction of observations dropped at random
+        #[arg(long, default_value_t = 0.0)]
+        missing: f64,
+        /// Number of observations displaced by 8–30 px
+        #[arg(long, default_value_t = 0)]
+        outliers: usize,
+        /// Baseline in mm
+        #[arg(long, default_value_t = 120.0)]
+        baseline: f64,
+        /// Use the paper's three-plane target instead of an 11×8 chessboard
+        #[arg(long)]
+        three_plane: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        force: bool,
+    },
     /// Print the GPU adapter wgpu finds (lavapipe on a machine without a GPU)
     Info,
     /// Time LUT building and per-frame rectification (1280×960 RGB pair) on the CPU and GPU
@@ -258,6 +350,82 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
+        }
+        Command::Calibrate { observations, model, distortion, out, report, force } => {
+            use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
+            let obs = fisheye_stereo::calib::Observations::load(&observations)?;
+            if !force && out.exists() {
+                return Err(Error::WouldOverwrite { path: out });
+            }
+            let distortion = match distortion {
+                DistortionArg::None => DistortionTerms::None,
+                DistortionArg::Radial => DistortionTerms::Radial,
+                DistortionArg::Radtan => DistortionTerms::RadTan,
+            };
+            let options = CalibrationOptions { model: model.model(), distortion, ..Default::default() };
+            let start = std::time::Instant::now();
+            let cal = calibrate(&obs, &options)?;
+            for w in &cal.warnings {
+                eprintln!("warning: {w}");
+            }
+            for (name, why) in &cal.views_skipped {
+                eprintln!("warning: view `{name}` left out: {why}");
+            }
+            print!("{}", fisheye_stereo::calib::report::summary(&cal));
+            println!("({:.0} ms)", start.elapsed().as_secs_f64() * 1e3);
+            cal.rig.save(&out, force)?;
+            println!("wrote {}", out.display());
+            if let Some(dir) = report {
+                for f in fisheye_stereo::calib::report::write_report(&dir, &cal, &obs, force)? {
+                    println!("wrote {}", f.display());
+                }
+            }
+        }
+        Command::Synth {
+            out,
+            truth,
+            model,
+            half_fov,
+            views,
+            noise,
+            missing,
+            outliers,
+            baseline,
+            three_plane,
+            seed,
+            force,
+        } => {
+            use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+            let model = model.model().ok_or_else(|| Error::InvalidArgument {
+                name: "--model".into(),
+                message: "synth needs a model, not auto".into(),
+            })?;
+            let board =
+                if three_plane { Board::ThreePlane { n: 6, square: 40.0 } } else { SynthConfig::default().board };
+            let cfg = SynthConfig {
+                model,
+                half_fov_deg: half_fov,
+                views,
+                noise_px: noise,
+                missing,
+                outliers,
+                baseline,
+                board,
+                seed,
+                ..Default::default()
+            };
+            let data = generate(&cfg);
+            data.observations.save(&out, force)?;
+            println!(
+                "wrote {} ({} views, {} target points)",
+                out.display(),
+                data.observations.views.len(),
+                data.observations.target.len()
+            );
+            if let Some(t) = truth {
+                data.rig.save(&t, force)?;
+                println!("wrote {}", t.display());
+            }
         }
         Command::Info => {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;

@@ -1,14 +1,15 @@
 //! `calibrate`: observations → calibration@1, with model selection by σ̂0 (paper section 4),
 //! iterative outlier rejection and the paper's quality figures.
 
-use super::bundle::{adjust, Fit, Obs, Settings, State};
+use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
 use super::init::{init_camera, relative_from_poses};
 use super::linalg::log_so3;
 use super::observations::Observations;
-use crate::camera::{Camera, ProjectionModel, INTRINSIC_NAMES};
+use crate::camera::{ProjectionModel, INTRINSIC_NAMES};
 use crate::error::{Error, Result};
 use crate::rig::StereoRig;
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 use serde_json::{json, Value};
 
 /// Which distortion terms are estimated.
@@ -39,7 +40,9 @@ pub struct CalibrationOptions {
     pub model: Option<ProjectionModel>,
     pub distortion: DistortionTerms,
     pub max_iterations: usize,
-    /// Observations whose residual exceeds this many σ̂0 are removed, iteratively.
+    /// Observations whose residual exceeds this many σ̂0 are removed, iteratively; the
+    /// limit is raised to sqrt(2 ln N) σ̂0 for N observations where that is larger, so that
+    /// fewer than one good observation is expected past it.
     pub outlier_sigmas: f64,
 }
 
@@ -117,87 +120,70 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
             return Err(err(format!("the {side} camera has {} usable views; at least 3 are needed", usable(c))));
         }
     }
-    let (cam_l, poses_l, _) = init_camera(obs.image_size[0], &obs.target, &lists[0])
-        .ok_or_else(|| err("no start found for the left camera"))?;
-    let (cam_r, poses_r, _) = init_camera(obs.image_size[1], &obs.target, &lists[1])
-        .ok_or_else(|| err("no start found for the right camera"))?;
-    let both: Vec<_> = (0..obs.views.len())
-        .filter_map(|j| match (poses_l[j], poses_r[j]) {
-            (Some(a), Some(b)) if !lists[0][j].is_empty() && !lists[1][j].is_empty() => Some((a, b)),
-            _ => None,
-        })
-        .collect();
-    let relative = relative_from_poses(&both).ok_or_else(|| err("no view is seen by both cameras"))?;
-    // Left-camera pose of every view (from the right camera where only it saw the target).
-    let mut used = Vec::new();
-    let mut poses = Vec::new();
-    for (j, v) in obs.views.iter().enumerate() {
-        let has = |c: usize| !lists[c][j].is_empty();
-        let pose = match (has(0).then_some(poses_l[j]).flatten(), has(1).then_some(poses_r[j]).flatten()) {
-            (Some(p), _) => Some(p),
-            (None, Some((rr, tr))) => {
-                let rl = relative.rotation.transpose() * rr;
-                Some((rl, tr - rl.transpose() * relative.translation))
-            }
-            (None, None) => None,
-        };
-        match pose {
-            Some(p) => {
-                used.push(j);
-                poses.push(p);
-            }
-            None if has(0) || has(1) => views_skipped.push((v.name.clone(), "no start pose found".to_string())),
-            None => views_skipped.push((v.name.clone(), "no camera has ≥ 6 points".to_string())),
-        }
-    }
-    if used.len() < 3 {
-        return Err(err(format!("only {} views could be started; at least 3 are needed", used.len())));
-    }
-    let mut all_obs = Vec::new();
-    for (k, &j) in used.iter().enumerate() {
-        for (c, list) in lists.iter().enumerate() {
-            for &(p, px) in &list[j] {
-                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
-            }
-        }
-    }
-    // The observed field: largest angle off the axis under the equidistant start.
-    let max_phi = all_obs
-        .iter()
-        .filter_map(|o| [cam_l, cam_r][o.cam].unproject(o.pixel))
-        .map(|r| r.z.acos())
-        .fold(0.0f64, f64::max);
     let models: Vec<ProjectionModel> = match options.model {
         Some(m) => vec![m],
-        None => ProjectionModel::ALL.into_iter().filter(|m| max_phi < 0.95 * m.max_angle()).collect(),
+        // Every model gets its own start and fit; one that cannot image the field fails there.
+        None => ProjectionModel::ALL.to_vec(),
     };
-    if let Some(m) = options.model {
-        if max_phi >= m.max_angle() {
-            return Err(err(format!(
-                "the {m} model cannot image the observed field (points up to {:.0}° off the axis)",
-                max_phi.to_degrees()
-            )));
-        }
+    let starts: Vec<(ProjectionModel, std::result::Result<Start, String>)> =
+        models.par_iter().map(|&m| (m, start_for_model(m, obs, &lists))).collect();
+    if starts.iter().all(|(_, s)| s.is_err()) {
+        return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
-    let start = State { cameras: vec![cam_l, cam_r], relative: Some(relative), poses, target: obs.target.clone() };
     let mut table = Vec::new();
-    let mut best: Option<(f64, ModelFit)> = None;
-    for model in models {
-        match fit_model(&start, &all_obs, model, options, max_phi) {
-            Ok(m) => {
+    let mut fits: Vec<(ProjectionModel, ModelFit)> = Vec::new();
+    let results: Vec<_> = starts
+        .par_iter()
+        .map(|(model, st)| {
+            let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| {
+                fit_model(&st.state, &st.obs, options.distortion, options)
+                    .map(|m| (m, st.used.clone(), st.skipped.clone()))
+            });
+            (*model, r)
+        })
+        .collect();
+    let mut meta = Vec::new();
+    for (model, r) in results {
+        match r {
+            Ok((m, used, skipped)) => {
                 table.push((model, Ok(m.1.sigma0)));
-                if best.as_ref().is_none_or(|b| m.1.sigma0 < b.0) {
-                    best = Some((m.1.sigma0, m));
-                }
+                fits.push((model, m));
+                meta.push((used, skipped));
             }
             Err(e) => table.push((model, Err(e))),
         }
     }
-    let Some((_, (state, fit, kept, raw_outliers))) = best else {
+    if fits.is_empty() {
         let reasons: Vec<String> =
             table.iter().map(|(m, r)| format!("{m}: {}", r.as_ref().err().cloned().unwrap_or_default())).collect();
         return Err(err(format!("no model could be fitted ({})", reasons.join("; "))));
+    }
+    // The smallest σ̂0 wins (paper section 4). Distortion terms can bend one model into
+    // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so models within
+    // 1 % of the best are told apart by σ̂0 without distortion, where they differ plainly.
+    let best_sigma = fits.iter().map(|f| f.1 .1.sigma0).fold(f64::INFINITY, f64::min);
+    let close: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].1 .1.sigma0 <= 1.01 * best_sigma).collect();
+    let mut pure: Vec<(ProjectionModel, f64)> = Vec::new();
+    let chosen = if close.len() == 1 || options.distortion == DistortionTerms::None {
+        close[0]
+    } else {
+        pure = close
+            .par_iter()
+            .map(|&i| {
+                let model = fits[i].0;
+                let st = starts.iter().find(|(m, _)| *m == model).and_then(|(_, s)| s.as_ref().ok()).unwrap();
+                let s0 = fit_model(&st.state, &st.obs, DistortionTerms::None, options)
+                    .map(|m| m.1.sigma0)
+                    .unwrap_or(f64::INFINITY);
+                (model, s0)
+            })
+            .collect();
+        let k = (0..close.len()).min_by(|&a, &b| pure[a].1.total_cmp(&pure[b].1)).unwrap();
+        close[k]
     };
+    let (_, (state, fit, kept, raw_outliers)) = fits.swap_remove(chosen);
+    let (used, skipped) = meta.swap_remove(chosen);
+    views_skipped.extend(skipped);
     let outliers = raw_outliers
         .into_iter()
         .map(|o| Outlier { view: obs.views[used[o.view.parse::<usize>().unwrap()]].name.clone(), ..o })
@@ -218,9 +204,15 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         rig.model_selection = Some(Value::Array(
             table
                 .iter()
-                .map(|(m, r)| match r {
-                    Ok(s) => json!({ "model": m.name(), "sigma0_px": s }),
-                    Err(e) => json!({ "model": m.name(), "error": e }),
+                .map(|(m, r)| {
+                    let mut v = match r {
+                        Ok(s) => json!({ "model": m.name(), "sigma0_px": s }),
+                        Err(e) => json!({ "model": m.name(), "error": e }),
+                    };
+                    if let Some((_, s0)) = pure.iter().find(|(pm, _)| pm == m) {
+                        v["sigma0_px_without_distortion"] = json!(s0);
+                    }
+                    v
                 })
                 .collect(),
         ));
@@ -236,24 +228,85 @@ fn collinear(points: &[DVec3]) -> bool {
     points.iter().all(|p| (*p - p0).cross(d).length() <= 1e-9 * scale)
 }
 
-/// Convert the equidistant start to `model` (same radius at the typical field angle), then
-/// adjust, removing outliers until none is left.
+/// A model's start: the state and the observations of the views that could be started.
+struct Start {
+    state: State,
+    obs: Vec<Obs>,
+    used: Vec<usize>,
+    skipped: Vec<(String, String)>,
+}
+
+/// The start for `model` (paper section 4: a DLT-like start): each camera on its own
+/// ([`init_camera`]), then the relative orientation from the views both cameras saw.
+fn start_for_model(
+    model: ProjectionModel,
+    obs: &Observations,
+    lists: &[Vec<Vec<(usize, DVec2)>>; 2],
+) -> std::result::Result<Start, String> {
+    let (l, r) = rayon::join(
+        || init_camera(model, obs.image_size[0], &obs.target, &lists[0]),
+        || init_camera(model, obs.image_size[1], &obs.target, &lists[1]),
+    );
+    let (cam_l, poses_l, _) = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
+    let (cam_r, poses_r, _) = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
+    let cams = [cam_l, cam_r];
+    let poses: Vec<[Option<Pose>; 2]> = (0..obs.views.len())
+        .map(|j| {
+            let has = |c: usize| !lists[c][j].is_empty();
+            [poses_l[j].filter(|_| has(0)), poses_r[j].filter(|_| has(1))]
+        })
+        .collect();
+    let both: Vec<(Pose, Pose)> = poses.iter().filter_map(|p| Some((p[0]?, p[1]?))).collect();
+    let relative = relative_from_poses(&both).ok_or_else(|| "no view is seen by both cameras".to_string())?;
+    let mut used = Vec::new();
+    let mut state_poses = Vec::new();
+    let mut skipped = Vec::new();
+    for (j, v) in obs.views.iter().enumerate() {
+        let pose = match poses[j] {
+            [Some(p), _] => Some(p),
+            [None, Some((rr, tr))] => {
+                let rl = relative.rotation.transpose() * rr;
+                Some((rl, tr - rl.transpose() * relative.translation))
+            }
+            [None, None] => None,
+        };
+        match pose {
+            Some(p) => {
+                used.push(j);
+                state_poses.push(p);
+            }
+            None if !lists[0][j].is_empty() || !lists[1][j].is_empty() => {
+                skipped.push((v.name.clone(), format!("no start pose found ({model} start)")))
+            }
+            None => skipped.push((v.name.clone(), "no camera has ≥ 6 points".to_string())),
+        }
+    }
+    if used.len() < 3 {
+        return Err(format!("only {} views could be started; at least 3 are needed", used.len()));
+    }
+    let mut all_obs = Vec::new();
+    for (k, &j) in used.iter().enumerate() {
+        for (c, list) in lists.iter().enumerate() {
+            for &(p, px) in &list[j] {
+                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
+            }
+        }
+    }
+    let state =
+        State { cameras: cams.to_vec(), relative: Some(relative), poses: state_poses, target: obs.target.clone() };
+    Ok(Start { state, obs: all_obs, used, skipped })
+}
+
 fn fit_model(
     start: &State,
     obs: &[Obs],
-    model: ProjectionModel,
+    distortion: DistortionTerms,
     options: &CalibrationOptions,
-    max_phi: f64,
 ) -> std::result::Result<ModelFit, String> {
     let mut state = start.clone();
-    let phi_ref = (0.6 * max_phi).clamp(0.2, 1.2);
-    for cam in state.cameras.iter_mut() {
-        let k = phi_ref / model.radius(phi_ref);
-        *cam = Camera { model, cx: cam.cx * k, cy: cam.cy * k, ..*cam };
-    }
     let mut kept = obs.to_vec();
     let mut outliers = Vec::new();
-    let free = options.distortion.free_intrinsics();
+    let free = distortion.free_intrinsics();
     let settings = Settings {
         free_intrinsics: vec![free.clone(), free],
         free_target: vec![],
@@ -268,7 +321,7 @@ fn fit_model(
         if !fit.sigma0.is_finite() {
             return Err("no redundancy: too few observations for the parameters".into());
         }
-        let limit = options.outlier_sigmas * fit.sigma0;
+        let limit = options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
         let mut next = Vec::with_capacity(kept.len());
         let mut removed = 0;
         for (o, r) in kept.iter().zip(&fit.residuals) {
@@ -287,6 +340,15 @@ fn fit_model(
         }
         if removed == 0 {
             return Ok((state, fit, kept, outliers));
+        }
+        if outliers.len() * 20 > obs.len() {
+            return Err(format!(
+                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px)",
+                outliers.len(),
+                obs.len(),
+                limit,
+                fit.sigma0
+            ));
         }
         kept = next;
     }

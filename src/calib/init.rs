@@ -116,17 +116,26 @@ pub fn pose_from_rays(rays: &[DVec3], points: &[DVec3]) -> Option<Pose> {
 /// A camera's start: the camera, each view's pose (`None` where it failed) and a score.
 pub type CameraStart = (Camera, Vec<Option<Pose>>, f64);
 
-/// Per-camera start: principal point at the image centre, an equidistant model, and the
-/// principal distance that makes the poses of all views agree best, found by scanning the
-/// field of view of the image width from 40° to 140° half angle and refining the best
-/// candidates with a single-camera adjustment. Views whose pose fails are `None`.
-pub fn init_camera(image_size: [u32; 2], target: &[DVec3], views: &[Vec<(usize, DVec2)>]) -> Option<CameraStart> {
+/// Per-camera start for `model`: principal point at the image centre, no distortion, and
+/// the principal distance that makes the poses of all views agree best, found by trying
+/// half fields of view of the image width of 30°…135° (those the model can image), each
+/// refined by a single-camera adjustment. Views whose pose fails are `None`.
+pub fn init_camera(
+    model: ProjectionModel,
+    image_size: [u32; 2],
+    target: &[DVec3],
+    views: &[Vec<(usize, DVec2)>],
+) -> Option<CameraStart> {
     let half_width = 0.5 * image_size[0] as f64;
     let centre = DVec2::new(0.5 * (image_size[0] as f64 - 1.0), 0.5 * (image_size[1] as f64 - 1.0));
     let mut best: Option<CameraStart> = None;
-    for half_fov_deg in (40..=140).step_by(10) {
-        let c = half_width / (half_fov_deg as f64).to_radians();
-        let cam = Camera::new(ProjectionModel::Equidistant, image_size, c, c, centre.x, centre.y, Distortion::NONE);
+    for half_fov_deg in [30.0, 50.0, 70.0, 85.0, 105.0, 135.0] {
+        let phi = f64::to_radians(half_fov_deg);
+        if phi >= 0.97 * model.max_angle() {
+            continue;
+        }
+        let c = half_width / model.radius(phi);
+        let cam = Camera::new(model, image_size, c, c, centre.x, centre.y, Distortion::NONE);
         let poses: Vec<Option<Pose>> = views
             .iter()
             .map(|obs| {
@@ -156,7 +165,7 @@ pub fn init_camera(image_size: [u32; 2], target: &[DVec3], views: &[Vec<(usize, 
             .enumerate()
             .flat_map(|(k, &j)| views[j].iter().map(move |&(p, px)| Obs { view: k, cam: 0, point: p, pixel: px }))
             .collect();
-        let settings = Settings { free_intrinsics: vec![vec![0, 1, 2, 3]], free_target: vec![], max_iterations: 30 };
+        let settings = Settings { free_intrinsics: vec![vec![0, 1, 2, 3]], free_target: vec![], max_iterations: 15 };
         let Some(fit) = adjust(&mut state, &obs, &settings) else { continue };
         if !fit.rms.is_finite() {
             continue;

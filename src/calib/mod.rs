@@ -10,3 +10,4 @@ pub mod bundle;
 pub mod calibrate;
 pub mod init;
 pub mod linalg;
+pub mod report;
