@@ -374,5 +374,43 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     Some(Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout })
 }
 
+/// (predicted pixel, ∂pixel/∂global as (u, v) per parameter, ∂pixel/∂pose as two rows).
+pub type ObservationJacobian = (DVec2, Vec<[f64; 2]>, [[f64; 6]; 2]);
+
+/// The prediction of one observation and its Jacobians, dense: w.r.t. the global
+/// parameters (in [`Layout`] order) and the view's pose (δ rotation, translation). For tests
+/// against finite differences and for diagnostics.
+pub fn jacobian(state: &State, settings: &Settings, o: &Obs) -> Option<ObservationJacobian> {
+    let layout = Layout::new(state, settings);
+    let mut target_index = vec![[None; 3]; state.target.len()];
+    for (k, &(p, a)) in settings.free_target.iter().enumerate() {
+        target_index[p][a] = Some(k);
+    }
+    let l = linearise(state, settings, &layout, &target_index, o)?;
+    let mut dense = vec![[0.0; 2]; layout.n_global];
+    for (i, j) in l.global {
+        dense[i][0] += j[0];
+        dense[i][1] += j[1];
+    }
+    Some((l.pixel, dense, l.pose))
+}
+
+/// `state` moved by `global` (in [`Layout`] order) and per-view pose steps.
+pub fn perturbed(state: &State, settings: &Settings, global: &[f64], poses: &[[f64; 6]]) -> State {
+    apply(state, settings, &Layout::new(state, settings), global, poses)
+}
+
+/// The predicted pixel of an observation.
+pub fn predict(state: &State, o: &Obs) -> Option<DVec2> {
+    let (r, t) = state.poses[o.view];
+    let q = r * (state.target[o.point] - t);
+    let ray = match (o.cam, state.relative) {
+        (0, _) => q,
+        (_, Some(rel)) => rel.rotation * (q - rel.translation),
+        _ => return None,
+    };
+    state.cameras[o.cam].project(ray)
+}
+
 /// All intrinsics free.
 pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8];

@@ -210,7 +210,11 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
                         Err(e) => json!({ "model": m.name(), "error": e }),
                     };
                     if let Some((_, s0)) = pure.iter().find(|(pm, _)| pm == m) {
-                        v["sigma0_px_without_distortion"] = json!(s0);
+                        if s0.is_finite() {
+                            v["sigma0_px_without_distortion"] = json!(s0);
+                        } else {
+                            v["error_without_distortion"] = json!("the fit without distortion failed");
+                        }
                     }
                     v
                 })

@@ -176,7 +176,9 @@ pub fn generate(cfg: &SynthConfig) -> SynthData {
         let by = n.cross(bx);
         let spin = rng.range(0.0, std::f64::consts::TAU);
         let (ex, ey) = (bx * spin.cos() + by * spin.sin(), by * spin.cos() - bx * spin.sin());
-        let board = DMat3::from_cols(ex, ey, -n); // board z points away from the camera
+        // a proper rotation (det +1) whose z axis points away from the camera
+        let board = DMat3::from_cols(ey, ex, -n);
+        debug_assert!((board.determinant() - 1.0).abs() < 1e-9);
         let r = board; // X_CL = R (X_T − t) with R = board, t = centroid − Rᵀ centre
         let t = centroid - r.transpose() * centre;
         let mut sides = [Vec::new(), Vec::new()];

@@ -1,0 +1,263 @@
+//! The self-calibrating bundle adjustment on synthetic rigs with known truth: analytic
+//! Jacobians against central differences, recovery of the truth within the reported σ,
+//! model selection, outliers, and the errors of degenerate input.
+
+use fisheye_stereo::calib::bundle::{jacobian, perturbed, predict, Obs, Settings, State, ALL_INTRINSICS};
+use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
+use fisheye_stereo::calib::linalg::log_so3;
+use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+use fisheye_stereo::calib::Observations;
+use fisheye_stereo::camera::INTRINSIC_NAMES;
+use fisheye_stereo::{Distortion, ProjectionModel};
+use glam::DVec2;
+
+fn truth_state(cfg: &SynthConfig) -> (State, Vec<Obs>) {
+    let d = generate(cfg);
+    let state = State {
+        cameras: vec![d.rig.left, d.rig.right],
+        relative: Some(d.rig.relative),
+        poses: d.poses.clone(),
+        target: d.observations.target.clone(),
+    };
+    let mut obs = Vec::new();
+    for (j, v) in d.observations.views.iter().enumerate() {
+        for (c, list) in [&v.left, &v.right].into_iter().enumerate() {
+            obs.extend(list.iter().map(|o| Obs { view: j, cam: c, point: o.point, pixel: o.pixel }));
+        }
+    }
+    (state, obs)
+}
+
+#[test]
+fn jacobians_match_central_differences() {
+    for model in [ProjectionModel::Equisolid, ProjectionModel::Stereographic, ProjectionModel::Perspective] {
+        let cfg = SynthConfig {
+            model,
+            half_fov_deg: if model == ProjectionModel::Perspective { 50.0 } else { 100.0 },
+            views: 4,
+            ..Default::default()
+        };
+        let (state, obs) = truth_state(&cfg);
+        // everything free, target too (one coordinate fixed is not needed for a Jacobian)
+        let free_target: Vec<(usize, usize)> =
+            (0..state.target.len()).flat_map(|p| (0..3).map(move |a| (p, a))).collect();
+        let settings = Settings { free_intrinsics: vec![ALL_INTRINSICS.to_vec(); 2], free_target, max_iterations: 1 };
+        for o in obs.iter().step_by(37) {
+            let (px, jg, jp) = jacobian(&state, &settings, o).unwrap();
+            assert!((px - predict(&state, o).unwrap()).length() < 1e-9);
+            let n = jg.len();
+            let zero_poses = vec![[0.0; 6]; state.poses.len()];
+            for i in 0..n {
+                let h = 1e-6;
+                let mut dg = vec![0.0; n];
+                dg[i] = h;
+                let plus = predict(&perturbed(&state, &settings, &dg, &zero_poses), o).unwrap();
+                dg[i] = -h;
+                let minus = predict(&perturbed(&state, &settings, &dg, &zero_poses), o).unwrap();
+                let num = (plus - minus) / (2.0 * h);
+                for r in 0..2 {
+                    assert!(
+                        (jg[i][r] - num[r]).abs() <= 1e-4 * (1.0 + num[r].abs()),
+                        "{model} global {i} row {r}: {} vs {}",
+                        jg[i][r],
+                        num[r]
+                    );
+                }
+            }
+            for k in 0..6 {
+                let h = 1e-7;
+                let mut dp = vec![[0.0; 6]; state.poses.len()];
+                dp[o.view][k] = h;
+                let plus = predict(&perturbed(&state, &settings, &vec![0.0; n], &dp), o).unwrap();
+                dp[o.view][k] = -h;
+                let minus = predict(&perturbed(&state, &settings, &vec![0.0; n], &dp), o).unwrap();
+                let num: DVec2 = (plus - minus) / (2.0 * h);
+                for r in 0..2 {
+                    assert!(
+                        (jp[r][k] - num[r]).abs() <= 1e-4 * (1.0 + num[r].abs()),
+                        "{model} pose {k} row {r}: {} vs {}",
+                        jp[r][k],
+                        num[r]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Rigs of the issue: 0.1 px noise, 30 views, half fields of view 70°, 95°, 100°.
+fn rigs() -> Vec<SynthConfig> {
+    let radial = Distortion { k1: 0.012, k2: -0.004, k3: 0.0005, p1: 0.0, p2: 0.0 };
+    vec![
+        SynthConfig {
+            model: ProjectionModel::Stereographic,
+            half_fov_deg: 70.0,
+            distortion: radial,
+            baseline: 100.0,
+            seed: 11,
+            ..Default::default()
+        },
+        SynthConfig {
+            model: ProjectionModel::Equisolid,
+            half_fov_deg: 95.0,
+            distortion: radial,
+            baseline: 130.0,
+            seed: 12,
+            ..Default::default()
+        },
+        SynthConfig {
+            model: ProjectionModel::Equidistant,
+            half_fov_deg: 100.0,
+            distortion: radial,
+            baseline: 160.0,
+            seed: 13,
+            ..Default::default()
+        },
+    ]
+}
+
+#[test]
+fn recovers_the_truth_within_reported_sigma_and_selects_the_model() {
+    let mut within = 0;
+    let mut total = 0;
+    for cfg in rigs() {
+        let data = generate(&cfg);
+        let cal = calibrate(&data.observations, &CalibrationOptions::default()).unwrap();
+        assert_eq!(cal.rig.left.model, cfg.model, "model selection: {:?}", cal.model_table);
+        assert!((cal.fit.sigma0 - 0.1).abs() < 0.01, "σ̂0 = {}", cal.fit.sigma0);
+        let rot_err = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose()).length().to_degrees();
+        let t_err = (cal.rig.relative.translation - data.rig.relative.translation).length();
+        eprintln!(
+            "{} {}°: σ̂0 {:.4}, rotation error {rot_err:.4}°, translation error {t_err:.4} mm",
+            cfg.model, cfg.half_fov_deg, cal.fit.sigma0
+        );
+        assert!(rot_err < 0.02, "rotation error {rot_err}°");
+        assert!(t_err < 0.1, "translation error {t_err} mm");
+        let q = cal.rig.quality.as_ref().unwrap();
+        for (side, est, truth) in [("left", cal.rig.left, data.rig.left), ("right", cal.rig.right, data.rig.right)] {
+            for (i, name) in INTRINSIC_NAMES.iter().enumerate().take(7) {
+                let sd = q["std"][side][name].as_f64().unwrap();
+                let e = (est.intrinsics()[i] - truth.intrinsics()[i]).abs();
+                within += (e <= 3.0 * sd) as usize;
+                total += 1;
+            }
+        }
+        let rv = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose());
+        for k in 0..3 {
+            let sd_r = q["std"]["relative"]["rotation_vector_deg"][k].as_f64().unwrap().to_radians();
+            let sd_t = q["std"]["relative"]["translation"][k].as_f64().unwrap();
+            within += (rv[k].abs() <= 3.0 * sd_r) as usize;
+            within += ((cal.rig.relative.translation - data.rig.relative.translation)[k].abs() <= 3.0 * sd_t) as usize;
+            total += 2;
+        }
+    }
+    // about 99 % expected within 3σ; allow for the small sample
+    assert!(within * 100 >= total * 93, "{within} of {total} parameters within 3σ");
+}
+
+#[test]
+fn outliers_are_removed_and_named() {
+    let cfg = SynthConfig {
+        outliers: 8,
+        missing: 0.1,
+        seed: 21,
+        distortion: Distortion { p1: 0.0, p2: 0.0, ..SynthConfig::default().distortion },
+        ..Default::default()
+    };
+    let data = generate(&cfg);
+    let options = CalibrationOptions { model: Some(cfg.model), ..Default::default() };
+    let cal = calibrate(&data.observations, &options).unwrap();
+    for (v, right, p) in &data.outliers {
+        let name = &data.observations.views[*v].name;
+        let cam = if *right { "right" } else { "left" };
+        assert!(
+            cal.outliers.iter().any(|o| &o.view == name && o.camera == cam && o.point == *p),
+            "outlier {name}/{cam}/{p} not removed"
+        );
+    }
+    assert!(
+        cal.outliers.len() <= data.outliers.len() + 2,
+        "{} removed for {} injected",
+        cal.outliers.len(),
+        data.outliers.len()
+    );
+    assert!((cal.fit.sigma0 - 0.1).abs() < 0.01);
+    let q = cal.rig.quality.unwrap();
+    assert_eq!(q["outliers"].as_array().unwrap().len(), cal.outliers.len());
+}
+
+#[test]
+fn three_plane_target_and_radtan() {
+    let cfg = SynthConfig { board: Board::ThreePlane { n: 6, square: 40.0 }, seed: 31, ..Default::default() };
+    let data = generate(&cfg);
+    let options =
+        CalibrationOptions { model: Some(cfg.model), distortion: DistortionTerms::RadTan, ..Default::default() };
+    let cal = calibrate(&data.observations, &options).unwrap();
+    assert!((cal.fit.sigma0 - 0.1).abs() < 0.01, "σ̂0 = {}", cal.fit.sigma0);
+    assert!((cal.rig.left.distortion.p1 - data.rig.left.distortion.p1).abs() < 1e-4);
+}
+
+fn small() -> Observations {
+    generate(&SynthConfig { views: 6, seed: 41, ..Default::default() }).observations
+}
+
+#[test]
+fn degenerate_input_gives_clear_errors() {
+    let opts = CalibrationOptions { model: Some(ProjectionModel::Equisolid), ..Default::default() };
+    let mut two = small();
+    two.views.truncate(2);
+    let e = calibrate(&two, &opts).unwrap_err().to_string();
+    assert!(e.contains("left camera has 2 usable views") && e.contains("at least 3"), "{e}");
+
+    let mut line = small();
+    for p in line.target.iter_mut() {
+        p.y = 0.0;
+        p.z = 0.0;
+    }
+    let e = calibrate(&line, &opts).unwrap_err().to_string();
+    assert!(e.contains("collinear"), "{e}");
+
+    let mut few = small();
+    few.views[0].left.truncate(4);
+    let cal = calibrate(&few, &opts).unwrap();
+    assert!(
+        cal.warnings.iter().any(|w| w.contains(&few.views[0].name) && w.contains("4 points")),
+        "{:?}",
+        cal.warnings
+    );
+
+    let mut apart = small();
+    for (j, v) in apart.views.iter_mut().enumerate() {
+        if j % 2 == 0 {
+            v.right.clear()
+        } else {
+            v.left.clear()
+        }
+    }
+    let e = calibrate(&apart, &opts).unwrap_err().to_string();
+    assert!(e.contains("no view is seen by both cameras") || e.contains("usable views"), "{e}");
+
+    let text = small().to_json().to_string().replacen("[0,", "[0.5,", 1);
+    let e = Observations::from_json_str(&text, "obs.json").unwrap_err().to_string();
+    assert!(e.starts_with("obs.json: key `views[0].left[0]`"), "{e}");
+    let mut v = small().to_json();
+    v["views"][1]["right"][0][1] = serde_json::json!(f64::NAN);
+    let e = Observations::from_json_str(&v.to_string(), "obs.json").unwrap_err().to_string();
+    assert!(e.contains("views[1].right[0]"), "{e}");
+    let mut v = small().to_json();
+    v["views"][0]["left"][0][0] = serde_json::json!(999);
+    let e = Observations::from_json_str(&v.to_string(), "obs.json").unwrap_err().to_string();
+    assert!(e.contains("point_index 999"), "{e}");
+}
+
+#[test]
+fn calibration_file_has_no_nan_and_round_trips() {
+    let data = generate(&SynthConfig { seed: 51, ..Default::default() });
+    let cal = calibrate(&data.observations, &CalibrationOptions::default()).unwrap();
+    let text = cal.rig.to_json().to_string();
+    assert!(!text.contains("NaN") && !text.contains("null"), "{text}");
+    let back = fisheye_stereo::StereoRig::from_json_str(&text, "cal.json").unwrap();
+    assert_eq!(back.left, cal.rig.left);
+    let sel = back.model_selection.unwrap();
+    assert!(sel.as_array().unwrap().len() >= 3);
+}
