@@ -211,6 +211,9 @@ fisheye-stereo calibrate obs.json --model auto --out cal.json --report report")]
         /// Distortion terms to estimate
         #[arg(long, value_enum, default_value = "radial")]
         distortion: DistortionArg,
+        /// Estimate the target points too (they are only approximately known); written to quality.target
+        #[arg(long)]
+        refine_target: bool,
         /// Output calibration@1 file
         #[arg(long, default_value = "calibration.json")]
         out: PathBuf,
@@ -351,7 +354,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
         }
-        Command::Calibrate { observations, model, distortion, out, report, force } => {
+        Command::Calibrate { observations, model, distortion, refine_target, out, report, force } => {
             use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
             let obs = fisheye_stereo::calib::Observations::load(&observations)?;
             if !force && out.exists() {
@@ -362,7 +365,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 DistortionArg::Radial => DistortionTerms::Radial,
                 DistortionArg::Radtan => DistortionTerms::RadTan,
             };
-            let options = CalibrationOptions { model: model.model(), distortion, ..Default::default() };
+            let options = CalibrationOptions { model: model.model(), distortion, refine_target, ..Default::default() };
             let start = std::time::Instant::now();
             let cal = calibrate(&obs, &options)?;
             for w in &cal.warnings {

@@ -261,3 +261,42 @@ fn calibration_file_has_no_nan_and_round_trips() {
     let sel = back.model_selection.unwrap();
     assert!(sel.as_array().unwrap().len() >= 3);
 }
+
+#[test]
+fn refine_target_recovers_an_approximately_known_board() {
+    let data = generate(&SynthConfig {
+        seed: 61,
+        distortion: Distortion { p1: 0.0, p2: 0.0, ..SynthConfig::default().distortion },
+        ..Default::default()
+    });
+    let mut obs = data.observations.clone();
+    let mut rng = fisheye_stereo::calib::synth::Rng::new(5);
+    for p in obs.target.iter_mut() {
+        *p += glam::DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.3;
+    }
+    let fixed = CalibrationOptions { model: Some(ProjectionModel::Equisolid), ..Default::default() };
+    let refined = CalibrationOptions { refine_target: true, ..fixed.clone() };
+    let a = calibrate(&obs, &fixed).unwrap();
+    let b = calibrate(&obs, &refined).unwrap();
+    eprintln!("σ̂0 with the board as given {:.4}, refined {:.4}", a.fit.sigma0, b.fit.sigma0);
+    assert!(a.fit.sigma0 > 0.15, "a 0.3 mm board error should show: {}", a.fit.sigma0);
+    assert!((b.fit.sigma0 - 0.1).abs() < 0.01, "refined σ̂0 {}", b.fit.sigma0);
+    // distances between board points (frame-free) are closer to the truth after refinement
+    let pts: Vec<glam::DVec3> = b.rig.quality.as_ref().unwrap()["target"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| glam::DVec3::new(p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
+        .collect();
+    let err = |set: &[glam::DVec3]| {
+        let t = &data.observations.target;
+        let mut s = 0.0;
+        for i in (0..t.len()).step_by(7) {
+            for j in (1..t.len()).step_by(11) {
+                s += ((set[i] - set[j]).length() - (t[i] - t[j]).length()).powi(2);
+            }
+        }
+        s.sqrt()
+    };
+    assert!(err(&pts) < 0.5 * err(&obs.target), "refined {:.3} vs given {:.3}", err(&pts), err(&obs.target));
+}

@@ -40,6 +40,10 @@ pub struct CalibrationOptions {
     pub model: Option<ProjectionModel>,
     pub distortion: DistortionTerms,
     pub max_iterations: usize,
+    /// Estimate the target points too (they are then only approximately known); the datum
+    /// is the first point, the point farthest from it, and one coordinate of a third point
+    /// (seven fixed coordinates: position, orientation and scale of the target frame).
+    pub refine_target: bool,
     /// Observations whose residual exceeds this many σ̂0 are removed, iteratively; the
     /// limit is raised to sqrt(2 ln N) σ̂0 for N observations where that is larger, so that
     /// fewer than one good observation is expected past it.
@@ -51,6 +55,7 @@ impl Default for CalibrationOptions {
         CalibrationOptions {
             model: None,
             distortion: DistortionTerms::Radial,
+            refine_target: false,
             max_iterations: 100,
             outlier_sigmas: 3.4,
         }
@@ -224,6 +229,24 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     Ok(Calibration { rig, fit, views_used, views_skipped, warnings, outliers, model_table: table, view_rms, residuals })
 }
 
+/// The target coordinates estimated with `refine_target`: all but the datum (the first
+/// point, the point farthest from it, and the coordinate of a third point — the one farthest
+/// from their line — along the axis closest to the normal of the three).
+pub fn free_target_coordinates(points: &[DVec3]) -> Vec<(usize, usize)> {
+    let a = 0;
+    let far =
+        |f: &dyn Fn(DVec3) -> f64| (0..points.len()).max_by(|&i, &j| f(points[i]).total_cmp(&f(points[j]))).unwrap();
+    let b = far(&|p| (p - points[a]).length());
+    let dir = (points[b] - points[a]).normalize_or_zero();
+    let c = far(&|p| (p - points[a]).cross(dir).length());
+    let normal = (points[b] - points[a]).cross(points[c] - points[a]);
+    let axis = (0..3).max_by(|&i, &j| normal[i].abs().total_cmp(&normal[j].abs())).unwrap();
+    (0..points.len())
+        .flat_map(|p| (0..3).map(move |k| (p, k)))
+        .filter(|&(p, k)| p != a && p != b && !(p == c && k == axis))
+        .collect()
+}
+
 fn collinear(points: &[DVec3]) -> bool {
     let p0 = points[0];
     let Some(p1) = points.iter().copied().find(|p| (*p - p0).length() > 0.0) else { return true };
@@ -313,7 +336,7 @@ fn fit_model(
     let free = distortion.free_intrinsics();
     let settings = Settings {
         free_intrinsics: vec![free.clone(), free],
-        free_target: vec![],
+        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
         max_iterations: options.max_iterations,
     };
     for _round in 0..10 {
@@ -387,7 +410,7 @@ fn quality_json(
         );
     }
     let rv = state.relative.map(|r| log_so3(r.rotation)).unwrap_or(DVec3::ZERO);
-    json!({
+    let mut q = json!({
         "sigma0_px": fit.sigma0,
         "redundancy": fit.redundancy,
         "rms_px": fit.rms,
@@ -397,5 +420,9 @@ fn quality_json(
         "views_used": views_used.len(),
         "views_skipped": views_skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect::<Vec<_>>(),
         "outliers": outliers.iter().map(|o| json!({ "view": o.view, "camera": o.camera, "point": o.point, "residual_px": o.residual_px })).collect::<Vec<_>>(),
-    })
+    });
+    if options.refine_target {
+        q["target"] = Value::Array(state.target.iter().map(|p| json!([p.x, p.y, p.z])).collect());
+    }
+    q
 }
