@@ -151,3 +151,28 @@ pub fn table(rows: &[BenchRow]) -> String {
     }
     s
 }
+
+/// Calibration speed: 11×8-point board, 2 cameras, 0.1 px noise, equisolid 190° lenses.
+pub fn run_calibration(runs: usize, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>> {
+    use crate::calib::calibrate::{calibrate, CalibrationOptions};
+    use crate::calib::synth::{generate, SynthConfig};
+    let mut rows = Vec::new();
+    for (views, auto) in [(30, false), (30, true), (100, false), (200, false)] {
+        progress(&format!("{views} views{}", if auto { ", --model auto" } else { "" }));
+        let data = generate(&SynthConfig { views, seed: 7, ..Default::default() });
+        let n_obs: usize = data.observations.views.iter().map(|v| v.left.len() + v.right.len()).sum();
+        let model = if auto { None } else { Some(crate::ProjectionModel::Equisolid) };
+        let options = CalibrationOptions { model, ..Default::default() };
+        let t = median_ms(runs, || calibrate(&data.observations, &options).map(|_| ()))?;
+        rows.push(BenchRow {
+            what: format!(
+                "calibrate {} views × 88 points × 2 cameras ({n_obs} observations), {}",
+                data.observations.views.len(),
+                if auto { "--model auto" } else { "one model" }
+            ),
+            median_ms: t,
+            mpx_per_s: None,
+        });
+    }
+    Ok(rows)
+}

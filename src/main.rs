@@ -273,6 +273,9 @@ fisheye-stereo calibrate obs.json --model auto --out cal.json --report report")]
         /// Also write the input pair and its maps here (for benches/opencv_baseline.py)
         #[arg(long)]
         inputs_out: Option<PathBuf>,
+        /// Time the calibration instead (30, 100 and 200 views; one model and --model auto)
+        #[arg(long)]
+        calibration: bool,
     },
 }
 
@@ -434,7 +437,15 @@ fn run(cli: Cli) -> Result<(), Error> {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
             println!("GPU adapter: {}", ctx.describe());
         }
-        Command::Bench { runs, cpu_only, inputs_out } => {
+        Command::Bench { runs, calibration: true, .. } => {
+            let rows = fisheye_stereo::bench::run_calibration(runs.clamp(1, 5), |s| eprintln!("… {s}"))?;
+            println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            print!(
+                "{}",
+                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "calibration")
+            );
+        }
+        Command::Bench { runs, cpu_only, inputs_out, calibration: false } => {
             let (rows, adapter) =
                 fisheye_stereo::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| eprintln!("… {s}"))?;
             println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
