@@ -300,3 +300,25 @@ fn refine_target_recovers_an_approximately_known_board() {
     };
     assert!(err(&pts) < 0.5 * err(&obs.target), "refined {:.3} vs given {:.3}", err(&pts), err(&obs.target));
 }
+
+#[test]
+fn report_has_tables_and_plots() {
+    let data = generate(&SynthConfig { views: 8, seed: 71, ..Default::default() });
+    let cal = calibrate(&data.observations, &CalibrationOptions::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("fisheye-stereo-report-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let files = fisheye_stereo::calib::report::write_report(&dir, &cal, &data.observations, false).unwrap();
+    let md = std::fs::read_to_string(&files[0]).unwrap();
+    for needle in
+        ["| model | σ̂0 (px) |", "(selected)", "| cx |", "±", "| view | RMS (px) |", "residuals.png", "histogram.png"]
+    {
+        assert!(md.contains(needle), "report lacks {needle}");
+    }
+    for png in &files[1..] {
+        let img = fisheye_stereo::Image8::load(png).unwrap();
+        assert!(img.width >= 320 && img.data.iter().any(|&v| v < 200), "{} is blank", png.display());
+    }
+    // a second write without overwrite refuses
+    assert!(fisheye_stereo::calib::report::write_report(&dir, &cal, &data.observations, false).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}

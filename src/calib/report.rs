@@ -1,5 +1,6 @@
 //! The human-readable side of a calibration: a console summary and a Markdown report with
-//! residual plots (PNG: the residual vectors over the image and a histogram of their length).
+//! residual plots (PNG, drawn with plotters: the residual vectors over the image and a
+//! histogram of their length).
 
 use super::calibrate::Calibration;
 use super::linalg::log_so3;
@@ -92,81 +93,96 @@ pub fn write_report(dir: &Path, cal: &Calibration, obs: &Observations, overwrite
     let scale = residual_scale(cal);
     let _ = write!(
         md,
-        "\n## Residuals\n\n![residual vectors](residuals.png)\n\nResidual vectors at the observed points, magnified {scale:.0}×: left camera \
-         (left half, blue) and right camera (right half, red).\n\n![histogram](histogram.png)\n\nHistogram of residual lengths, \
+        "\n## Residuals\n\n![residual vectors](residuals.png)\n\nResidual vectors at the observed points, magnified {scale:.0}×, over each \
+         image frame: left camera (left half, blue) and right camera (right half, red).\n\n![histogram](histogram.png)\n\nHistogram of residual lengths, \
          0 to {:.2} px in 40 bins (blue: left, red: right).\n",
         hist_max(cal)
     );
     crate::io::write_file(&files[0], md.as_bytes(), true)?;
-    vector_plot(cal, obs, scale).save_png(&files[1], true)?;
-    histogram(cal).save_png(&files[2], true)?;
+    vector_plot(cal, obs, scale)?.save_png(&files[1], true)?;
+    histogram(cal)?.save_png(&files[2], true)?;
     Ok(files.to_vec())
 }
 
 fn residual_scale(cal: &Calibration) -> f64 {
     // a typical residual becomes about 15 plot pixels
-    (15.0 / cal.fit.rms.max(1e-6)).clamp(1.0, 1e4)
+    (30.0 / cal.fit.rms.max(1e-6)).clamp(1.0, 1e4)
 }
 
 fn hist_max(cal: &Calibration) -> f64 {
     4.0 * cal.fit.rms.max(1e-6)
 }
 
-fn line(img: &mut Image8, a: (f64, f64), b: (f64, f64), colour: [u8; 3]) {
-    let n = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as usize).max(1);
-    for i in 0..=n {
-        let t = i as f64 / n as f64;
-        let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
-        if x >= 0.0 && y >= 0.0 && (x as u32) < img.width && (y as u32) < img.height {
-            img.pixel_mut(x as u32, y as u32).copy_from_slice(&colour);
-        }
-    }
+fn plot_error(e: impl std::fmt::Display) -> Error {
+    Error::Image { path: "<residual plot>".into(), message: e.to_string() }
 }
 
-fn vector_plot(cal: &Calibration, obs: &Observations, scale: f64) -> Image8 {
-    let plot_w = 640.0;
-    let sizes = obs.image_size;
-    let k = plot_w / sizes[0][0].max(sizes[1][0]) as f64;
-    let plot_h = (sizes[0][1].max(sizes[1][1]) as f64 * k).ceil();
-    let mut img = Image8::new(2 * plot_w as u32 + 10, plot_h as u32, 3);
-    img.data.fill(255);
-    for (c, &[w, h]) in sizes.iter().enumerate() {
-        let x0 = c as f64 * (plot_w + 10.0);
-        let frame = [(0.0, 0.0), (w as f64, 0.0), (w as f64, h as f64), (0.0, h as f64), (0.0, 0.0)];
-        for win in frame.windows(2) {
-            line(&mut img, (x0 + win[0].0 * k, win[0].1 * k), (x0 + win[1].0 * k, win[1].1 * k), [160, 160, 160]);
+/// Residual vectors at the observed points (plotters, no text: the report says what is
+/// shown), both cameras side by side.
+fn vector_plot(cal: &Calibration, obs: &Observations, scale: f64) -> Result<Image8> {
+    use plotters::prelude::*;
+    let (pw, ph) = (640u32, (640.0 * obs.image_size[0][1] as f64 / obs.image_size[0][0] as f64).ceil() as u32);
+    let mut buf = vec![255u8; (2 * pw * ph * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (2 * pw, ph)).into_drawing_area();
+        let halves = root.split_evenly((1, 2));
+        for (c, area) in halves.iter().enumerate() {
+            let [w, h] = obs.image_size[c];
+            let mut chart = ChartBuilder::on(area)
+                .margin(6)
+                .build_cartesian_2d(0f64..w as f64, h as f64..0f64)
+                .map_err(plot_error)?;
+            // the image frame
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, 0.0), (w as f64, h as f64)],
+                    RGBColor(150, 150, 150),
+                )))
+                .map_err(plot_error)?;
+            let colour = if c == 0 { RGBColor(30, 80, 220) } else { RGBColor(220, 40, 40) };
+            chart
+                .draw_series(cal.residuals.iter().filter(|(o, _)| o.cam == c).map(|(o, r)| {
+                    PathElement::new(
+                        vec![(o.pixel.x, o.pixel.y), (o.pixel.x + r.x * scale, o.pixel.y + r.y * scale)],
+                        colour,
+                    )
+                }))
+                .map_err(plot_error)?;
         }
+        root.present().map_err(plot_error)?;
     }
-    for (o, r) in &cal.residuals {
-        let x0 = o.cam as f64 * (plot_w + 10.0);
-        let colour = if o.cam == 0 { [30, 80, 220] } else { [220, 40, 40] };
-        let a = (x0 + o.pixel.x * k, o.pixel.y * k);
-        let b = (a.0 + r.x * scale * k.max(0.5), a.1 + r.y * scale * k.max(0.5));
-        line(&mut img, a, b, colour);
-    }
-    img
+    Ok(Image8 { width: 2 * pw, height: ph, channels: 3, data: buf })
 }
 
-fn histogram(cal: &Calibration) -> Image8 {
-    let (bins, w, h) = (40usize, 640u32, 320u32);
+/// Histogram of residual lengths, 40 bins from 0 to 4 RMS, left (blue) and right (red).
+fn histogram(cal: &Calibration) -> Result<Image8> {
+    use plotters::prelude::*;
+    let (w, h, bins) = (640u32, 320u32, 40u32);
     let max = hist_max(cal);
-    let mut counts = [vec![0usize; bins], vec![0usize; bins]];
-    for (o, r) in &cal.residuals {
-        let b = ((r.length() / max) * bins as f64) as usize;
-        counts[o.cam][b.min(bins - 1)] += 1;
-    }
-    let top = counts.iter().flatten().copied().max().unwrap_or(1).max(1) as f64;
-    let mut img = Image8::new(w, h, 3);
-    img.data.fill(255);
-    let bw = w as f64 / bins as f64;
-    for (c, colour) in [(0usize, [30u8, 80, 220]), (1, [220, 40, 40])] {
-        for (b, &n) in counts[c].iter().enumerate() {
-            let height = (n as f64 / top) * (h as f64 - 10.0);
-            let x_start = b as f64 * bw + c as f64 * bw * 0.5;
-            for x in x_start as u32..(x_start + bw * 0.45) as u32 {
-                line(&mut img, (x as f64, h as f64 - 1.0), (x as f64, h as f64 - 1.0 - height), colour);
-            }
+    let bin_of = |r: &glam::DVec2| ((r.length() / max * bins as f64) as u32).min(bins - 1);
+    let top = (0..2)
+        .flat_map(|c| {
+            let mut counts = vec![0u32; bins as usize];
+            cal.residuals.iter().filter(|(o, _)| o.cam == c).for_each(|(_, r)| counts[bin_of(r) as usize] += 1);
+            counts
+        })
+        .max()
+        .unwrap_or(1);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let mut chart = ChartBuilder::on(&root)
+            .margin(6)
+            .build_cartesian_2d((0u32..2 * bins).into_segmented(), 0u32..top + top / 10 + 1)
+            .map_err(plot_error)?;
+        for (c, colour) in [(0usize, RGBColor(30, 80, 220)), (1, RGBColor(220, 40, 40))] {
+            chart
+                .draw_series(Histogram::vertical(&chart).style(colour.filled()).margin(1).data(
+                    cal.residuals.iter().filter(|(o, _)| o.cam == c).map(|(_, r)| (2 * bin_of(r) + c as u32, 1u32)),
+                ))
+                .map_err(plot_error)?;
         }
+        root.present().map_err(plot_error)?;
     }
-    img
+    Ok(Image8 { width: w, height: h, channels: 3, data: buf })
 }
