@@ -146,3 +146,37 @@ fn help_teaches() {
         assert!(stdout.contains(word), "rectify --help lacks {word}");
     }
 }
+
+#[test]
+fn synth_then_calibrate() {
+    let dir = scratch("calibrate");
+    let obs = dir.join("obs.json");
+    let (ok, _, stderr) = run(bin()
+        .args(["synth", "--model", "equidistant", "--half-fov", "100", "--views", "12", "--out"])
+        .arg(&obs)
+        .arg("--truth")
+        .arg(dir.join("truth.json")));
+    assert!(ok, "{stderr}");
+    let out = dir.join("cal.json");
+    let (ok, stdout, stderr) = run(bin()
+        .arg("calibrate")
+        .arg(&obs)
+        .args(["--model", "auto", "--out"])
+        .arg(&out)
+        .arg("--report")
+        .arg(dir.join("report")));
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("equidistant (selected)") && stdout.contains("σ̂0"), "{stdout}");
+    let cal = StereoRig::load(&out).unwrap();
+    let truth = StereoRig::load(&dir.join("truth.json")).unwrap();
+    assert!((cal.baseline() - truth.baseline()).abs() < 0.2);
+    assert!(dir.join("report/report.md").exists() && dir.join("report/residuals.png").exists());
+    // no silent overwrite
+    let (ok, _, stderr) = run(bin().arg("calibrate").arg(&obs).arg("--out").arg(&out));
+    assert!(!ok && stderr.contains("exists already"), "{stderr}");
+    // a broken observations file names itself and the key
+    std::fs::write(dir.join("bad.json"), r#"{"format": "fisheye-stereo/observations@1", "cameras": {}}"#).unwrap();
+    let (ok, _, stderr) = run(bin().arg("calibrate").arg(dir.join("bad.json")).arg("--out").arg(dir.join("x.json")));
+    assert!(!ok && stderr.contains("bad.json") && stderr.contains("cameras.left"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
