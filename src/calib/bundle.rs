@@ -167,19 +167,16 @@ fn linearise(
 }
 
 fn cost(state: &State, obs: &[Obs]) -> Option<f64> {
-    let mut omega = 0.0;
-    for o in obs {
-        let (r, t) = state.poses[o.view];
-        let q = r * (state.target[o.point] - t);
-        let ray = match (o.cam, state.relative) {
-            (0, _) => q,
-            (_, Some(rel)) => rel.rotation * (q - rel.translation),
-            _ => return None,
-        };
-        let p = state.cameras[o.cam].project(ray)?;
-        omega += (o.pixel - p).length_squared();
+    obs.iter().map(|o| predict(state, o).map(|p| (o.pixel - p).length_squared())).sum()
+}
+
+/// Which global slot each (point, axis) of the target has, if it is free.
+fn target_slots(state: &State, settings: &Settings) -> Vec<[Option<usize>; 3]> {
+    let mut slots = vec![[None; 3]; state.target.len()];
+    for (k, &(p, a)) in settings.free_target.iter().enumerate() {
+        slots[p][a] = Some(k);
     }
-    Some(omega)
+    slots
 }
 
 struct Normal {
@@ -320,10 +317,7 @@ fn apply(state: &State, settings: &Settings, layout: &Layout, dg: &[f64], dp: &[
 pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit> {
     assert_eq!(settings.free_intrinsics.len(), state.cameras.len());
     let layout = Layout::new(state, settings);
-    let mut target_index = vec![[None; 3]; state.target.len()];
-    for (k, &(p, a)) in settings.free_target.iter().enumerate() {
-        target_index[p][a] = Some(k);
-    }
+    let target_index = target_slots(state, settings);
     let mut lambda = 1e-3;
     let mut current = cost(state, obs)?;
     let mut iterations = 0;
@@ -382,10 +376,7 @@ pub type ObservationJacobian = (DVec2, Vec<[f64; 2]>, [[f64; 6]; 2]);
 /// against finite differences and for diagnostics.
 pub fn jacobian(state: &State, settings: &Settings, o: &Obs) -> Option<ObservationJacobian> {
     let layout = Layout::new(state, settings);
-    let mut target_index = vec![[None; 3]; state.target.len()];
-    for (k, &(p, a)) in settings.free_target.iter().enumerate() {
-        target_index[p][a] = Some(k);
-    }
+    let target_index = target_slots(state, settings);
     let l = linearise(state, settings, &layout, &target_index, o)?;
     let mut dense = vec![[0.0; 2]; layout.n_global];
     for (i, j) in l.global {

@@ -32,6 +32,20 @@ pub fn target_plane(points: &[DVec3]) -> Option<(DVec3, DMat3)> {
     (vals[idx[2]] <= 1e-10 * spread).then_some((c, DMat3::from_cols(e1, e2, e3)))
 }
 
+/// The DLT rows of one ray d and homogeneous point q for a 3 × len(q) matrix P (row-major
+/// unknowns): d × (P q) = 0, i.e. d_i (Pq)_j − d_j (Pq)_i = 0 for the three (i, j).
+fn push_ray_rows(rows: &mut Vec<Vec<f64>>, d: DVec3, q: &[f64]) {
+    let n = q.len();
+    for (i, j) in [(1usize, 2usize), (2, 0), (0, 1)] {
+        let mut row = vec![0.0; 3 * n];
+        for c in 0..n {
+            row[j * n + c] += d[i] * q[c];
+            row[i * n + c] -= d[j] * q[c];
+        }
+        rows.push(row);
+    }
+}
+
 /// Pose (R, t) with ray ∝ R (X − t) from unit rays and target points; DLT on rays
 /// (homography for a planar target, 3×4 projection otherwise).
 pub fn pose_from_rays(rays: &[DVec3], points: &[DVec3]) -> Option<Pose> {
@@ -44,18 +58,7 @@ pub fn pose_from_rays(rays: &[DVec3], points: &[DVec3]) -> Option<Pose> {
             let mut rows = Vec::new();
             for (d, p) in rays.iter().zip(points) {
                 let local = axes.transpose() * (*p - origin);
-                let q = [local.x, local.y, 1.0];
-                // d × (H q) = 0: rows for the three components
-                for (i, j, k) in [(1, 2, 0), (2, 0, 1), (0, 1, 2)] {
-                    let _ = k;
-                    // (d_i (Hq)_j − d_j (Hq)_i) = 0
-                    let mut row = vec![0.0; 9];
-                    for c in 0..3 {
-                        row[j * 3 + c] += d[i] * q[c];
-                        row[i * 3 + c] -= d[j] * q[c];
-                    }
-                    rows.push(row);
-                }
+                push_ray_rows(&mut rows, *d, &[local.x, local.y, 1.0]);
             }
             let h = null_vector(&rows);
             let hm = DMat3::from_cols(
@@ -74,8 +77,8 @@ pub fn pose_from_rays(rays: &[DVec3], points: &[DVec3]) -> Option<Pose> {
             let r1 = hm.x_axis * scale;
             let r2 = hm.y_axis * scale;
             let rot_plane = nearest_rotation(DMat3::from_cols(r1, r2, r1.cross(r2)))?;
-            let t_cam = hm.z_axis * scale; // camera-frame position of the plane origin
-                                           // X_C = rot_plane · axesᵀ (X − origin) + t_cam = R (X − t)
+            // camera-frame position of the plane origin; X_C = rot_plane · axesᵀ (X − origin) + t_cam = R (X − t)
+            let t_cam = hm.z_axis * scale;
             let r = rot_plane * axes.transpose();
             let t = origin - r.transpose() * t_cam;
             (r, t)
@@ -83,15 +86,7 @@ pub fn pose_from_rays(rays: &[DVec3], points: &[DVec3]) -> Option<Pose> {
         None => {
             let mut rows = Vec::new();
             for (d, p) in rays.iter().zip(points) {
-                let q = [p.x, p.y, p.z, 1.0];
-                for (i, j) in [(1usize, 2usize), (2, 0), (0, 1)] {
-                    let mut row = vec![0.0; 12];
-                    for c in 0..4 {
-                        row[j * 4 + c] += d[i] * q[c];
-                        row[i * 4 + c] -= d[j] * q[c];
-                    }
-                    rows.push(row);
-                }
+                push_ray_rows(&mut rows, *d, &[p.x, p.y, p.z, 1.0]);
             }
             let h = null_vector(&rows);
             let m = DMat3::from_cols(
