@@ -164,27 +164,17 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         return Err(err(format!("no model could be fitted ({})", reasons.join("; "))));
     }
     // The smallest σ̂0 wins (paper section 4). Distortion terms can bend one model into
-    // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so models within
-    // 1 % of the best are told apart by σ̂0 without distortion, where they differ plainly.
+    // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so among models
+    // within 1 % of the best σ̂0 the one whose distortion moves the points least wins.
     let best_sigma = fits.iter().map(|f| f.1 .1.sigma0).fold(f64::INFINITY, f64::min);
     let close: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].1 .1.sigma0 <= 1.01 * best_sigma).collect();
-    let mut pure: Vec<(ProjectionModel, f64)> = Vec::new();
+    // Tie-break: the model that needs the least distortion to fit, measured as the RMS
+    // displacement (px) its distortion applies to the observed points.
+    let bend: Vec<(ProjectionModel, f64)> = fits.iter().map(|(m, f)| (*m, distortion_rms_px(&f.0, &f.2))).collect();
     let chosen = if close.len() == 1 || options.distortion == DistortionTerms::None {
         close[0]
     } else {
-        pure = close
-            .par_iter()
-            .map(|&i| {
-                let model = fits[i].0;
-                let st = starts.iter().find(|(m, _)| *m == model).and_then(|(_, s)| s.as_ref().ok()).unwrap();
-                let s0 = fit_model(&st.state, &st.obs, DistortionTerms::None, options)
-                    .map(|m| m.1.sigma0)
-                    .unwrap_or(f64::INFINITY);
-                (model, s0)
-            })
-            .collect();
-        let k = (0..close.len()).min_by(|&a, &b| pure[a].1.total_cmp(&pure[b].1)).unwrap();
-        close[k]
+        *close.iter().min_by(|&&a, &&b| bend[a].1.total_cmp(&bend[b].1)).unwrap()
     };
     let (_, (state, fit, kept, raw_outliers)) = fits.swap_remove(chosen);
     let (used, skipped) = meta.swap_remove(chosen);
@@ -214,12 +204,8 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
                         Ok(s) => json!({ "model": m.name(), "sigma0_px": s }),
                         Err(e) => json!({ "model": m.name(), "error": e }),
                     };
-                    if let Some((_, s0)) = pure.iter().find(|(pm, _)| pm == m) {
-                        if s0.is_finite() {
-                            v["sigma0_px_without_distortion"] = json!(s0);
-                        } else {
-                            v["error_without_distortion"] = json!("the fit without distortion failed");
-                        }
+                    if let Some((_, b)) = bend.iter().find(|(bm, _)| bm == m).filter(|(_, b)| b.is_finite()) {
+                        v["distortion_rms_px"] = json!(b);
                     }
                     v
                 })
@@ -253,6 +239,27 @@ fn collinear(points: &[DVec3]) -> bool {
     let d = (p1 - p0).normalize();
     let scale = points.iter().map(|p| (*p - p0).length()).fold(0.0, f64::max);
     points.iter().all(|p| (*p - p0).cross(d).length() <= 1e-9 * scale)
+}
+
+/// RMS over the observations of how far the distortion moves them, in pixels:
+/// |c · (x_d − x*)| with x* the ideal point of the observed x_d.
+fn distortion_rms_px(state: &State, obs: &[Obs]) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for o in obs {
+        let cam = &state.cameras[o.cam];
+        let xd = DVec2::new((o.pixel.x - cam.xh) / cam.cx, (o.pixel.y - cam.yh) / cam.cy);
+        if let Some(ideal) = cam.distortion.remove(xd) {
+            let d = (xd - ideal) * DVec2::new(cam.cx, cam.cy);
+            sum += d.length_squared();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::INFINITY
+    } else {
+        (sum / n as f64).sqrt()
+    }
 }
 
 /// A model's start: the state and the observations of the views that could be started.
