@@ -322,3 +322,31 @@ fn report_has_tables_and_plots() {
     assert!(fisheye_stereo::calib::report::write_report(&dir, &cal, &data.observations, false).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn model_selection_across_models_sensors_and_distortion() {
+    // one rig per model, different sensors and distortion strengths (a wider sweep of 60 rigs
+    // is in the closing note of the calibration work)
+    let cases = [
+        (ProjectionModel::Orthogonal, 75.0, [1280, 960], 1.0, 201),
+        (ProjectionModel::Perspective, 45.0, [960, 600], 0.5, 202),
+        (ProjectionModel::Equidistant, 100.0, [960, 600], 1.0, 204),
+        (ProjectionModel::Equisolid, 95.0, [1280, 960], 0.0, 205),
+        (ProjectionModel::Stereographic, 80.0, [960, 600], 1.0, 207),
+    ];
+    for (model, fov, size, k, seed) in cases {
+        let distortion = Distortion { k1: 0.01 * k, k2: -0.003 * k, k3: 0.0, p1: 0.0, p2: 0.0 };
+        let cfg = SynthConfig {
+            model,
+            half_fov_deg: fov,
+            image_size: size,
+            distortion,
+            missing: 0.05,
+            seed,
+            ..Default::default()
+        };
+        let data = generate(&cfg);
+        let cal = calibrate(&data.observations, &CalibrationOptions::default()).unwrap();
+        assert_eq!(cal.rig.left.model, model, "{model} {fov}° {size:?}: {:?}", cal.model_table);
+    }
+}
