@@ -350,3 +350,24 @@ fn model_selection_across_models_sensors_and_distortion() {
         assert_eq!(cal.rig.left.model, model, "{model} {fov}° {size:?}: {:?}", cal.model_table);
     }
 }
+
+#[test]
+fn views_may_miss_a_whole_camera() {
+    let data = generate(&SynthConfig {
+        seed: 81,
+        distortion: Distortion { p1: 0.0, p2: 0.0, ..SynthConfig::default().distortion },
+        ..Default::default()
+    });
+    let mut obs = data.observations.clone();
+    for v in obs.views.iter_mut().take(5) {
+        v.right.clear();
+    }
+    for v in obs.views.iter_mut().skip(5).take(5) {
+        v.left.clear();
+    }
+    let cal =
+        calibrate(&obs, &CalibrationOptions { model: Some(ProjectionModel::Equisolid), ..Default::default() }).unwrap();
+    assert_eq!(cal.views_used.len(), obs.views.len(), "skipped: {:?}", cal.views_skipped);
+    let rot_err = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose()).length().to_degrees();
+    assert!(rot_err < 0.02 && (cal.rig.relative.translation - data.rig.relative.translation).length() < 0.1);
+}
