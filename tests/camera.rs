@@ -164,3 +164,20 @@ fn closed_forms_of_table_1() {
         assert!((px.x - r).abs() < 1e-15 && px.y.abs() < 1e-15, "{model}: {px} vs {r}");
     }
 }
+
+#[test]
+fn closed_form_radial_scale_equals_the_angle_form() {
+    for model in ProjectionModel::ALL {
+        for i in 1..=179 {
+            let phi = (i as f64).to_radians();
+            if !model.in_domain(phi) {
+                assert!(model.radial_scale(phi.sin(), phi.cos(), 1.0).is_none(), "{model} {i}°");
+                continue;
+            }
+            let (rho, z) = (phi.sin() * 2.5, phi.cos() * 2.5);
+            let s = model.radial_scale(rho, z, 2.5).unwrap();
+            let expect = model.radius(phi) / rho;
+            assert!((s - expect).abs() <= 1e-13 * expect.abs().max(1.0), "{model} {i}°: {s} vs {expect}");
+        }
+    }
+}

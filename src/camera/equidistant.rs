@@ -16,6 +16,15 @@ pub fn radius_derivative(_phi: f64) -> f64 {
     1.0
 }
 
+/// r*(φ)/ρ from ρ, Z and |X|: φ/ρ with φ = atan2(ρ, Z).
+pub fn radial_scale(rho: f64, z: f64, n: f64) -> Option<f64> {
+    if rho > 0.0 {
+        Some(rho.atan2(z) / rho)
+    } else {
+        (z > 0.0).then(|| 1.0 / n)
+    }
+}
+
 pub fn angle(r: f64) -> Option<f64> {
     (0.0..MAX_ANGLE).contains(&r).then_some(r)
 }

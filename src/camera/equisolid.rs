@@ -16,6 +16,16 @@ pub fn radius_derivative(phi: f64) -> f64 {
     0.5 * (0.5 * phi).cos()
 }
 
+/// r*(φ)/ρ from ρ, Z and |X| without trigonometry: sin(φ/2) = ρ/sqrt(2|X|(|X| + Z)) =
+/// sqrt((|X| − Z)/(2|X|)), each where it has no cancellation.
+pub fn radial_scale(rho: f64, z: f64, n: f64) -> Option<f64> {
+    if z >= 0.0 {
+        Some(1.0 / (2.0 * n * (n + z)).sqrt())
+    } else {
+        (rho > 0.0).then(|| ((n - z) / (2.0 * n)).sqrt() / rho)
+    }
+}
+
 pub fn angle(r: f64) -> Option<f64> {
     (0.0..1.0).contains(&r).then(|| 2.0 * r.asin())
 }

@@ -101,6 +101,19 @@ impl ProjectionModel {
         }
     }
 
+    /// r*(φ)/ρ of a ray given by ρ = sqrt(X² + Y²), Z and |X|, in closed forms without
+    /// trigonometry where they exist (all but equidistant); `None` outside the domain.
+    /// Equal to `radius(atan2(ρ, Z)) / ρ` (tests/camera.rs checks it).
+    pub fn radial_scale(self, rho: f64, z: f64, n: f64) -> Option<f64> {
+        match self {
+            ProjectionModel::Perspective => perspective::radial_scale(rho, z, n),
+            ProjectionModel::Stereographic => stereographic::radial_scale(rho, z, n),
+            ProjectionModel::Equidistant => equidistant::radial_scale(rho, z, n),
+            ProjectionModel::Orthogonal => orthogonal::radial_scale(rho, z, n),
+            ProjectionModel::Equisolid => equisolid::radial_scale(rho, z, n),
+        }
+    }
+
     /// φ(r*), the inverse of Table 1; `None` for a radius the model never reaches.
     pub fn angle(self, r: f64) -> Option<f64> {
         match self {
@@ -190,11 +203,16 @@ impl Camera {
 
     /// Ideal normalised coordinates (x*, y*) of a ray, `None` outside the model's domain.
     pub fn ideal(&self, ray: DVec3) -> Option<DVec2> {
-        let (rho, phi, n2) = polar(self.model, ray)?;
-        if rho <= 1e-12 * n2.sqrt() {
-            return Some(ray.truncate() * (self.model.radius_derivative(0.0) / ray.z));
+        let n = ray.length();
+        if !n.is_finite() || n == 0.0 {
+            return None;
         }
-        Some(ray.truncate() * (self.model.radius(phi) / rho))
+        let rho = (ray.x * ray.x + ray.y * ray.y).sqrt();
+        if ray.z < 0.0 && rho <= 1e-12 * n {
+            return None; // within 1e-12 rad of φ = 180°: no model images it
+        }
+        let s = self.model.radial_scale(rho, ray.z, n)?;
+        Some(ray.truncate() * s)
     }
 
     /// Pixel of a ray (eq 3), `None` where the model cannot image it. The pixel may lie

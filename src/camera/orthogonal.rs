@@ -16,6 +16,11 @@ pub fn radius_derivative(phi: f64) -> f64 {
     phi.cos()
 }
 
+/// r*(φ)/ρ from ρ, Z and |X| without trigonometry: sin φ / ρ = 1/|X|, for Z ≥ 0.
+pub fn radial_scale(_rho: f64, z: f64, n: f64) -> Option<f64> {
+    (z >= 0.0).then(|| 1.0 / n)
+}
+
 pub fn angle(r: f64) -> Option<f64> {
     (0.0..=1.0).contains(&r).then(|| r.asin())
 }

@@ -17,6 +17,12 @@ pub fn radius_derivative(phi: f64) -> f64 {
     1.0 / (c * c)
 }
 
+/// r*(φ)/ρ from ρ = sqrt(X² + Y²), Z and |X| without trigonometry: tan φ / ρ = 1/Z. A ray
+/// within 1e-12 rad of 90° counts as at 90° (no image), as φ = atan2(ρ, Z) rounds there.
+pub fn radial_scale(_rho: f64, z: f64, n: f64) -> Option<f64> {
+    (z > 1e-12 * n).then(|| 1.0 / z)
+}
+
 pub fn angle(r: f64) -> Option<f64> {
     (r >= 0.0).then(|| r.atan())
 }

@@ -17,6 +17,16 @@ pub fn radius_derivative(phi: f64) -> f64 {
     0.5 / (c * c)
 }
 
+/// r*(φ)/ρ from ρ, Z and |X| without trigonometry: tan(φ/2) = ρ/(|X| + Z) = (|X| − Z)/ρ,
+/// each where it has no cancellation.
+pub fn radial_scale(rho: f64, z: f64, n: f64) -> Option<f64> {
+    if z >= 0.0 {
+        Some(1.0 / (n + z))
+    } else {
+        (rho > 0.0).then(|| (n - z) / (rho * rho))
+    }
+}
+
 pub fn angle(r: f64) -> Option<f64> {
     (r >= 0.0).then(|| 2.0 * r.atan())
 }
