@@ -371,3 +371,23 @@ fn views_may_miss_a_whole_camera() {
     let rot_err = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose()).length().to_degrees();
     assert!(rot_err < 0.02 && (cal.rig.relative.translation - data.rig.relative.translation).length() < 0.1);
 }
+
+#[test]
+fn starts_from_targets_that_fill_only_a_corner() {
+    let data = generate(&SynthConfig {
+        views: 300,
+        seed: 3,
+        distortion: Distortion { p1: 0.0, p2: 0.0, ..SynthConfig::default().distortion },
+        ..Default::default()
+    });
+    let mut obs = data.observations.clone();
+    // keep the views whose points all lie in the top-left quarter of both images
+    obs.views.retain(|v| v.left.iter().chain(&v.right).all(|o| o.pixel.x < 700.0 && o.pixel.y < 520.0));
+    obs.views.truncate(30);
+    assert!(obs.views.len() >= 20, "only {} corner views", obs.views.len());
+    let cal = calibrate(&obs, &CalibrationOptions::default()).unwrap();
+    assert_eq!(cal.rig.left.model, ProjectionModel::Equisolid);
+    let rot_err = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose()).length().to_degrees();
+    assert!(rot_err < 0.02, "{rot_err}°");
+    assert!((cal.rig.relative.translation - data.rig.relative.translation).length() < 0.1);
+}
