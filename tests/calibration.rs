@@ -151,6 +151,7 @@ fn recovers_the_truth_within_reported_sigma_and_selects_the_model() {
             total += 2;
         }
     }
+    eprintln!("{within} of {total} estimated parameters within 3σ of the truth");
     // about 99 % expected within 3σ; allow for the small sample
     assert!(within * 100 >= total * 93, "{within} of {total} parameters within 3σ");
 }
