@@ -286,7 +286,7 @@ fn backend_of(b: BackendArg) -> Backend {
     }
 }
 
-/// Run on the GPU, falling back to the CPU with a one-line warning when no adapter exists.
+/// Run on the GPU, falling back to the CPU with a one-line warning without a wgpu adapter.
 fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
     match f(backend) {
         Err(Error::NoAdapter(why)) if backend == Backend::Gpu => {

@@ -48,7 +48,7 @@ pub fn check_image_size(rig: &StereoRig, side: Side, img: &Image8, label: &str) 
     Ok(())
 }
 
-/// Rectify a pair. With [`Backend::Gpu`] and no adapter this fails with
+/// Rectify a pair. With [`Backend::Gpu`] and without a wgpu adapter this fails with
 /// [`Error::NoAdapter`]; callers that want a fallback call again with [`Backend::Cpu`].
 pub fn rectify_pair(
     rig: &StereoRig,

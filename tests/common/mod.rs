@@ -32,7 +32,7 @@ pub fn sample_rig(model: ProjectionModel) -> StereoRig {
     )
 }
 
-/// The GPU context; panics (fails the test) when there is no adapter.
+/// The GPU context; panics (fails the test) when wgpu finds no GPU or lavapipe.
 pub fn gpu() -> GpuContext {
     match GpuContext::headless() {
         Ok(ctx) => {
