@@ -90,7 +90,7 @@ pub struct Calibration {
 }
 
 /// One model's adjusted state, fit, the observations kept and the outliers removed.
-type ModelFit = (State, Fit, Vec<Obs>, Vec<Outlier>);
+type ModelFit = (State, Fit, Vec<Obs>, Vec<(Obs, f64)>);
 
 fn err(message: impl Into<String>) -> Error {
     Error::Calibration(message.into())
@@ -181,7 +181,12 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     views_skipped.extend(skipped);
     let outliers = raw_outliers
         .into_iter()
-        .map(|o| Outlier { view: obs.views[used[o.view.parse::<usize>().unwrap()]].name.clone(), ..o })
+        .map(|(o, residual_px)| Outlier {
+            view: obs.views[used[o.view]].name.clone(),
+            camera: if o.cam == 0 { "left" } else { "right" },
+            point: o.point,
+            residual_px,
+        })
         .collect::<Vec<_>>();
     let views_used: Vec<String> = used.iter().map(|&j| obs.views[j].name.clone()).collect();
     let residuals: Vec<(Obs, DVec2)> =
@@ -361,12 +366,7 @@ fn fit_model(
         for (o, r) in kept.iter().zip(&fit.residuals) {
             match r {
                 Some(r) if r.length() > limit && fit.sigma0 > 0.0 => {
-                    outliers.push(Outlier {
-                        view: o.view.to_string(),
-                        camera: if o.cam == 0 { "left" } else { "right" },
-                        point: o.point,
-                        residual_px: r.length(),
-                    });
+                    outliers.push((*o, r.length()));
                     removed += 1;
                 }
                 _ => next.push(*o),
