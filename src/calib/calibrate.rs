@@ -89,8 +89,30 @@ pub struct Calibration {
     pub residuals: Vec<(Obs, DVec2)>,
 }
 
-/// One model's adjusted state, fit, the observations kept and the outliers removed.
-type ModelFit = (State, Fit, Vec<Obs>, Vec<(Obs, f64)>);
+impl Calibration {
+    /// Record views that never reached the calibration (e.g. images without the board),
+    /// in `views_skipped` and in `quality.views_skipped`, ahead of the calibration's own.
+    pub fn add_skipped_views(&mut self, extra: &[(String, String)]) {
+        let mut all = extra.to_vec();
+        all.append(&mut self.views_skipped);
+        self.views_skipped = all;
+        if let Some(Value::Object(q)) = self.rig.quality.as_mut() {
+            q.insert(
+                "views_skipped".into(),
+                Value::Array(self.views_skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect()),
+            );
+        }
+    }
+}
+
+/// One model's adjusted state, fit, the observations kept, the outliers removed and the
+/// views dropped as a whole (index into the start's `used`, reason).
+type ModelFit = (State, Fit, Vec<Obs>, Vec<(Obs, f64)>, Vec<(usize, String)>);
+
+/// A view whose median residual exceeds this many times the median over all views is left
+/// out as a whole (its board moved between the two exposures, bent, or was mislabelled):
+/// point-wise rejection would otherwise eat into it and still leave it biased.
+const VIEW_MEDIAN_FACTOR: f64 = 3.0;
 
 fn err(message: impl Into<String>) -> Error {
     Error::Calibration(message.into())
@@ -150,7 +172,12 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     let mut meta = Vec::new();
     for (model, r) in results {
         match r {
-            Ok((m, used, skipped)) => {
+            Ok((m, mut used, mut skipped)) => {
+                // views dropped by the fit: out of `used` (the fit's view indices are compacted)
+                for (k, why) in m.4.iter().rev() {
+                    skipped.push((obs.views[used[*k]].name.clone(), why.clone()));
+                    used.remove(*k);
+                }
                 table.push((model, Ok(m.1.sigma0)));
                 fits.push((model, m));
                 meta.push((used, skipped));
@@ -176,7 +203,7 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     } else {
         *close.iter().min_by(|&&a, &&b| bend[a].1.total_cmp(&bend[b].1)).unwrap()
     };
-    let (_, (state, fit, kept, raw_outliers)) = fits.swap_remove(chosen);
+    let (_, (state, fit, kept, raw_outliers, _)) = fits.swap_remove(chosen);
     let (used, skipped) = meta.swap_remove(chosen);
     views_skipped.extend(skipped);
     let outliers = raw_outliers
@@ -351,7 +378,8 @@ fn fit_model(
         free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
         max_iterations: options.max_iterations,
     };
-    for _round in 0..10 {
+    let mut dropped_views: Vec<(usize, String)> = Vec::new();
+    for round in 0..10 {
         let fit = adjust(&mut state, &kept, &settings)
             .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
         if !fit.converged {
@@ -359,6 +387,25 @@ fn fit_model(
         }
         if !fit.sigma0.is_finite() {
             return Err("no redundancy: too few observations for the parameters".into());
+        }
+        if round == 0 {
+            let bad = bad_views(&kept, &fit, state.poses.len());
+            if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
+                for &(k, _) in bad.iter().rev() {
+                    state.poses.remove(k);
+                }
+                let drop: Vec<usize> = bad.iter().map(|b| b.0).collect();
+                kept = kept
+                    .into_iter()
+                    .filter(|o| !drop.contains(&o.view))
+                    .map(|mut o| {
+                        o.view -= drop.iter().filter(|&&d| d < o.view).count();
+                        o
+                    })
+                    .collect();
+                dropped_views = bad;
+                continue;
+            }
         }
         let limit = options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
         let mut next = Vec::with_capacity(kept.len());
@@ -373,7 +420,7 @@ fn fit_model(
             }
         }
         if removed == 0 {
-            return Ok((state, fit, kept, outliers));
+            return Ok((state, fit, kept, outliers, dropped_views));
         }
         if outliers.len() * 20 > obs.len() {
             return Err(format!(
@@ -387,6 +434,33 @@ fn fit_model(
         kept = next;
     }
     Err("outlier rejection did not settle in 10 rounds".into())
+}
+
+/// Views (ascending index) whose median residual length exceeds [`VIEW_MEDIAN_FACTOR`] times
+/// the median of the views' medians, with the reason.
+fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, String)> {
+    let mut per_view: Vec<Vec<f64>> = vec![Vec::new(); n_views];
+    for (o, r) in obs.iter().zip(&fit.residuals) {
+        if let Some(r) = r {
+            per_view[o.view].push(r.length());
+        }
+    }
+    let median = |v: &mut Vec<f64>| -> Option<f64> {
+        v.sort_by(|a, b| a.total_cmp(b));
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let medians: Vec<Option<f64>> = per_view.iter_mut().map(median).collect();
+    let Some(overall) = median(&mut medians.iter().flatten().copied().collect()) else { return Vec::new() };
+    medians
+        .iter()
+        .enumerate()
+        .filter_map(|(k, m)| {
+            let m = (*m)?;
+            (m > VIEW_MEDIAN_FACTOR * overall && overall > 0.0).then(|| {
+                (k, format!("its median residual {m:.2} px is {:.1}× the median over all views ({overall:.2} px): the board moved between the two exposures, bent or was misdetected", m / overall))
+            })
+        })
+        .collect()
 }
 
 fn quality_json(
