@@ -20,6 +20,7 @@ pub use rig::{RelativeOrientation, Side, StereoRig};
 pub mod bench;
 pub mod calib;
 pub mod demo;
+pub mod detect;
 pub mod gpu;
 pub mod pipeline;
 pub mod synth;

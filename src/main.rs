@@ -89,6 +89,83 @@ impl CameraModelArg {
     }
 }
 
+/// Image folders and the board.
+#[derive(clap::Args)]
+struct ImageArgs {
+    /// Folder of left-camera images (PNG/JPEG/TIFF, 8 or 16 bit, gray or colour)
+    #[arg(long)]
+    left_dir: PathBuf,
+    /// Folder of right-camera images
+    #[arg(long)]
+    right_dir: PathBuf,
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners; SQUARE in mm, or with a cm/m suffix)
+    #[arg(long)]
+    board: fisheye_stereo::detect::Board,
+    /// Report the detector's own corner positions instead of refining them
+    #[arg(long)]
+    no_refine: bool,
+}
+
+/// Image folders and the board, when observations are not given.
+#[derive(clap::Args)]
+struct OptionalImageArgs {
+    /// Folder of left-camera images (PNG/JPEG/TIFF, 8 or 16 bit, gray or colour)
+    #[arg(long, requires_all = ["right_dir", "board"], conflicts_with = "observations")]
+    left_dir: Option<PathBuf>,
+    /// Folder of right-camera images
+    #[arg(long, requires = "left_dir")]
+    right_dir: Option<PathBuf>,
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners; SQUARE in mm, or with a cm/m suffix)
+    #[arg(long, requires = "left_dir")]
+    board: Option<fisheye_stereo::detect::Board>,
+    /// Report the detector's own corner positions instead of refining them
+    #[arg(long)]
+    no_refine: bool,
+}
+
+/// Pair, detect with a progress bar, print the warnings.
+fn detect_images(
+    left_dir: &std::path::Path,
+    right_dir: &std::path::Path,
+    board: &fisheye_stereo::detect::Board,
+    no_refine: bool,
+) -> Result<fisheye_stereo::detect::FolderDetection, Error> {
+    use fisheye_stereo::detect::{detect_folders, pair_folders, DetectOptions, Refinement};
+    let (pairs, warnings) = pair_folders(left_dir, right_dir)?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let bar = indicatif::ProgressBar::new(2 * pairs.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("detecting {bar:40} {pos}/{len} images, {per_sec}, {eta} left")
+            .expect("valid template"),
+    );
+    let options = DetectOptions { refinement: if no_refine { Refinement::Detector } else { Refinement::Saddle } };
+    let found = detect_folders(&pairs, board, &options, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let found = found?;
+    for w in &found.warnings {
+        eprintln!("warning: {w}");
+    }
+    for (name, why) in &found.skipped {
+        eprintln!("warning: view `{name}` skipped: {why}");
+    }
+    let images = 2 * pairs.len();
+    println!(
+        "board found in {} of {images} images; {} of {} views used ({:.0} ms, {:.1} images/s)",
+        found
+            .views
+            .iter()
+            .map(|v| v.left.corners().is_some() as usize + v.right.corners().is_some() as usize)
+            .sum::<usize>(),
+        found.observations.views.len(),
+        pairs.len(),
+        found.seconds * 1e3,
+        images as f64 / found.seconds.max(1e-9)
+    );
+    Ok(found)
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum DistortionArg {
     /// No distortion terms
@@ -198,13 +275,39 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
         #[arg(long)]
         force: bool,
     },
-    /// Calibrate a stereo rig from target observations (observations@1): self-calibrating bundle
-    /// adjustment, no initial guess needed, model selection by σ̂0 with --model auto
+    /// Find a chessboard's inner corners in folders of left/right images and write observations@1
+    #[command(after_help = "Pairs images by the name after each folder's common prefix (left7.jpg ↔ right7.jpg, \
+cam0/0001.png ↔ cam1/0001.png), otherwise by natural order. COLSxROWS counts inner corners (a board of 10×7 squares has \
+9×6); SQUARE is in mm unless it ends in cm or m. Boards with COLS + ROWS odd (e.g. 9×6) are labelled unambiguously \
+from the square colours; point 0 is the inner corner of the black corner cell, points run along COLS first.\n\n\
+Example:\n  fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board chessboard:9x6:24.23 --out obs.json --overlays detections")]
+    Detect {
+        #[command(flatten)]
+        images: ImageArgs,
+        /// Output observations@1 file
+        #[arg(long, default_value = "observations.json")]
+        out: PathBuf,
+        /// Write an overlay PNG per image (detected corners; point 0 and the first row in blue) into this folder
+        #[arg(long)]
+        overlays: Option<PathBuf>,
+        /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
+    /// Calibrate a stereo rig from target observations (observations@1) or straight from image folders:
+    /// self-calibrating bundle adjustment, no initial guess needed, model selection by σ̂0 with --model auto
     #[command(after_help = "Examples:\n  fisheye-stereo synth --out obs.json --model equisolid --half-fov 95\n  \
-fisheye-stereo calibrate obs.json --model auto --out cal.json --report report")]
+fisheye-stereo calibrate obs.json --model auto --out cal.json --report report\n  \
+fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board chessboard:9x6:24.23 --out cal.json --report report")]
     Calibrate {
-        /// observations@1 file
-        observations: PathBuf,
+        /// observations@1 file (or give --left-dir, --right-dir and --board)
+        #[arg(required_unless_present = "left_dir")]
+        observations: Option<PathBuf>,
+        #[command(flatten)]
+        images: OptionalImageArgs,
+        /// Also write the detected observations@1 here (with image folders)
+        #[arg(long)]
+        observations_out: Option<PathBuf>,
         /// Projection model of Table 1, or auto: every model that can image the observed field, smallest σ̂0 wins
         #[arg(long, value_enum, default_value = "auto")]
         model: CameraModelArg,
@@ -217,7 +320,8 @@ fisheye-stereo calibrate obs.json --model auto --out cal.json --report report")]
         /// Output calibration@1 file
         #[arg(long, default_value = "calibration.json")]
         out: PathBuf,
-        /// Write a Markdown report with residual plots into this folder
+        /// Write a Markdown report with residual plots into this folder (with image folders also an
+        /// overlay PNG per image: detected corners green, reprojected red, outliers magenta)
         #[arg(long)]
         report: Option<PathBuf>,
         /// Replace existing output files
@@ -357,11 +461,53 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
         }
-        Command::Calibrate { observations, model, distortion, refine_target, out, report, force } => {
-            use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
-            let obs = fisheye_stereo::calib::Observations::load(&observations)?;
+        Command::Detect { images, out, overlays, force } => {
             if !force && out.exists() {
                 return Err(Error::WouldOverwrite { path: out });
+            }
+            let found = detect_images(&images.left_dir, &images.right_dir, &images.board, images.no_refine)?;
+            found.observations.save(&out, force)?;
+            println!("wrote {}", out.display());
+            if let Some(dir) = overlays {
+                let files = fisheye_stereo::detect::overlay::write_overlays(&dir, &found, &images.board, None, force)?;
+                println!("wrote {} overlays into {}", files.len(), dir.display());
+            }
+        }
+        Command::Calibrate {
+            observations,
+            images,
+            observations_out,
+            model,
+            distortion,
+            refine_target,
+            out,
+            report,
+            force,
+        } => {
+            use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
+            for p in [Some(&out), observations_out.as_ref()].into_iter().flatten() {
+                if !force && p.exists() {
+                    return Err(Error::WouldOverwrite { path: p.clone() });
+                }
+            }
+            let detection = match (&observations, &images.left_dir, &images.right_dir, &images.board) {
+                (Some(_), ..) => None,
+                (None, Some(l), Some(r), Some(b)) => Some((detect_images(l, r, b, images.no_refine)?, *b)),
+                _ => {
+                    return Err(Error::InvalidArgument {
+                        name: "observations".into(),
+                        message: "give an observations@1 file, or --left-dir, --right-dir and --board".into(),
+                    })
+                }
+            };
+            let obs = match (&observations, &detection) {
+                (Some(path), _) => fisheye_stereo::calib::Observations::load(path)?,
+                (None, Some((d, _))) => d.observations.clone(),
+                (None, None) => unreachable!("checked above"),
+            };
+            if let (Some(p), Some(_)) = (&observations_out, &detection) {
+                obs.save(p, force)?;
+                println!("wrote {}", p.display());
             }
             let distortion = match distortion {
                 DistortionArg::None => DistortionTerms::None,
@@ -370,12 +516,15 @@ fn run(cli: Cli) -> Result<(), Error> {
             };
             let options = CalibrationOptions { model: model.model(), distortion, refine_target, ..Default::default() };
             let start = std::time::Instant::now();
-            let cal = calibrate(&obs, &options)?;
-            for w in &cal.warnings {
-                eprintln!("warning: {w}");
-            }
+            let mut cal = calibrate(&obs, &options)?;
             for (name, why) in &cal.views_skipped {
                 eprintln!("warning: view `{name}` left out: {why}");
+            }
+            if let Some((d, _)) = &detection {
+                cal.add_skipped_views(&d.skipped);
+            }
+            for w in &cal.warnings {
+                eprintln!("warning: {w}");
             }
             print!("{}", fisheye_stereo::calib::report::summary(&cal));
             println!("({:.0} ms)", start.elapsed().as_secs_f64() * 1e3);
@@ -384,6 +533,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             if let Some(dir) = report {
                 for f in fisheye_stereo::calib::report::write_report(&dir, &cal, &obs, force)? {
                     println!("wrote {}", f.display());
+                }
+                if let Some((d, board)) = &detection {
+                    let files = fisheye_stereo::detect::overlay::write_overlays(&dir, d, board, Some(&cal), force)?;
+                    println!("wrote {} overlays into {}", files.len(), dir.display());
                 }
             }
         }

@@ -1,0 +1,99 @@
+//! Chessboard detection on fish-eye images: corners with sub-pixel accuracy, labelled
+//! consistently with the board (so `point_index` means the same corner in both cameras),
+//! image folders paired into stereo views, and observations@1 for the calibration.
+//!
+//! Corner finding and grid linking come from the `calib-targets` crate (ChESS corners,
+//! robust on strongly curved fish-eye boards); this module adds what it lacks: the board
+//! size check, the labelling ([`grid`]), a sub-pixel refinement ([`subpix`]) and the
+//! folder/pairing/error handling ([`folders`]).
+
+pub mod board;
+pub mod folders;
+pub mod grid;
+pub mod overlay;
+pub mod render;
+pub mod subpix;
+
+pub use board::Board;
+pub use folders::{detect_folders, pair_folders, DetectedView, FolderDetection, ImagePair};
+pub use grid::{label_corners, GridCorner, LabelError};
+
+use calib_targets::chessboard::ChessboardParams;
+use calib_targets::detect as ct;
+use glam::DVec2;
+use image::GrayImage;
+
+/// Which sub-pixel positions to report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Refinement {
+    /// calib-targets' own ChESS positions.
+    Detector,
+    /// [`subpix::refine`] started from them (the default: closer to the truth on rendered
+    /// fish-eye boards, see tests/detect.rs).
+    #[default]
+    Saddle,
+}
+
+/// Detection settings.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DetectOptions {
+    pub refinement: Refinement,
+}
+
+/// The labelled inner corners found in one image: `(point_index, pixel)` sorted by index.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoardCorners {
+    pub corners: Vec<(usize, DVec2)>,
+    /// Mean spacing of neighbouring corners (px), from the detector.
+    pub cell_size: f64,
+}
+
+/// Why no board was taken from an image.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Miss {
+    NotFound,
+    Label(LabelError),
+}
+
+impl std::fmt::Display for Miss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Miss::NotFound => write!(f, "no chessboard found"),
+            Miss::Label(e) => e.fmt(f),
+        }
+    }
+}
+
+/// Find the board's inner corners in a gray image.
+pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) -> Result<BoardCorners, Miss> {
+    let params = ChessboardParams::default();
+    let found = ct::detect_chessboard(gray, &ct::default_chess_config(), &params).map_err(|_| Miss::NotFound)?;
+    let cell_size = found.cell_size.map(f64::from).unwrap_or(0.0);
+    let raw: Vec<GridCorner> = found
+        .corners
+        .iter()
+        .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
+        .map(|c| GridCorner { u: c.grid.u, v: c.grid.v, pixel: DVec2::new(c.position.x as f64, c.position.y as f64) })
+        .collect();
+    let mut corners = label_corners(&raw, board, |p| mean_around(gray, p, 1)).map_err(Miss::Label)?;
+    if options.refinement == Refinement::Saddle {
+        subpix::refine_all(gray, &mut corners, board);
+    }
+    Ok(BoardCorners { corners, cell_size })
+}
+
+/// Mean grey value in the (2r+1)² pixels around `p`; None outside the image.
+pub fn mean_around(gray: &GrayImage, p: DVec2, r: i64) -> Option<f64> {
+    let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+    let (w, h) = (gray.width() as i64, gray.height() as i64);
+    if x - r < 0 || y - r < 0 || x + r >= w || y + r >= h {
+        return None;
+    }
+    let mut s = 0.0;
+    for yy in y - r..=y + r {
+        for xx in x - r..=x + r {
+            s += gray.get_pixel(xx as u32, yy as u32).0[0] as f64;
+        }
+    }
+    Some(s / ((2 * r + 1) * (2 * r + 1)) as f64)
+}
