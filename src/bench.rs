@@ -176,3 +176,89 @@ pub fn run_calibration(runs: usize, mut progress: impl FnMut(&str)) -> Result<Ve
     }
     Ok(rows)
 }
+
+/// Detection speed: the images of `dir` (every PNG/JPEG/TIFF in it, decoded once up front)
+/// or, without one, 8 rendered 1280×960 views of a 9×6 board through a 200° equisolid lens.
+/// Rows: one image on one thread (detector alone, and with the refinement), all images on
+/// all cores (images/s in the label), and decoding the files.
+pub fn run_detection(
+    dir: Option<&std::path::Path>,
+    board: &crate::detect::Board,
+    runs: usize,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<BenchRow>> {
+    use crate::detect::{detect_board, folders, DetectOptions, Refinement};
+    use rayon::prelude::*;
+    let mut rows = Vec::new();
+    let (images, source): (Vec<image::GrayImage>, String) = match dir {
+        Some(d) => {
+            let files = folders::list_images(d)?;
+            progress(&format!("decoding {} images of {}", files.len(), d.display()));
+            let t = Instant::now();
+            let imgs = files.iter().map(|f| folders::load_gray(f)).collect::<Result<Vec<_>>>()?;
+            rows.push(BenchRow {
+                what: format!("decode one image file ({} files)", files.len()),
+                median_ms: t.elapsed().as_secs_f64() * 1e3 / files.len() as f64,
+                mpx_per_s: None,
+            });
+            (imgs, d.display().to_string())
+        }
+        None => {
+            use crate::calib::synth::{generate, Board as SynthBoard, SynthConfig};
+            use crate::detect::render::RenderOptions;
+            progress("rendering 8 fish-eye board images (1280×960, 200° equisolid)");
+            let data = generate(&SynthConfig {
+                half_fov_deg: 100.0,
+                views: 4,
+                noise_px: 0.0,
+                board: SynthBoard::Planar { cols: board.cols, rows: board.rows, square: board.square },
+                ..Default::default()
+            });
+            let imgs =
+                crate::detect::render::render_stereo_views(&data.rig, &data.poses, board, &RenderOptions::default())
+                    .into_iter()
+                    .flatten()
+                    .collect();
+            (imgs, "rendered 1280×960 fish-eye boards".into())
+        }
+    };
+    let (w, h) = (images[0].width(), images[0].height());
+    let mpx = (w * h) as f64 * 1e-6;
+    for (refinement, label) in [(Refinement::Detector, "calib-targets only"), (Refinement::Saddle, "with refinement")] {
+        progress(&format!("one image, one thread, {label}"));
+        let options = DetectOptions { refinement };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| crate::Error::Calibration(e.to_string()))?;
+        let mut k = 0;
+        let t = median_ms(runs, || {
+            k += 1;
+            let img = &images[k % images.len()];
+            let _ = pool.install(|| detect_board(img, board, &options));
+            Ok(())
+        })?;
+        rows.push(BenchRow {
+            what: format!("detect one {w}×{h} image, 1 thread, {label} ({source})"),
+            median_ms: t,
+            mpx_per_s: Some(mpx / (t * 1e-3)),
+        });
+    }
+    progress("all images, all cores");
+    let options = DetectOptions::default();
+    let t = median_ms(runs.min(5), || {
+        let _: Vec<_> = images.par_iter().map(|img| detect_board(img, board, &options).is_ok()).collect();
+        Ok(())
+    })?;
+    let per_s = images.len() as f64 / (t * 1e-3);
+    rows.push(BenchRow {
+        what: format!(
+            "detect all {} images, {} threads, with refinement: {per_s:.1} images/s",
+            images.len(),
+            rayon::current_num_threads()
+        ),
+        median_ms: t,
+        mpx_per_s: Some(images.len() as f64 * mpx / (t * 1e-3)),
+    });
+    Ok(rows)
+}

@@ -380,6 +380,15 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Time the calibration instead (30, 100 and 200 views; one model and --model auto)
         #[arg(long)]
         calibration: bool,
+        /// Time the chessboard detection instead (on --detect-dir's images, or on rendered fish-eye boards)
+        #[arg(long, conflicts_with = "calibration")]
+        detection: bool,
+        /// Folder of board images for --detection
+        #[arg(long, requires = "detection")]
+        detect_dir: Option<PathBuf>,
+        /// The board for --detection
+        #[arg(long, default_value = "chessboard:9x6:24.23")]
+        board: fisheye_stereo::detect::Board,
     },
 }
 
@@ -590,6 +599,15 @@ fn run(cli: Cli) -> Result<(), Error> {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
             println!("GPU adapter: {}", ctx.describe());
         }
+        Command::Bench { runs, detection: true, detect_dir, board, .. } => {
+            let rows =
+                fisheye_stereo::bench::run_detection(detect_dir.as_deref(), &board, runs, |s| eprintln!("… {s}"))?;
+            println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            print!(
+                "{}",
+                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "detection")
+            );
+        }
         Command::Bench { runs, calibration: true, .. } => {
             let rows = fisheye_stereo::bench::run_calibration(runs.clamp(1, 5), |s| eprintln!("… {s}"))?;
             println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
@@ -598,7 +616,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "calibration")
             );
         }
-        Command::Bench { runs, cpu_only, inputs_out, calibration: false } => {
+        Command::Bench { runs, cpu_only, inputs_out, .. } => {
             let (rows, adapter) =
                 fisheye_stereo::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| eprintln!("… {s}"))?;
             println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));

@@ -180,3 +180,95 @@ fn synth_then_calibrate() {
     assert!(!ok && stderr.contains("bad.json") && stderr.contains("cameras.left"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Rendered board images of a small equidistant rig in `dir/left`, `dir/right`.
+fn board_folders(dir: &Path, views: usize) {
+    use fisheye_stereo::calib::synth::{generate, Board as SynthBoard, SynthConfig};
+    use fisheye_stereo::detect::render::{render_stereo_views, RenderOptions};
+    let board = fisheye_stereo::detect::Board::new(9, 6, 24.23).unwrap();
+    let data = generate(&SynthConfig {
+        model: ProjectionModel::Equidistant,
+        half_fov_deg: 100.0,
+        image_size: [640, 480],
+        board: SynthBoard::Planar { cols: 9, rows: 6, square: 24.23 },
+        noise_px: 0.0,
+        views,
+        seed: 11,
+        ..Default::default()
+    });
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(dir.join(side)).unwrap();
+    }
+    for (k, [l, r]) in
+        render_stereo_views(&data.rig, &data.poses, &board, &RenderOptions::default()).into_iter().enumerate()
+    {
+        l.save(dir.join("left").join(format!("cam0_{k:03}.png"))).unwrap();
+        r.save(dir.join("right").join(format!("cam1_{k:03}.png"))).unwrap();
+    }
+}
+
+#[test]
+fn detect_and_calibrate_from_image_folders() {
+    let dir = scratch("folders");
+    board_folders(&dir, 8);
+    let (l, r) = (dir.join("left"), dir.join("right"));
+    let obs = dir.join("obs.json");
+    let (ok, out, err) = run(bin()
+        .args(["detect", "--board", "chessboard:9x6:24.23", "--overlays"])
+        .arg(dir.join("overlays"))
+        .arg("--left-dir")
+        .arg(&l)
+        .arg("--right-dir")
+        .arg(&r)
+        .arg("--out")
+        .arg(&obs));
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("board found in") && out.contains("images/s"), "{out}");
+    let o = fisheye_stereo::calib::Observations::load(&obs).unwrap();
+    assert!(o.views.len() >= 6 && o.target.len() == 54 && o.image_size == [[640, 480]; 2]);
+    assert_eq!(o.views[0].name, "cam0_000.png");
+    assert_eq!(std::fs::read_dir(dir.join("overlays")).unwrap().count(), 16);
+    // never overwrites without --force
+    let (ok, _, err) = run(bin()
+        .args(["detect", "--board", "chessboard:9x6:24.23", "--left-dir"])
+        .arg(&l)
+        .arg("--right-dir")
+        .arg(&r)
+        .arg("--out")
+        .arg(&obs));
+    assert!(!ok && err.contains("--force"), "{err}");
+    // detection and calibration in one go, with the report and an overlay per image
+    let cal = dir.join("cal.json");
+    let report = dir.join("report");
+    let (ok, out, err) = run(bin()
+        .args(["calibrate", "--board", "chessboard:9x6:24.23", "--model", "equidistant", "--left-dir"])
+        .arg(&l)
+        .arg("--right-dir")
+        .arg(&r)
+        .arg("--out")
+        .arg(&cal)
+        .arg("--report")
+        .arg(&report));
+    assert!(ok, "{out}\n{err}");
+    let text = std::fs::read_to_string(&cal).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(v["quality"]["views_used"].as_u64().unwrap() >= 6, "{}", v["quality"]);
+    assert!(v["quality"]["views_skipped"].is_array());
+    assert!(report.join("report.md").exists());
+    let overlays = std::fs::read_dir(&report)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("overlay-"))
+        .count();
+    assert_eq!(overlays, 16);
+    // a bad board string and a missing folder: one clear error each
+    let (ok, _, err) =
+        run(bin().args(["detect", "--board", "chessboard:9:24", "--left-dir"]).arg(&l).arg("--right-dir").arg(&r));
+    assert!(!ok && err.contains("COLSxROWS"), "{err}");
+    let (ok, _, err) = run(bin()
+        .args(["calibrate", "--board", "chessboard:9x6:24", "--left-dir"])
+        .arg(dir.join("nope"))
+        .arg("--right-dir")
+        .arg(&r));
+    assert!(!ok && err.contains("nope") && !err.contains("panicked"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

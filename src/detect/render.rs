@@ -101,3 +101,24 @@ pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Boa
 pub fn corner_truth(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Board) -> Vec<Option<DVec2>> {
     board.points().iter().map(|p| camera.project(rotation * *p + offset).filter(|px| camera.contains(*px))).collect()
 }
+
+/// Render both cameras' images of every pose (X_CL = R (X − t), as in
+/// [`crate::calib::synth::SynthData::poses`]); image `2k + c` gets noise seed `seed + 2k + c`.
+pub fn render_stereo_views(
+    rig: &crate::StereoRig,
+    poses: &[(DMat3, DVec3)],
+    board: &Board,
+    options: &RenderOptions,
+) -> Vec<[GrayImage; 2]> {
+    poses
+        .iter()
+        .enumerate()
+        .map(|(k, (r, t))| {
+            let (rl, ol) = (*r, -(*r * *t));
+            let rr = rig.relative.rotation;
+            let (rr, or) = (rr * rl, rr * (ol - rig.relative.translation));
+            let opts = |c: u64| RenderOptions { seed: options.seed + 2 * k as u64 + c, ..*options };
+            [render_board(&rig.left, rl, ol, board, &opts(0)), render_board(&rig.right, rr, or, board, &opts(1))]
+        })
+        .collect()
+}
