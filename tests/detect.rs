@@ -170,22 +170,29 @@ fn stats(mut e: Vec<f64>) -> (f64, f64, f64) {
     (e[n / 2], e[n * 95 / 100], (e.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt())
 }
 
+/// A 200° rig of `model` viewing a 9×6 board of 24.23 mm, exact corners (the noise is in
+/// the rendered images), radial distortion only (the calibrations below estimate k1..k3;
+/// tangential terms would move the principal point).
+fn board_rig(model: ProjectionModel, image_size: [u32; 2], views: usize, seed: u64) -> SynthConfig {
+    SynthConfig {
+        model,
+        half_fov_deg: 100.0,
+        image_size,
+        board: SynthBoard::Planar { cols: 9, rows: 6, square: 24.23 },
+        noise_px: 0.0,
+        views,
+        baseline: 110.0,
+        seed,
+        distortion: fisheye_stereo::Distortion { k1: 0.01, k2: -0.003, k3: 0.0, p1: 0.0, p2: 0.0 },
+        ..Default::default()
+    }
+}
+
 #[test]
 fn refined_corners_are_closer_to_the_truth_than_the_detectors_on_rendered_fisheye_boards() {
     // a 200° equisolid lens: boards reach the rim, where squares are a few pixels wide
     let board = Board::new(9, 6, 24.23).unwrap();
-    let cfg = SynthConfig {
-        model: ProjectionModel::Equisolid,
-        half_fov_deg: 100.0,
-        image_size: [960, 720],
-        board: SynthBoard::Planar { cols: 9, rows: 6, square: 24.23 },
-        noise_px: 0.0,
-        views: 6,
-        baseline: 110.0,
-        seed: 3,
-        ..Default::default()
-    };
-    let data = generate(&cfg);
+    let data = generate(&board_rig(ProjectionModel::Equisolid, [960, 720], 6, 3));
     let (mut raw, mut refined, mut images, mut wrong) = (Vec::new(), Vec::new(), 0, 0);
     for (v, pose) in data.poses.iter().enumerate() {
         for (c, (rot, off)) in view_transforms(&data.rig, pose).into_iter().enumerate() {
@@ -250,20 +257,7 @@ fn render_folders(dir: &Path, data: &fisheye_stereo::calib::synth::SynthData, bo
 fn images_to_calibration_recovers_the_rendered_rig() {
     let dir = tmp("e2e");
     let board = Board::new(9, 6, 24.23).unwrap();
-    let cfg = SynthConfig {
-        model: ProjectionModel::Equidistant,
-        half_fov_deg: 100.0,
-        image_size: [800, 600],
-        board: SynthBoard::Planar { cols: 9, rows: 6, square: 24.23 },
-        noise_px: 0.0,
-        views: 14,
-        baseline: 110.0,
-        seed: 5,
-        // radial only: the calibration below estimates k1..k3 (tangential terms would move the principal point)
-        distortion: fisheye_stereo::Distortion { k1: 0.01, k2: -0.003, k3: 0.0, p1: 0.0, p2: 0.0 },
-        ..Default::default()
-    };
-    let data = generate(&cfg);
+    let data = generate(&board_rig(ProjectionModel::Equidistant, [800, 600], 14, 5));
     render_folders(&dir, &data, &board);
     // a file that is no image, and one that is a truncated PNG: named, skipped, no panic
     std::fs::write(dir.join("left").join("left_99.png"), b"not an image").unwrap();
@@ -404,4 +398,49 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
             && (r.xh - 477.8).abs() < 3.0
             && (r.yh - 296.2).abs() < 3.0
     );
+}
+
+#[test]
+fn low_contrast_and_turned_boards_are_found_and_labelled() {
+    // a dim board (55 grey levels between black and white) in a 190° equidistant view, turned
+    // by 90° and 180° in the image: the labels must stay those of the truth
+    let board = Board::new(9, 6, 24.23).unwrap();
+    let data = generate(&board_rig(ProjectionModel::Equidistant, [800, 600], 4, 21));
+    let dim = RenderOptions { black: 95.0, white: 150.0, background: 120.0, ..Default::default() };
+    let (mut found, mut visible) = (0, 0);
+    for (v, pose) in data.poses.iter().enumerate() {
+        for quarter in 0..3 {
+            // turn the board about its own normal by quarter × 90° (about its centre)
+            let centre = DVec3::new(4.0 * 24.23, 2.5 * 24.23, 0.0);
+            let spin = DMat3::from_rotation_z(quarter as f64 * std::f64::consts::FRAC_PI_2);
+            let (r, t) = *pose;
+            let rot = r * spin;
+            let off = -(r * t) + r * (centre - spin * centre);
+            let img = render_board(
+                &data.rig.left,
+                rot,
+                off,
+                &board,
+                &RenderOptions { seed: (v * 3 + quarter) as u64, ..dim },
+            );
+            let truth = corner_truth(&data.rig.left, rot, off, &board);
+            let whole = truth.iter().all(|t| t.is_some());
+            visible += whole as usize;
+            if let Err(m) = detect_board(&img, &board, &DetectOptions::default()) {
+                eprintln!(
+                    "view {v}, turn {quarter}: {m} ({} of 54 corners in the image)",
+                    truth.iter().flatten().count()
+                );
+                assert!(!whole, "view {v}, turn {quarter}: the whole board is in the image but was not taken: {m}");
+            }
+            if let Some((errors, wrong)) = corner_errors(&img, &truth, &board, Refinement::Saddle) {
+                assert_eq!(wrong, 0, "view {v}, turn {quarter}: labels differ from the truth");
+                let (median, _, _) = stats(errors);
+                assert!(median < 0.15, "view {v}, turn {quarter}: median error {median:.3} px");
+                found += 1;
+            }
+        }
+    }
+    eprintln!("dim boards found in {found} of {} images ({visible} show the whole board)", 3 * data.poses.len());
+    assert!(visible >= 6 && found >= visible, "{found} found, {visible} whole boards");
 }

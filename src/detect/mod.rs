@@ -18,7 +18,7 @@ pub use board::Board;
 pub use folders::{detect_folders, pair_folders, DetectedView, FolderDetection, ImagePair};
 pub use grid::{label_corners, GridCorner, LabelError};
 
-use calib_targets::chessboard::ChessboardParams;
+use calib_targets::chessboard::{self, ChessboardParams};
 use calib_targets::detect as ct;
 use glam::DVec2;
 use image::GrayImage;
@@ -65,21 +65,53 @@ impl std::fmt::Display for Miss {
 }
 
 /// Find the board's inner corners in a gray image.
+///
+/// The corner cloud is computed once; the grid is linked with calib-targets' default
+/// parameters first and, only when that grid cannot be labelled as the whole board, with its
+/// tighter and looser angular tolerances and with no corner-strength floor (low-contrast or
+/// defocused boards): the first grid that labels as the whole board wins.
 pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) -> Result<BoardCorners, Miss> {
-    let params = ChessboardParams::default();
-    let found = ct::detect_chessboard(gray, &ct::default_chess_config(), &params).map_err(|_| Miss::NotFound)?;
-    let cell_size = found.cell_size.map(f64::from).unwrap_or(0.0);
-    let raw: Vec<GridCorner> = found
-        .corners
-        .iter()
-        .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
-        .map(|c| GridCorner { u: c.grid.u, v: c.grid.v, pixel: DVec2::new(c.position.x as f64, c.position.y as f64) })
-        .collect();
-    let mut corners = label_corners(&raw, board, |p| mean_around(gray, p, 1)).map_err(Miss::Label)?;
-    if options.refinement == Refinement::Saddle {
-        subpix::refine_all(gray, &mut corners, board);
+    if gray.width() < 16 || gray.height() < 16 {
+        return Err(Miss::NotFound);
     }
-    Ok(BoardCorners { corners, cell_size })
+    let frame = chessboard::detect_corner_frame(&ct::gray_view(gray), &ct::default_chess_config());
+    let mut configs = ChessboardParams::sweep_default();
+    let mut weak = ChessboardParams::default();
+    weak.min_corner_strength = 0.0;
+    configs.push(weak);
+    let mut first_miss = None;
+    for params in configs {
+        let Ok(detector) = chessboard::ChessboardDetector::new(params) else { continue };
+        let Some(found) = detector.detect(&frame.corners) else {
+            first_miss.get_or_insert(Miss::NotFound);
+            continue;
+        };
+        let raw: Vec<GridCorner> = found
+            .corners
+            .iter()
+            .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
+            .map(|c| GridCorner {
+                u: c.grid.u,
+                v: c.grid.v,
+                pixel: DVec2::new(c.position.x as f64, c.position.y as f64),
+            })
+            .collect();
+        match label_corners(&raw, board, |p| mean_around(gray, p, 1)) {
+            Ok(mut corners) => {
+                if options.refinement == Refinement::Saddle {
+                    subpix::refine_all(gray, &mut corners, board);
+                }
+                return Ok(BoardCorners { corners, cell_size: found.cell_size.map(f64::from).unwrap_or(0.0) });
+            }
+            Err(e) => {
+                // a labelling reason says more than "not found"
+                if !matches!(first_miss, Some(Miss::Label(_))) {
+                    first_miss = Some(Miss::Label(e));
+                }
+            }
+        }
+    }
+    Err(first_miss.unwrap_or(Miss::NotFound))
 }
 
 /// Mean grey value in the (2r+1)² pixels around `p`; None outside the image.
