@@ -7,7 +7,7 @@
 
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions};
 use fisheye_stereo::calib::synth::{generate, Board as SynthBoard, SynthConfig};
-use fisheye_stereo::detect::render::{corner_truth, render_board, RenderOptions};
+use fisheye_stereo::detect::render::{corner_truth, render_board, view_transforms, RenderOptions};
 use fisheye_stereo::detect::{
     detect_board, detect_folders, label_corners, pair_folders, Board, DetectOptions, GridCorner, LabelError, Refinement,
 };
@@ -131,14 +131,6 @@ fn a_false_edge_corner_is_trimmed_and_partial_or_oversized_grids_are_refused() {
     // no colour contrast: the 180° turn cannot be told
     let (corners, _, _) = fake_grid(0, false);
     assert_eq!(label_corners(&corners, &board, |_| Some(128.0)), Err(LabelError::Orientation));
-}
-
-/// X_C = rotation · X_board + offset for both cameras of a view.
-fn view_transforms(rig: &StereoRig, pose: &(DMat3, DVec3)) -> [(DMat3, DVec3); 2] {
-    let (r, t) = *pose;
-    let (rl, ol) = (r, -(r * t));
-    let rr = rig.relative.rotation;
-    [(rl, ol), (rr * rl, rr * (ol - rig.relative.translation))]
 }
 
 fn cameras(rig: &StereoRig) -> [&Camera; 2] {

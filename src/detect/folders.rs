@@ -144,13 +144,7 @@ pub fn pair_folders(left_dir: &Path, right_dir: &Path) -> Result<(Vec<ImagePair>
 
 /// Read any PNG/JPEG/TIFF (8 or 16 bit, gray or colour) as 8-bit gray.
 pub fn load_gray(path: &Path) -> Result<GrayImage> {
-    let img = image::ImageReader::open(path)
-        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-        .with_guessed_format()
-        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-        .decode()
-        .map_err(|e| Error::Image { path: path.display().to_string(), message: e.to_string() })?;
-    Ok(img.to_luma8())
+    Ok(crate::io::image_io::decode(path)?.to_luma8())
 }
 
 /// The outcome for one camera's image of a pair.

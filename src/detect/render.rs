@@ -113,12 +113,19 @@ pub fn render_stereo_views(
     poses
         .iter()
         .enumerate()
-        .map(|(k, (r, t))| {
-            let (rl, ol) = (*r, -(*r * *t));
-            let rr = rig.relative.rotation;
-            let (rr, or) = (rr * rl, rr * (ol - rig.relative.translation));
+        .map(|(k, pose)| {
+            let [(rl, ol), (rr, or)] = view_transforms(rig, pose);
             let opts = |c: u64| RenderOptions { seed: options.seed + 2 * k as u64 + c, ..*options };
             [render_board(&rig.left, rl, ol, board, &opts(0)), render_board(&rig.right, rr, or, board, &opts(1))]
         })
         .collect()
+}
+
+/// (rotation, offset) with X_C = rotation · X_board + offset for the left and the right
+/// camera of a view whose pose is X_CL = R (X − t) (eq 1), the right camera by eq 2.
+pub fn view_transforms(rig: &crate::StereoRig, pose: &(DMat3, DVec3)) -> [(DMat3, DVec3); 2] {
+    let (r, t) = *pose;
+    let (rl, ol) = (r, -(r * t));
+    let rr = rig.relative.rotation;
+    [(rl, ol), (rr * rl, rr * (ol - rig.relative.translation))]
 }

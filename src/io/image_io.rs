@@ -3,6 +3,16 @@
 use crate::error::{Error, Result};
 use std::path::Path;
 
+/// Decode any PNG/JPEG/TIFF file (format guessed from the content), errors naming the file.
+pub fn decode(path: &Path) -> Result<image::DynamicImage> {
+    image::ImageReader::open(path)
+        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
+        .with_guessed_format()
+        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
+        .decode()
+        .map_err(|e| Error::Image { path: path.display().to_string(), message: e.to_string() })
+}
+
 /// An interleaved 8-bit image with 1 (gray), 3 (RGB) or 4 (RGBA) channels.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Image8 {
@@ -61,13 +71,7 @@ impl Image8 {
     /// Read any PNG/JPEG/TIFF (8 or 16 bit, gray or colour): gray stays gray, colour
     /// becomes RGB, alpha is dropped.
     pub fn load(path: &Path) -> Result<Image8> {
-        let label = path.display().to_string();
-        let img = image::ImageReader::open(path)
-            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-            .with_guessed_format()
-            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-            .decode()
-            .map_err(|e| Error::Image { path: label.clone(), message: e.to_string() })?;
+        let img = decode(path)?;
         let gray = !img.color().has_color();
         Ok(if gray {
             let g = img.to_luma8();
