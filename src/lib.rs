@@ -23,4 +23,5 @@ pub mod demo;
 pub mod detect;
 pub mod gpu;
 pub mod pipeline;
+pub mod stereo;
 pub mod synth;

@@ -89,6 +89,14 @@ impl CameraModelArg {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum EpipolarModelArg {
+    /// x' = c·ψ, y' = c·β (eq 7)
+    EpipolarEquidistant,
+    /// x' = c·tan(ψ/2), y' = c·tan(β/2) (eq 9)
+    EpipolarStereographic,
+}
+
 /// Image folders and the board.
 #[derive(clap::Args)]
 struct ImageArgs {
@@ -270,6 +278,33 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
     Demo {
         #[arg(long, default_value = "demo")]
         out: PathBuf,
+        #[arg(long, value_enum, default_value = "gpu")]
+        backend: BackendArg,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Dense stereo: rectify a pair, match along rows (census + semi-global matching, left-right check),
+    /// triangulate exactly in the epipolar planes (rays beyond 90° included)
+    #[command(after_help = "Writes into --out: left.png, right.png (rectified), rectification.json, the maps, \
+disparity.pfm (x_L − x_R in virtual pixels, inf where unknown), depth.pfm (distance from the left centre, target units), \
+points.ply (left-camera coordinates, coloured) and disparity.png (false colour).\n\n\
+Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.png --out stereo --max-disparity 64")]
+    Stereo {
+        #[arg(long)]
+        calibration: PathBuf,
+        #[arg(long)]
+        left: PathBuf,
+        #[arg(long)]
+        right: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Rectification model (the two epipolar models keep > 180°)
+        #[arg(long, value_enum, default_value = "epipolar-equidistant")]
+        model: EpipolarModelArg,
+        /// Largest disparity searched: pixels (e.g. 64) or an angle (e.g. 8deg)
+        #[arg(long, default_value = "64")]
+        max_disparity: String,
+        /// Backend of the rectification
         #[arg(long, value_enum, default_value = "gpu")]
         backend: BackendArg,
         #[arg(long)]
@@ -469,6 +504,88 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
+            eprintln!("dense stereo: rendering a room with boxes and spheres (true depth known), rectify → match → triangulate …");
+            let rig = fisheye_stereo::demo::demo_rig();
+            let (images, _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+            println!("\n| model | pixels seen by both (≤ 3 m) | with a depth | median abs. rel. depth error | p90 | occluded pixels kept | matching |");
+            println!("|---|---:|---:|---:|---:|---:|---:|");
+            let mut files = Vec::new();
+            for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
+                let (acc, secs, f) = with_fallback(report.backend, |b| {
+                    fisheye_stereo::stereo::run_demo(&out, &rig, &images, model, b, force)
+                })?;
+                println!(
+                    "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s (CPU) |",
+                    acc.visible,
+                    100.0 * acc.coverage,
+                    100.0 * acc.median_rel_error,
+                    100.0 * acc.p90_rel_error,
+                    100.0 * acc.occluded_kept,
+                    acc.occluded,
+                    secs
+                );
+                files.extend(f);
+            }
+            for f in &files {
+                println!("wrote {}", f.display());
+            }
+        }
+        Command::Stereo { calibration, left, right, out, model, max_disparity, backend, force } => {
+            let rig = StereoRig::load(&calibration)?;
+            let model = match model {
+                EpipolarModelArg::EpipolarEquidistant => RectificationModel::EpipolarEquidistant,
+                EpipolarModelArg::EpipolarStereographic => RectificationModel::EpipolarStereographic,
+            };
+            let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default())?;
+            let bad = |m: String| Error::InvalidArgument { name: "--max-disparity".into(), message: m };
+            let text = max_disparity.trim().to_ascii_lowercase();
+            let px = match text.strip_suffix("deg") {
+                Some(deg) => {
+                    let deg: f64 = deg.trim().parse().map_err(|_| bad(format!("`{max_disparity}` is not an angle")))?;
+                    (deg.to_radians() * rect.cx * model.angular_scale().x).ceil()
+                }
+                None => text.parse::<f64>().map_err(|_| bad(format!("`{max_disparity}` is not a number of pixels")))?,
+            };
+            if !(2.0..=1024.0).contains(&px) {
+                return Err(bad(format!("{px} pixels: use 2 to 1024")));
+            }
+            let names = [
+                "left.png",
+                "right.png",
+                "rectification.json",
+                "disparity.pfm",
+                "depth.pfm",
+                "points.ply",
+                "disparity.png",
+            ];
+            if !force {
+                if let Some(p) = names.iter().map(|n| out.join(n)).find(|p| p.exists()) {
+                    return Err(Error::WouldOverwrite { path: p });
+                }
+            }
+            let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+            let pair = with_fallback(backend_of(backend), |b| rectify_pair(&rig, &rect, &l, &r, b, SamplingMode::Lut))?;
+            let params = fisheye_stereo::stereo::SgmParams { max_disparity: px as usize, ..Default::default() };
+            let t = std::time::Instant::now();
+            let result =
+                fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
+            let known = result.disparity.data.iter().filter(|d| d.is_finite()).count();
+            let valid = pair.maps[0].xy.iter().filter(|p| p[0] >= 0.0).count();
+            println!(
+                "{} {}×{}, disparities 0..{}: {:.1} % of the left pixels with a source matched, {} points ({:.0} ms)",
+                model,
+                rect.size[0],
+                rect.size[1],
+                params.max_disparity,
+                100.0 * known as f64 / valid.max(1) as f64,
+                result.points.len(),
+                t.elapsed().as_secs_f64() * 1e3
+            );
+            let mut files = write_rectification(&out, &rect, &pair, force)?;
+            files.extend(fisheye_stereo::stereo::write_result(&out, &result, params.max_disparity as f32, force)?);
+            for f in files {
+                println!("wrote {}", f.display());
+            }
         }
         Command::Detect { images, out, overlays, force } => {
             if !force && out.exists() {

@@ -272,3 +272,57 @@ fn detect_and_calibrate_from_image_folders() {
     assert!(!ok && err.contains("nope") && !err.contains("panicked"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn stereo_writes_disparity_depth_and_points() {
+    let dir = scratch("stereo");
+    let rig = inputs(&dir);
+    // a scene with depth instead of the far room
+    let ([l, r], _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+    l.save_png(&dir.join("sl.png"), false).unwrap();
+    r.save_png(&dir.join("sr.png"), false).unwrap();
+    let out = dir.join("stereo");
+    let args = |b: &mut Command| {
+        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
+            .arg(dir.join("cal.json"))
+            .arg("--left")
+            .arg(dir.join("sl.png"))
+            .arg("--right")
+            .arg(dir.join("sr.png"))
+            .arg("--out")
+            .arg(&out);
+    };
+    let mut cmd = bin();
+    args(&mut cmd);
+    let (ok, stdout, err) = run(&mut cmd);
+    assert!(ok, "{stdout}\n{err}");
+    for f in
+        ["left.png", "right.png", "rectification.json", "disparity.pfm", "depth.pfm", "points.ply", "disparity.png"]
+    {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let disp = pfm::decode(&std::fs::read(out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
+    let depth = pfm::decode(&std::fs::read(out.join("depth.pfm")).unwrap(), "depth.pfm").unwrap();
+    assert!(disp.data.iter().all(|d| !d.is_nan()) && depth.data.iter().all(|d| !d.is_nan()));
+    let known = depth.data.iter().filter(|d| d.is_finite()).count();
+    assert!(known > disp.data.len() / 4, "only {known} depths");
+    // at this small size (c ≈ 100 px/rad) far points have 1–3 px of disparity, so single
+    // depths scatter; their median lies inside the scene's room (surfaces 0.9–4.5 m away)
+    let mut finite: Vec<f32> = depth.data.iter().copied().filter(|d| d.is_finite()).collect();
+    finite.sort_by(|a, b| a.total_cmp(b));
+    let median = finite[finite.len() / 2];
+    assert!(median > 900.0 && median < 4500.0, "median depth {median}");
+    let ply = std::fs::read(out.join("points.ply")).unwrap();
+    let header = String::from_utf8_lossy(&ply[..200]);
+    assert!(
+        header.starts_with("ply\nformat binary_little_endian 1.0")
+            && header.contains(&format!("element vertex {known}")),
+        "{header}"
+    );
+    // never overwrites
+    let mut again = bin();
+    args(&mut again);
+    let (ok, _, err) = run(&mut again);
+    assert!(!ok && err.contains("--force"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,86 @@
+//! Accuracy of a stereo result against the rendered scene's truth.
+
+use super::scene::Scene;
+use super::StereoResult;
+use crate::rectify::{RectificationMap, VirtualStereo};
+use crate::rig::{Side, StereoRig};
+use glam::{DVec2, DVec3};
+
+/// How well a disparity map matches the scene (pixels within `max_range` of the left centre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accuracy {
+    /// Left virtual pixels whose scene point the right virtual camera sees (not occluded,
+    /// inside its image and the disparity range).
+    pub visible: usize,
+    /// Fraction of those with a depth.
+    pub coverage: f64,
+    /// Median and 90th percentile of |λ − λ_true| / λ_true over them.
+    pub median_rel_error: f64,
+    pub p90_rel_error: f64,
+    /// Left pixels whose point is hidden from the right camera, and the fraction kept.
+    pub occluded: usize,
+    pub occluded_kept: f64,
+}
+
+/// Compare `result` (of `rect` over `rig`) with the truth of `scene`.
+pub fn evaluate(
+    scene: &Scene,
+    rig: &StereoRig,
+    rect: &VirtualStereo,
+    maps: &[RectificationMap; 2],
+    result: &StereoResult,
+    max_disparity: f64,
+    max_range: f64,
+) -> Accuracy {
+    let [w, h] = rect.size;
+    let (mut visible, mut occluded, mut occluded_kept) = (0usize, 0usize, 0usize);
+    let mut rel = Vec::new();
+    let t = rig.relative.translation;
+    for y in 0..h {
+        for x in 0..w {
+            if maps[0].get(x, y).is_none() {
+                continue;
+            }
+            let Some(ray) = rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64)) else { continue };
+            let Some((range, _)) = scene.trace(DVec3::ZERO, ray) else { continue };
+            if range > max_range {
+                continue;
+            }
+            let p = ray * range;
+            let Some(xr) = rect.project_camera_point(Side::Right, rig.relative.left_to_right(p)) else { continue };
+            let (xi, yi) = (xr.x.round(), xr.y.round());
+            let disparity = x as f64 - xr.x;
+            let inside = xi >= 0.0 && yi >= 0.0 && xi < w as f64 && yi < h as f64;
+            if !inside
+                || !(0.0..max_disparity - 1.0).contains(&disparity)
+                || maps[1].get(xi as u32, yi as u32).is_none()
+            {
+                continue;
+            }
+            let to_point = p - t;
+            let seen = scene.trace(t, to_point.normalize()).is_some_and(|(tr, _)| (tr - to_point.length()).abs() < 5.0);
+            let z = result.depth.get(x, y);
+            if !seen {
+                occluded += 1;
+                occluded_kept += z.is_finite() as usize;
+                continue;
+            }
+            visible += 1;
+            rel.push(if z.is_finite() { ((z as f64 - range) / range).abs() } else { f64::INFINITY });
+        }
+    }
+    let matched: Vec<f64> = {
+        let mut m: Vec<f64> = rel.iter().copied().filter(|e| e.is_finite()).collect();
+        m.sort_by(|a, b| a.total_cmp(b));
+        m
+    };
+    let q = |f: f64| matched.get((matched.len() as f64 * f) as usize).copied().unwrap_or(f64::INFINITY);
+    Accuracy {
+        visible,
+        coverage: matched.len() as f64 / visible.max(1) as f64,
+        median_rel_error: q(0.5),
+        p90_rel_error: q(0.9),
+        occluded,
+        occluded_kept: occluded_kept as f64 / occluded.max(1) as f64,
+    }
+}

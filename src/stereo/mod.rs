@@ -1,0 +1,174 @@
+//! Dense stereo along epipolar rows and exact 3D (paper sections 3–4): census + semi-global
+//! matching of a rectified pair, a left-right check, and triangulation in the epipolar plane
+//! (ERRATA.md), giving disparity and depth maps (PFM) and a coloured point cloud (PLY).
+//!
+//! Status: the matcher runs on the CPU (`cpu/`, the reference the WGSL kernels are to be
+//! checked against); the GPU kernels are not written yet.
+
+pub mod cpu {
+    pub mod census;
+    pub mod sgm;
+}
+pub mod eval;
+pub mod scene;
+pub mod triangulate;
+
+pub use cpu::sgm::SgmParams;
+
+use crate::error::Result;
+use crate::io::image_io::Image8;
+use crate::io::pfm::FloatImage;
+use crate::rectify::{RectificationMap, VirtualStereo};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// What matching a rectified pair gives.
+#[derive(Debug, Clone)]
+pub struct StereoResult {
+    /// x_L − x_R (virtual pixels) per left virtual pixel, ∞ where unknown.
+    pub disparity: FloatImage,
+    /// Distance from the left camera's centre (target units), ∞ where unknown.
+    pub depth: FloatImage,
+    /// Points in left-camera coordinates with the left image's colour.
+    pub points: Vec<(Vec3, [u8; 3])>,
+}
+
+/// Luma (BT.601) of a gray, RGB or RGBA image.
+pub fn luma(img: &Image8) -> Vec<u8> {
+    img.data
+        .chunks_exact(img.channels as usize)
+        .map(|p| {
+            if p.len() < 3 {
+                p[0]
+            } else {
+                ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8
+            }
+        })
+        .collect()
+}
+
+/// Match a rectified pair (same size as `rect`); `maps` say which virtual pixels have a
+/// source in each camera.
+pub fn match_pair(
+    rect: &VirtualStereo,
+    left: &Image8,
+    right: &Image8,
+    maps: &[RectificationMap; 2],
+    params: &SgmParams,
+) -> Result<StereoResult> {
+    let [w, h] = rect.size;
+    let (w, h) = (w as usize, h as usize);
+    let valid = |m: &RectificationMap| -> Vec<bool> { m.xy.iter().map(|p| p[0] >= 0.0).collect() };
+    let (gl, gr) = (luma(left), luma(right));
+    let cl = cpu::census::census(&gl, &valid(&maps[0]), w, h);
+    let cr = cpu::census::census(&gr, &valid(&maps[1]), w, h);
+    let s = cpu::sgm::aggregate(&cl, &cr, &gl, w, h, params);
+    let (disp, _) = cpu::sgm::disparities(&s, &cl, w, h, params);
+    drop(s);
+    let mut depth = vec![f32::INFINITY; w * h];
+    let mut points = Vec::new();
+    let rgb = left.with_channels(3);
+    for y in 0..h {
+        for x in 0..w {
+            let d = disp[y * w + x];
+            if !d.is_finite() {
+                continue;
+            }
+            if let Some(p) = triangulate::triangulate(rect, x as f64, y as f64, d as f64) {
+                depth[y * w + x] = p.length() as f32;
+                let c = rgb.pixel(x as u32, y as u32);
+                points.push((p.as_vec3(), [c[0], c[1], c[2]]));
+            }
+        }
+    }
+    let disp: Vec<f32> = disp.iter().zip(&depth).map(|(d, z)| if z.is_finite() { *d } else { f32::INFINITY }).collect();
+    Ok(StereoResult {
+        disparity: FloatImage::new(w as u32, h as u32, disp),
+        depth: FloatImage::new(w as u32, h as u32, depth),
+        points,
+    })
+}
+
+/// Binary little-endian PLY with `x y z` float and `red green blue` uchar.
+pub fn encode_ply(points: &[(Vec3, [u8; 3])]) -> Vec<u8> {
+    let header = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment fisheye-stereo: left-camera coordinates, target units\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+        points.len()
+    );
+    let mut out = Vec::with_capacity(header.len() + points.len() * 15);
+    out.extend_from_slice(header.as_bytes());
+    for (p, c) in points {
+        for v in [p.x, p.y, p.z] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(c);
+    }
+    out
+}
+
+/// False colour of a disparity map (blue far → red near; black unknown).
+pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
+    let mut img = Image8::new(disparity.width, disparity.height, 3);
+    for (px, d) in img.data.chunks_exact_mut(3).zip(&disparity.data) {
+        if !d.is_finite() {
+            continue;
+        }
+        let t = (d / max.max(1e-6)).clamp(0.0, 1.0);
+        // a short rainbow: blue → cyan → green → yellow → red
+        let seg = [[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+        let f = t * 4.0;
+        let k = (f.floor() as usize).min(3);
+        let a = f - k as f32;
+        for c in 0..3 {
+            px[c] = (255.0 * (seg[k][c] * (1.0 - a) + seg[k + 1][c] * a)).round() as u8;
+        }
+    }
+    img
+}
+
+/// Write `disparity.pfm`, `depth.pfm`, `points.ply` and `disparity.png` into `dir`;
+/// nothing is written if one of them exists and `overwrite` is false.
+pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overwrite: bool) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
+    let names = ["disparity.pfm", "depth.pfm", "points.ply", "disparity.png"];
+    let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(n)).collect();
+    if !overwrite {
+        if let Some(p) = paths.iter().find(|p| p.exists()) {
+            return Err(crate::Error::WouldOverwrite { path: p.clone() });
+        }
+    }
+    let label = |i: usize| paths[i].display().to_string();
+    crate::io::write_file(&paths[0], &crate::io::pfm::encode(&result.disparity, &label(0))?, overwrite)?;
+    crate::io::write_file(&paths[1], &crate::io::pfm::encode(&result.depth, &label(1))?, overwrite)?;
+    crate::io::write_file(&paths[2], &encode_ply(&result.points), overwrite)?;
+    false_colour(&result.disparity, max_disparity).save_png(&paths[3], overwrite)?;
+    Ok(paths)
+}
+
+/// The demo's dense-stereo stage: render [`scene::Scene`] through the demo rig, rectify with
+/// `model`, match, triangulate, and compare with the scene within 3 m. Writes
+/// `stereo-<model>-disparity.png` and `stereo-<model>-points.ply` into `dir`.
+pub fn run_demo(
+    dir: &Path,
+    rig: &crate::StereoRig,
+    images: &[Image8; 2],
+    model: crate::RectificationModel,
+    backend: crate::pipeline::Backend,
+    overwrite: bool,
+) -> Result<(eval::Accuracy, f64, Vec<PathBuf>)> {
+    let rect = VirtualStereo::for_rig(rig, model, &crate::VirtualOptions::default())?;
+    let pair =
+        crate::pipeline::rectify_pair(rig, &rect, &images[0], &images[1], backend, crate::gpu::SamplingMode::Lut)?;
+    let params = SgmParams::default();
+    let t = std::time::Instant::now();
+    let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
+    let secs = t.elapsed().as_secs_f64();
+    let acc =
+        eval::evaluate(&scene::Scene::default(), rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
+    let png = dir.join(format!("stereo-{}-disparity.png", model.name()));
+    let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
+    crate::demo::side_by_side(&pair.images[0], &false_colour(&result.disparity, params.max_disparity as f32))
+        .save_png(&png, overwrite)?;
+    crate::io::write_file(&ply, &encode_ply(&result.points), overwrite)?;
+    Ok((acc, secs, vec![png, ply]))
+}
