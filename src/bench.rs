@@ -262,3 +262,68 @@ pub fn run_detection(
     });
     Ok(rows)
 }
+
+/// Dense-matching speed on the demo's rectified pair (epipolar-equidistant, 64 disparities):
+/// the GPU matcher created once and run per frame (upload, match, download of the disparity
+/// map), and the CPU twin. Also writes the rectified pair to `inputs_out` for OpenCV's
+/// StereoSGBM (benches/opencv_sgbm.py).
+pub fn run_stereo(
+    runs: usize,
+    gpu: bool,
+    inputs_out: Option<&std::path::Path>,
+    mut progress: impl FnMut(&str),
+) -> Result<(Vec<BenchRow>, Option<String>)> {
+    use crate::stereo::{cpu as scpu, luma, scene::Scene, SgmParams};
+    progress("rendering and rectifying the demo scene");
+    let rig = demo_rig();
+    let (images, _) = Scene::default().render_pair(&rig);
+    let rect = VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())?;
+    let pair = crate::pipeline::rectify_pair(
+        &rig,
+        &rect,
+        &images[0],
+        &images[1],
+        crate::pipeline::Backend::Cpu,
+        SamplingMode::Lut,
+    )?;
+    if let Some(dir) = inputs_out {
+        std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
+        pair.images[0].save_png(&dir.join("rectified_left.png"), true)?;
+        pair.images[1].save_png(&dir.join("rectified_right.png"), true)?;
+    }
+    let [w, h] = rect.size;
+    let (wu, hu) = (w as usize, h as usize);
+    let params = SgmParams::default();
+    let (gl, gr) = (luma(&pair.images[0]), luma(&pair.images[1]));
+    let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.xy.iter().map(|p| p[0] >= 0.0).collect()).collect();
+    let mpx = (w * h) as f64 * 1e-6;
+    let label = |what: &str| format!("{what} ({w}×{h} virtual pair, {} disparities)", params.max_disparity);
+    let mut rows = Vec::new();
+    let mut adapter = None;
+    if gpu {
+        progress("GPU matcher");
+        let ctx = GpuContext::headless()?;
+        adapter = Some(ctx.describe());
+        let matcher = crate::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w, h, &params)?;
+        let t = median_ms(runs, || matcher.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+        rows.push(BenchRow {
+            what: label("GPU census + SGM 4 paths + LR check, per frame"),
+            median_ms: t,
+            mpx_per_s: Some(mpx / (t * 1e-3)),
+        });
+    }
+    progress("CPU matcher");
+    let t = median_ms(runs.min(5), || {
+        let cl = scpu::census::census(&gl, &valid[0], wu, hu);
+        let cr = scpu::census::census(&gr, &valid[1], wu, hu);
+        let s = scpu::sgm::aggregate(&cl, &cr, &gl, wu, hu, &params);
+        let _ = scpu::sgm::disparities(&s, &cl, wu, hu, &params);
+        Ok(())
+    })?;
+    rows.push(BenchRow {
+        what: label("CPU census + SGM 4 paths + LR check"),
+        median_ms: t,
+        mpx_per_s: Some(mpx / (t * 1e-3)),
+    });
+    Ok((rows, adapter))
+}

@@ -304,7 +304,7 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         /// Largest disparity searched: pixels (e.g. 64) or an angle (e.g. 8deg)
         #[arg(long, default_value = "64")]
         max_disparity: String,
-        /// Backend of the rectification
+        /// Backend of the rectification and the matching (gpu falls back to cpu with a warning)
         #[arg(long, value_enum, default_value = "gpu")]
         backend: BackendArg,
         #[arg(long)]
@@ -415,6 +415,9 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Time the calibration instead (30, 100 and 200 views; one model and --model auto)
         #[arg(long)]
         calibration: bool,
+        /// Time the dense matching instead (demo scene, epipolar-equidistant, 64 disparities; GPU and CPU)
+        #[arg(long, conflicts_with_all = ["calibration", "detection"])]
+        stereo: bool,
         /// Time the chessboard detection instead (on --detect-dir's images, or on rendered fish-eye boards)
         #[arg(long, conflicts_with = "calibration")]
         detection: bool,
@@ -515,14 +518,15 @@ fn run(cli: Cli) -> Result<(), Error> {
                     fisheye_stereo::stereo::run_demo(&out, &rig, &images, model, b, force)
                 })?;
                 println!(
-                    "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s (CPU) |",
+                    "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",
                     acc.visible,
                     100.0 * acc.coverage,
                     100.0 * acc.median_rel_error,
                     100.0 * acc.p90_rel_error,
                     100.0 * acc.occluded_kept,
                     acc.occluded,
-                    secs
+                    secs,
+                    if report.backend == fisheye_stereo::pipeline::Backend::Gpu { "GPU" } else { "CPU" }
                 );
                 files.extend(f);
             }
@@ -715,6 +719,20 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Info => {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
             println!("GPU adapter: {}", ctx.describe());
+        }
+        Command::Bench { runs, stereo: true, cpu_only, inputs_out, .. } => {
+            let (rows, adapter) =
+                fisheye_stereo::bench::run_stereo(runs.clamp(1, 10), !cpu_only, inputs_out.as_deref(), |s| {
+                    eprintln!("… {s}")
+                })?;
+            println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            if let Some(a) = adapter {
+                println!("GPU adapter: {a}");
+            }
+            print!(
+                "{}",
+                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "dense matching")
+            );
         }
         Command::Bench { runs, detection: true, detect_dir, board, .. } => {
             let rows =

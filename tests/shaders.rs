@@ -1,7 +1,7 @@
 //! Every WGSL file validated by naga (no GPU needed), and the uniform structs' layout
 //! checked against naga's reflection.
 
-use fisheye_stereo::gpu::params::{MapParams, RealCameraParams, RemapParams, VirtualCameraParams};
+use fisheye_stereo::gpu::params::{MapParams, RealCameraParams, RemapParams, SgmUniform, VirtualCameraParams};
 use fisheye_stereo::gpu::shaders::{validate, Kernel, CAMERA_WGSL, TRIG_WGSL, VIRTUAL_WGSL};
 use std::collections::BTreeSet;
 use std::mem::{offset_of, size_of};
@@ -103,5 +103,20 @@ fn uniform_layouts_match_naga_reflection() {
             ("stride", offset_of!(RemapParams, stride)),
         ],
         size_of::<RemapParams>(),
+    );
+    check(
+        Kernel::Sgm,
+        "SgmUniform",
+        &[
+            ("width", offset_of!(SgmUniform, width)),
+            ("height", offset_of!(SgmUniform, height)),
+            ("nd", offset_of!(SgmUniform, nd)),
+            ("ndp", offset_of!(SgmUniform, ndp)),
+            ("split", offset_of!(SgmUniform, split)),
+            ("p1", offset_of!(SgmUniform, p1)),
+            ("p2", offset_of!(SgmUniform, p2)),
+            ("lr_tolerance", offset_of!(SgmUniform, lr_tolerance)),
+        ],
+        size_of::<SgmUniform>(),
     );
 }

@@ -7,7 +7,7 @@ use fisheye_stereo::pipeline::{rectify_pair, Backend};
 use fisheye_stereo::stereo::eval::evaluate;
 use fisheye_stereo::stereo::scene::Scene;
 use fisheye_stereo::stereo::triangulate::{lambda, psi_beta, triangulate};
-use fisheye_stereo::stereo::{match_pair, SgmParams};
+use fisheye_stereo::stereo::{match_pair, match_pair_on, SgmParams};
 use fisheye_stereo::{RectificationModel, VirtualOptions, VirtualStereo};
 use glam::{DMat3, DVec3};
 
@@ -63,7 +63,8 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
     let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
     let params = SgmParams::default();
     let t0 = std::time::Instant::now();
-    let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+    // on the GPU (lavapipe here; fails without an adapter), whose twin test is below
+    let result = match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, Backend::Gpu).unwrap();
     let secs = t0.elapsed().as_secs_f64();
     // the control: no left-right check
     let unchecked = SgmParams { lr_tolerance: f32::INFINITY, ..params };
@@ -75,7 +76,7 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
         (acc.coverage, acc.median_rel_error, acc.p90_rel_error, acc.occluded_kept, acc.occluded);
     let (occ_unchecked, visible) = (control.occluded_kept, acc.visible);
     eprintln!(
-        "SGM {w}×{h}, {} disparities: {secs:.1} s; within 3 m: {visible} pixels seen by both, {:.1} % matched, median |Δλ|/λ {:.3} %, p90 {:.3} %; {occluded} occluded pixels, {:.1} % of them kept ({:.1} % without the left-right check)",
+        "SGM on the GPU {w}×{h}, {} disparities: {secs:.1} s; within 3 m: {visible} pixels seen by both, {:.1} % matched, median |Δλ|/λ {:.3} %, p90 {:.3} %; {occluded} occluded pixels, {:.1} % of them kept ({:.1} % without the left-right check)",
         params.max_disparity,
         100.0 * coverage,
         100.0 * median,
@@ -90,4 +91,56 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
         occ < 0.3 && occ < 0.5 * occ_unchecked,
         "the left-right check keeps {occ:.2} of the occluded pixels ({occ_unchecked:.2} without it)"
     );
+}
+
+#[test]
+fn gpu_matcher_equals_its_cpu_twin() {
+    use fisheye_stereo::stereo::cpu::{census::census, sgm};
+    let ctx = match fisheye_stereo::gpu::GpuContext::headless() {
+        Ok(c) => c,
+        Err(e) => panic!("no GPU adapter (install mesa-vulkan-drivers): {e}"),
+    };
+    eprintln!("GPU adapter: {}", ctx.describe());
+    // the demo rig at a quarter of the resolution: a 296×302 virtual pair
+    let mut rig = fisheye_stereo::demo::demo_rig();
+    for cam in [&mut rig.left, &mut rig.right] {
+        cam.image_size = [320, 240];
+        cam.cx /= 4.0;
+        cam.cy /= 4.0;
+        cam.xh = (cam.xh + 0.5) / 4.0 - 0.5;
+        cam.yh = (cam.yh + 0.5) / 4.0 - 0.5;
+    }
+    let ([l, r], _) = Scene::default().render_pair(&rig);
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
+    let [w, h] = rect.size;
+    let (w, h) = (w as usize, h as usize);
+    for nd in [24usize, 33, 64] {
+        let params = SgmParams { max_disparity: nd, ..SgmParams::default() };
+        let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.xy.iter().map(|p| p[0] >= 0.0).collect()).collect();
+        let gray: Vec<Vec<u8>> = pair.images.iter().map(fisheye_stereo::stereo::luma).collect();
+        let cl = census(&gray[0], &valid[0], w, h);
+        let cr = census(&gray[1], &valid[1], w, h);
+        let s = sgm::aggregate(&cl, &cr, &gray[0], w, h, &params);
+        let (cpu, cpu_right) = sgm::disparities(&s, &cl, w, h, &params);
+        let matcher =
+            fisheye_stereo::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w as u32, h as u32, &params).unwrap();
+        let gpu = matcher.match_gray((&gray[0], &valid[0]), (&gray[1], &valid[1])).unwrap();
+        // integer stages exactly equal: the aggregated volume and the right disparities
+        let gpu_s = matcher.cost_volume().unwrap();
+        let differing = s.iter().zip(&gpu_s).filter(|(a, b)| a != b).count();
+        assert_eq!(differing, 0, "{nd} disparities: {differing} cells of S differ");
+        assert_eq!(matcher.right_disparity().unwrap(), cpu_right, "right disparities differ");
+        let (mut finite, mut worst) = (0, 0.0f32);
+        for (a, b) in cpu.iter().zip(&gpu) {
+            assert_eq!(a.is_finite(), b.is_finite(), "GPU and CPU disagree on which pixels match");
+            if a.is_finite() {
+                finite += 1;
+                worst = worst.max((a - b).abs());
+            }
+        }
+        eprintln!("{w}×{h}, {nd} disparities: {finite} matched pixels, largest GPU − CPU difference {worst:.2e} px");
+        assert!(finite > w * h / 3 && worst < 1e-4, "{finite} matched, worst {worst}");
+    }
 }

@@ -89,3 +89,17 @@ impl VirtualCameraParams {
         }
     }
 }
+
+/// `SgmUniform` of `shaders/sgm.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SgmUniform {
+    pub width: u32,
+    pub height: u32,
+    pub nd: u32,
+    pub ndp: u32,
+    pub split: u32,
+    pub p1: u32,
+    pub p2: u32,
+    pub lr_tolerance: f32,
+}

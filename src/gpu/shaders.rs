@@ -11,6 +11,7 @@ pub const VIRTUAL_WGSL: &str = include_str!("../../shaders/virtual.wgsl");
 pub const RECTIFY_MAP_WGSL: &str = include_str!("../../shaders/rectify_map.wgsl");
 pub const REMAP_WGSL: &str = include_str!("../../shaders/remap.wgsl");
 pub const TRIG_TEST_WGSL: &str = include_str!("../../shaders/trig_test.wgsl");
+pub const SGM_WGSL: &str = include_str!("../../shaders/sgm.wgsl");
 
 /// The compute kernels of this crate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -21,16 +22,19 @@ pub enum Kernel {
     Remap,
     /// `shaders/trig_test.wgsl`: evaluates the WGSL trigonometry for tests.
     TrigTest,
+    /// `shaders/sgm.wgsl`: census and semi-global matching (CPU twin: `stereo::cpu`).
+    Sgm,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 3] = [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest];
+    pub const ALL: [Kernel; 4] = [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest, Kernel::Sgm];
 
     pub fn name(self) -> &'static str {
         match self {
             Kernel::RectifyMap => "rectify_map",
             Kernel::Remap => "remap",
             Kernel::TrigTest => "trig_test",
+            Kernel::Sgm => "sgm",
         }
     }
 
@@ -41,6 +45,7 @@ impl Kernel {
             Kernel::RectifyMap => [library, vec![("rectify_map.wgsl", RECTIFY_MAP_WGSL)]].concat(),
             Kernel::Remap => [library, vec![("remap.wgsl", REMAP_WGSL)]].concat(),
             Kernel::TrigTest => vec![("trig.wgsl", TRIG_WGSL), ("trig_test.wgsl", TRIG_TEST_WGSL)],
+            Kernel::Sgm => vec![("sgm.wgsl", SGM_WGSL)],
         }
     }
 

@@ -2,8 +2,8 @@
 //! matching of a rectified pair, a left-right check, and triangulation in the epipolar plane
 //! (ERRATA.md), giving disparity and depth maps (PFM) and a coloured point cloud (PLY).
 //!
-//! Status: the matcher runs on the CPU (`cpu/`, the reference the WGSL kernels are to be
-//! checked against); the GPU kernels are not written yet.
+//! The matcher runs on the GPU (`shaders/sgm.wgsl`, [`crate::gpu::StereoMatcher`]) or on the
+//! CPU (`cpu/`, its twin and reference: the integer stages agree exactly, tests/stereo.rs).
 
 pub mod cpu {
     pub mod census;
@@ -47,8 +47,8 @@ pub fn luma(img: &Image8) -> Vec<u8> {
         .collect()
 }
 
-/// Match a rectified pair (same size as `rect`); `maps` say which virtual pixels have a
-/// source in each camera.
+/// Match a rectified pair (same size as `rect`) on the CPU; `maps` say which virtual pixels
+/// have a source in each camera.
 pub fn match_pair(
     rect: &VirtualStereo,
     left: &Image8,
@@ -56,15 +56,44 @@ pub fn match_pair(
     maps: &[RectificationMap; 2],
     params: &SgmParams,
 ) -> Result<StereoResult> {
+    match_pair_on(rect, left, right, maps, params, crate::pipeline::Backend::Cpu)
+}
+
+/// [`match_pair`] on either backend: [`Backend::Gpu`](crate::pipeline::Backend::Gpu) opens a
+/// headless device and runs `shaders/sgm.wgsl` (a real-time app keeps a
+/// [`crate::gpu::StereoMatcher`] on its own device instead).
+pub fn match_pair_on(
+    rect: &VirtualStereo,
+    left: &Image8,
+    right: &Image8,
+    maps: &[RectificationMap; 2],
+    params: &SgmParams,
+    backend: crate::pipeline::Backend,
+) -> Result<StereoResult> {
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
     let valid = |m: &RectificationMap| -> Vec<bool> { m.xy.iter().map(|p| p[0] >= 0.0).collect() };
     let (gl, gr) = (luma(left), luma(right));
-    let cl = cpu::census::census(&gl, &valid(&maps[0]), w, h);
-    let cr = cpu::census::census(&gr, &valid(&maps[1]), w, h);
-    let s = cpu::sgm::aggregate(&cl, &cr, &gl, w, h, params);
-    let (disp, _) = cpu::sgm::disparities(&s, &cl, w, h, params);
-    drop(s);
+    let (vl, vr) = (valid(&maps[0]), valid(&maps[1]));
+    let disp = match backend {
+        crate::pipeline::Backend::Cpu => {
+            let cl = cpu::census::census(&gl, &vl, w, h);
+            let cr = cpu::census::census(&gr, &vr, w, h);
+            let s = cpu::sgm::aggregate(&cl, &cr, &gl, w, h, params);
+            cpu::sgm::disparities(&s, &cl, w, h, params).0
+        }
+        crate::pipeline::Backend::Gpu => {
+            let (matcher, _ctx) = crate::gpu::StereoMatcher::headless(w as u32, h as u32, params)?;
+            matcher.match_gray((&gl, &vl), (&gr, &vr))?
+        }
+    };
+    Ok(triangulate_all(rect, &disp, left))
+}
+
+/// Depth and coloured points of every finite disparity (∞ where the rays do not meet).
+pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8) -> StereoResult {
+    let [w, h] = rect.size;
+    let (w, h) = (w as usize, h as usize);
     let mut depth = vec![f32::INFINITY; w * h];
     let mut points = Vec::new();
     let rgb = left.with_channels(3);
@@ -82,11 +111,11 @@ pub fn match_pair(
         }
     }
     let disp: Vec<f32> = disp.iter().zip(&depth).map(|(d, z)| if z.is_finite() { *d } else { f32::INFINITY }).collect();
-    Ok(StereoResult {
+    StereoResult {
         disparity: FloatImage::new(w as u32, h as u32, disp),
         depth: FloatImage::new(w as u32, h as u32, depth),
         points,
-    })
+    }
 }
 
 /// Binary little-endian PLY with `x y z` float and `red green blue` uchar.
@@ -161,7 +190,7 @@ pub fn run_demo(
         crate::pipeline::rectify_pair(rig, &rect, &images[0], &images[1], backend, crate::gpu::SamplingMode::Lut)?;
     let params = SgmParams::default();
     let t = std::time::Instant::now();
-    let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
+    let result = match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
     let secs = t.elapsed().as_secs_f64();
     let acc =
         eval::evaluate(&scene::Scene::default(), rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
