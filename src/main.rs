@@ -509,7 +509,14 @@ fn run(cli: Cli) -> Result<(), Error> {
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
             eprintln!("dense stereo: rendering a room with boxes and spheres (true depth known), rectify → match → triangulate …");
             let rig = fisheye_stereo::demo::demo_rig();
-            let (images, _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+            let scene = fisheye_stereo::stereo::scene::Scene::default();
+            // rendered on the GPU (shaders/render_scene.wgsl) when there is one
+            let images = match (report.backend, fisheye_stereo::gpu::GpuContext::headless()) {
+                (fisheye_stereo::pipeline::Backend::Gpu, Ok(ctx)) => {
+                    fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig)?.0
+                }
+                _ => scene.render_pair(&rig).0,
+            };
             println!("\n| model | pixels seen by both (≤ 3 m) | with a depth | median abs. rel. depth error | p90 | occluded pixels kept | matching |");
             println!("|---|---:|---:|---:|---:|---:|---:|");
             let mut files = Vec::new();

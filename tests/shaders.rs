@@ -1,7 +1,9 @@
 //! Every WGSL file validated by naga (no GPU needed), and the uniform structs' layout
 //! checked against naga's reflection.
 
-use fisheye_stereo::gpu::params::{MapParams, RealCameraParams, RemapParams, SgmUniform, VirtualCameraParams};
+use fisheye_stereo::gpu::params::{
+    MapParams, RealCameraParams, RemapParams, RenderParams, SgmUniform, ShapeParams, VirtualCameraParams,
+};
 use fisheye_stereo::gpu::shaders::{validate, Kernel, CAMERA_WGSL, TRIG_WGSL, VIRTUAL_WGSL};
 use std::collections::BTreeSet;
 use std::mem::{offset_of, size_of};
@@ -118,5 +120,29 @@ fn uniform_layouts_match_naga_reflection() {
             ("lr_tolerance", offset_of!(SgmUniform, lr_tolerance)),
         ],
         size_of::<SgmUniform>(),
+    );
+    check(
+        Kernel::RenderScene,
+        "RenderParams",
+        &[
+            ("cam", offset_of!(RenderParams, cam)),
+            ("rot0", offset_of!(RenderParams, rot)),
+            ("rot1", offset_of!(RenderParams, rot) + 16),
+            ("rot2", offset_of!(RenderParams, rot) + 32),
+            ("centre", offset_of!(RenderParams, centre)),
+            ("n_shapes", offset_of!(RenderParams, n_shapes)),
+        ],
+        size_of::<RenderParams>(),
+    );
+    check(
+        Kernel::RenderScene,
+        "Shape",
+        &[
+            ("kind", offset_of!(ShapeParams, kind)),
+            ("a", offset_of!(ShapeParams, a)),
+            ("b", offset_of!(ShapeParams, b)),
+            ("colour", offset_of!(ShapeParams, colour)),
+        ],
+        size_of::<ShapeParams>(),
     );
 }

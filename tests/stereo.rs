@@ -57,7 +57,10 @@ fn triangulation_matches_the_closed_form_also_behind_the_image_plane() {
 fn sgm_on_a_rendered_scene_recovers_depth() {
     let rig = fisheye_stereo::demo::demo_rig();
     let scene = Scene::default();
-    let ([l, r], _) = scene.render_pair(&rig);
+    // the test bed rendered on the GPU (its twin test is below)
+    let ctx = fisheye_stereo::gpu::GpuContext::headless()
+        .expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    let ([l, r], _) = fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig).unwrap();
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
     let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
@@ -142,5 +145,62 @@ fn gpu_matcher_equals_its_cpu_twin() {
         }
         eprintln!("{w}×{h}, {nd} disparities: {finite} matched pixels, largest GPU − CPU difference {worst:.2e} px");
         assert!(finite > w * h / 3 && worst < 1e-4, "{finite} matched, worst {worst}");
+    }
+}
+
+#[test]
+fn gpu_scene_renderer_equals_its_cpu_twin() {
+    let ctx = match fisheye_stereo::gpu::GpuContext::headless() {
+        Ok(c) => c,
+        Err(e) => panic!("no GPU adapter (install mesa-vulkan-drivers): {e}"),
+    };
+    eprintln!("GPU adapter: {}", ctx.describe());
+    let scene = Scene::default();
+    // every camera model, the demo's > 180° equisolid rig among them (half size)
+    let half = |mut cam: fisheye_stereo::Camera| {
+        cam.image_size = [cam.image_size[0] / 2, cam.image_size[1] / 2];
+        cam.cx /= 2.0;
+        cam.cy /= 2.0;
+        cam.xh = (cam.xh + 0.5) / 2.0 - 0.5;
+        cam.yh = (cam.yh + 0.5) / 2.0 - 0.5;
+        cam
+    };
+    let rig = fisheye_stereo::demo::demo_rig();
+    let mut cameras = vec![
+        (half(rig.left), DMat3::IDENTITY, DVec3::ZERO),
+        (half(rig.right), rig.relative.rotation.transpose(), rig.relative.translation),
+    ];
+    for model in fisheye_stereo::ProjectionModel::ALL {
+        let cam = half(model.sample_cameras().last().copied().unwrap());
+        cameras.push((cam, DMat3::from_rotation_y(0.3), DVec3::new(100.0, -50.0, 200.0)));
+    }
+    for (cam, axes, centre) in cameras {
+        let (cpu_img, cpu_depth) = scene.render(&cam, axes, centre);
+        let (gpu_img, gpu_depth) =
+            fisheye_stereo::gpu::scene_renderer::render_scene(&ctx, &scene, &cam, axes, centre).unwrap();
+        let n = cpu_depth.len();
+        let (mut colour_ok, mut mask_same, mut depth_ok, mut depth_n) = (0usize, 0usize, 0usize, 0usize);
+        for i in 0..n {
+            let (a, b) = (&cpu_img.data[3 * i..3 * i + 3], &gpu_img.data[3 * i..3 * i + 3]);
+            colour_ok += a.iter().zip(b).all(|(x, y)| (*x as i32 - *y as i32).abs() <= 2) as usize;
+            mask_same += (cpu_depth[i].is_finite() == gpu_depth[i].is_finite()) as usize;
+            if cpu_depth[i].is_finite() && gpu_depth[i].is_finite() {
+                depth_n += 1;
+                depth_ok += (((cpu_depth[i] - gpu_depth[i]) / cpu_depth[i]).abs() < 1e-4) as usize;
+            }
+        }
+        let (c, m, d) =
+            (colour_ok as f64 / n as f64, mask_same as f64 / n as f64, depth_ok as f64 / depth_n.max(1) as f64);
+        eprintln!(
+            "{} {}×{}: colour within 2 grey levels {:.3} %, same ray/no-ray {:.3} %, depth within 1e-4 {:.3} %",
+            cam.model,
+            cam.image_size[0],
+            cam.image_size[1],
+            100.0 * c,
+            100.0 * m,
+            100.0 * d
+        );
+        assert!(depth_n > n / 4, "{}: too few pixels with a depth", cam.model);
+        assert!(c > 0.99 && m > 0.999 && d > 0.999, "{}: GPU render differs from the CPU twin", cam.model);
     }
 }

@@ -5,6 +5,7 @@ mod context;
 mod matcher;
 pub mod params;
 mod rectifier;
+pub mod scene_renderer;
 pub mod shaders;
 pub mod trig;
 

@@ -103,3 +103,29 @@ pub struct SgmUniform {
     pub p2: u32,
     pub lr_tolerance: f32,
 }
+
+/// `RenderParams` of `shaders/render_scene.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RenderParams {
+    pub cam: RealCameraParams,
+    /// Rows of cam_to_world (xyz, w unused).
+    pub rot: [[f32; 4]; 3],
+    pub centre: [f32; 4],
+    pub n_shapes: u32,
+    pub _pad: [u32; 3],
+}
+
+/// `Shape` of `shaders/render_scene.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ShapeParams {
+    /// 0 sphere, 1 box, 2 room (box seen from inside).
+    pub kind: u32,
+    pub _pad: [u32; 3],
+    /// Sphere: centre and radius; box/room: min corner.
+    pub a: [f32; 4],
+    /// Box/room: max corner.
+    pub b: [f32; 4],
+    pub colour: [f32; 4],
+}

@@ -12,6 +12,7 @@ pub const RECTIFY_MAP_WGSL: &str = include_str!("../../shaders/rectify_map.wgsl"
 pub const REMAP_WGSL: &str = include_str!("../../shaders/remap.wgsl");
 pub const TRIG_TEST_WGSL: &str = include_str!("../../shaders/trig_test.wgsl");
 pub const SGM_WGSL: &str = include_str!("../../shaders/sgm.wgsl");
+pub const RENDER_SCENE_WGSL: &str = include_str!("../../shaders/render_scene.wgsl");
 
 /// The compute kernels of this crate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -24,10 +25,14 @@ pub enum Kernel {
     TrigTest,
     /// `shaders/sgm.wgsl`: census and semi-global matching (CPU twin: `stereo::cpu`).
     Sgm,
+    /// `shaders/render_scene.wgsl`: forward fish-eye rendering of the stereo test scene
+    /// (CPU twin: `stereo::scene::Scene::render`).
+    RenderScene,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 4] = [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest, Kernel::Sgm];
+    pub const ALL: [Kernel; 5] =
+        [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest, Kernel::Sgm, Kernel::RenderScene];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -35,6 +40,7 @@ impl Kernel {
             Kernel::Remap => "remap",
             Kernel::TrigTest => "trig_test",
             Kernel::Sgm => "sgm",
+            Kernel::RenderScene => "render_scene",
         }
     }
 
@@ -46,6 +52,9 @@ impl Kernel {
             Kernel::Remap => [library, vec![("remap.wgsl", REMAP_WGSL)]].concat(),
             Kernel::TrigTest => vec![("trig.wgsl", TRIG_WGSL), ("trig_test.wgsl", TRIG_TEST_WGSL)],
             Kernel::Sgm => vec![("sgm.wgsl", SGM_WGSL)],
+            Kernel::RenderScene => {
+                vec![("trig.wgsl", TRIG_WGSL), ("camera.wgsl", CAMERA_WGSL), ("render_scene.wgsl", RENDER_SCENE_WGSL)]
+            }
         }
     }
 
