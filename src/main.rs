@@ -507,7 +507,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
             println!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
-            eprintln!("dense stereo: rendering a room with boxes and spheres (true depth known), rectify → match → triangulate …");
+            eprintln!("dense stereo: render a room with boxes and spheres (true depth known) → rectify → match → triangulate …");
             let rig = fisheye_stereo::demo::demo_rig();
             let scene = fisheye_stereo::stereo::scene::Scene::default();
             // rendered on the GPU (shaders/render_scene.wgsl) when there is one
