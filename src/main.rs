@@ -511,8 +511,18 @@ fn run(cli: Cli) -> Result<(), Error> {
             let rig = fisheye_stereo::demo::demo_rig();
             let scene = fisheye_stereo::stereo::scene::Scene::default();
             // rendered on the GPU (shaders/render_scene.wgsl) when there is one
+            let mut match_backend = report.backend;
             let images = match (report.backend, fisheye_stereo::gpu::GpuContext::headless()) {
                 (fisheye_stereo::pipeline::Backend::Gpu, Ok(ctx)) => {
+                    if ctx.adapter_info.device_type == wgpu::DeviceType::Cpu {
+                        // On a software adapter the CPU twin matches ~5× faster, bit for bit
+                        // the same (tests/stereo.rs); `fisheye-stereo stereo --backend gpu` forces the kernels.
+                        eprintln!(
+                            "note: {} is a software adapter: matching on the CPU twin (same result, faster here)",
+                            ctx.adapter_info.name
+                        );
+                        match_backend = fisheye_stereo::pipeline::Backend::Cpu;
+                    }
                     fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig)?.0
                 }
                 _ => scene.render_pair(&rig).0,
@@ -521,7 +531,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             println!("|---|---:|---:|---:|---:|---:|---:|");
             let mut files = Vec::new();
             for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
-                let (acc, secs, f) = with_fallback(report.backend, |b| {
+                let (acc, secs, f) = with_fallback(match_backend, |b| {
                     fisheye_stereo::stereo::run_demo(&out, &rig, &images, model, b, force)
                 })?;
                 println!(
@@ -533,7 +543,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                     100.0 * acc.occluded_kept,
                     acc.occluded,
                     secs,
-                    if report.backend == fisheye_stereo::pipeline::Backend::Gpu { "GPU" } else { "CPU" }
+                    if match_backend == fisheye_stereo::pipeline::Backend::Gpu { "GPU" } else { "CPU" }
                 );
                 files.extend(f);
             }
