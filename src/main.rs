@@ -290,12 +290,16 @@ disparity.pfm (x_L − x_R in virtual pixels, inf where unknown), depth.pfm (dis
 points.ply (left-camera coordinates, coloured) and disparity.png (false colour).\n\n\
 Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.png --out stereo --max-disparity 64")]
     Stereo {
+        /// calibration@1 of the rig
         #[arg(long)]
         calibration: PathBuf,
+        /// Left fish-eye image (PNG/JPEG/TIFF, 8 or 16 bit, gray or colour)
         #[arg(long)]
         left: PathBuf,
+        /// Right fish-eye image
         #[arg(long)]
         right: PathBuf,
+        /// Output folder (created if needed)
         #[arg(long)]
         out: PathBuf,
         /// Rectification model (the two epipolar models keep > 180°)

@@ -4,7 +4,7 @@
 
 use super::context::{read_buffer, GpuContext};
 use super::params::SgmUniform;
-use super::rectifier::pipeline;
+use super::rectifier::{pipeline, storage_entry, uniform_entry};
 use super::shaders::Kernel;
 use crate::error::{Error, Result};
 use crate::stereo::SgmParams;
@@ -26,19 +26,6 @@ pub struct StereoMatcher {
     nd: usize,
     bind_group: wgpu::BindGroup,
     pipelines: Vec<(wgpu::ComputePipeline, u32)>,
-}
-
-fn storage(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl StereoMatcher {
@@ -102,18 +89,8 @@ impl StereoMatcher {
             contents: bytemuck::bytes_of(&uniform),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let mut entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        }];
-        entries.extend([storage(1, true), storage(2, true)]);
-        entries.extend((3..=8).map(|b| storage(b, false)));
+        let mut entries = vec![uniform_entry(0), storage_entry(1, true), storage_entry(2, true)];
+        entries.extend((3..=8).map(|b| storage_entry(b, false)));
         let layout =
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("sgm"), entries: &entries });
         let resources: [&wgpu::Buffer; 9] = [

@@ -464,27 +464,28 @@ impl StereoRectifier {
     }
 }
 
-fn storage_layout(device: &wgpu::Device, label: &str, remap: bool) -> wgpu::BindGroupLayout {
-    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+/// A compute-stage storage-buffer binding.
+pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    buffer_entry(binding, wgpu::BufferBindingType::Storage { read_only })
+}
+
+/// A compute-stage uniform-buffer binding.
+pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    buffer_entry(binding, wgpu::BufferBindingType::Uniform)
+}
+
+fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
         count: None,
-    };
-    let uniform = wgpu::BindGroupLayoutEntry {
-        binding: 0,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
+    }
+}
+
+fn storage_layout(device: &wgpu::Device, label: &str, remap: bool) -> wgpu::BindGroupLayout {
+    let storage = storage_entry;
+    let uniform = uniform_entry(0);
     let entries: Vec<wgpu::BindGroupLayoutEntry> = if remap {
         vec![
             uniform,
@@ -541,20 +542,7 @@ pub fn storage_pipeline(
     entry: &str,
     read_only: &[bool],
 ) -> (wgpu::ComputePipeline, wgpu::BindGroupLayout) {
-    let entries: Vec<_> = read_only
-        .iter()
-        .enumerate()
-        .map(|(i, &ro)| wgpu::BindGroupLayoutEntry {
-            binding: i as u32,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: ro },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        })
-        .collect();
+    let entries: Vec<_> = read_only.iter().enumerate().map(|(i, &ro)| storage_entry(i as u32, ro)).collect();
     let layout =
         device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(entry), entries: &entries });
     (pipeline(device, kernel, entry, &layout, &[]), layout)

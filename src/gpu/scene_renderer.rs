@@ -3,7 +3,7 @@
 
 use super::context::{read_buffer, GpuContext};
 use super::params::{RealCameraParams, RenderParams, ShapeParams};
-use super::rectifier::pipeline;
+use super::rectifier::{pipeline, storage_entry, uniform_entry};
 use super::shaders::Kernel;
 use crate::camera::Camera;
 use crate::error::Result;
@@ -71,21 +71,9 @@ pub fn render_scene(
         })
     };
     let (colour, depth) = (out("colour"), out("depth"));
-    let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-        count: None,
-    };
-    let st = |ro: bool| wgpu::BufferBindingType::Storage { read_only: ro };
     let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("render_scene"),
-        entries: &[
-            entry(0, wgpu::BufferBindingType::Uniform),
-            entry(1, st(true)),
-            entry(2, st(false)),
-            entry(3, st(false)),
-        ],
+        entries: &[uniform_entry(0), storage_entry(1, true), storage_entry(2, false), storage_entry(3, false)],
     });
     let pipe =
         pipeline(device, Kernel::RenderScene, "render_scene", &layout, &[("CAMERA_MODEL", cam.model.gpu_id() as f64)]);
