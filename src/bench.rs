@@ -295,7 +295,7 @@ pub fn run_stereo(
     let (wu, hu) = (w as usize, h as usize);
     let params = SgmParams::default();
     let (gl, gr) = (luma(&pair.images[0]), luma(&pair.images[1]));
-    let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.xy.iter().map(|p| p[0] >= 0.0).collect()).collect();
+    let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.source_mask()).collect();
     let mpx = (w * h) as f64 * 1e-6;
     let label = |what: &str| format!("{what} ({w}×{h} virtual pair, {} disparities)", params.max_disparity);
     let mut rows = Vec::new();

@@ -536,7 +536,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let mut files = Vec::new();
             for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
                 let (acc, secs, f) = with_fallback(match_backend, |b| {
-                    fisheye_stereo::stereo::run_demo(&out, &rig, &images, model, b, force)
+                    fisheye_stereo::stereo::run_demo(&out, &scene, &rig, &images, model, b, force)
                 })?;
                 println!(
                     "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",
@@ -574,17 +574,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             if !(2.0..=1024.0).contains(&px) {
                 return Err(bad(format!("{px} pixels: use 2 to 1024")));
             }
-            let names = [
-                "left.png",
-                "right.png",
-                "rectification.json",
-                "disparity.pfm",
-                "depth.pfm",
-                "points.ply",
-                "disparity.png",
-            ];
+            // checked before anything is written, so a refused run leaves no half of its files
+            let names =
+                fisheye_stereo::pipeline::RECTIFICATION_FILES.iter().chain(&fisheye_stereo::stereo::RESULT_FILES);
             if !force {
-                if let Some(p) = names.iter().map(|n| out.join(n)).find(|p| p.exists()) {
+                if let Some(p) = names.map(|n| out.join(n)).find(|p| p.exists()) {
                     return Err(Error::WouldOverwrite { path: p });
                 }
             }
@@ -595,7 +589,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let result =
                 fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
             let known = result.disparity.data.iter().filter(|d| d.is_finite()).count();
-            let valid = pair.maps[0].xy.iter().filter(|p| p[0] >= 0.0).count();
+            let valid = pair.maps[0].source_mask().iter().filter(|&&v| v).count();
             println!(
                 "{} {}×{}, disparities 0..{}: {:.1} % of the left pixels with a source matched, {} points ({:.0} ms)",
                 model,

@@ -85,6 +85,17 @@ pub fn rectify_pair(
     Ok(RectifiedPair { images, maps, backend, adapter })
 }
 
+/// The files [`write_rectification`] writes, in its order.
+pub const RECTIFICATION_FILES: [&str; 7] = [
+    "left.png",
+    "right.png",
+    "rectification.json",
+    "left_map_x.pfm",
+    "left_map_y.pfm",
+    "right_map_x.pfm",
+    "right_map_y.pfm",
+];
+
 /// Write `left.png`, `right.png`, `rectification.json` and `{left,right}_map_{x,y}.pfm`
 /// into `dir` (created if needed). Existing files are only replaced with `overwrite`;
 /// nothing is written if any of them would be replaced without it.
@@ -95,16 +106,7 @@ pub fn write_rectification(
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
-    let names = [
-        "left.png",
-        "right.png",
-        "rectification.json",
-        "left_map_x.pfm",
-        "left_map_y.pfm",
-        "right_map_x.pfm",
-        "right_map_y.pfm",
-    ];
-    let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(n)).collect();
+    let paths: Vec<PathBuf> = RECTIFICATION_FILES.iter().map(|n| dir.join(n)).collect();
     if !overwrite {
         if let Some(p) = paths.iter().find(|p| p.exists()) {
             return Err(Error::WouldOverwrite { path: p.clone() });

@@ -181,3 +181,18 @@ fn closed_form_radial_scale_equals_the_angle_form() {
         }
     }
 }
+
+#[test]
+fn a_binned_camera_sees_each_ray_at_the_binned_pixel() {
+    for model in ProjectionModel::ALL {
+        for cam in model.sample_cameras() {
+            let small = cam.binned(4);
+            assert_eq!(small.image_size, cam.image_size.map(|n| n / 4));
+            for ray in [DVec3::new(0.1, -0.2, 1.0), DVec3::new(-0.4, 0.3, 0.8)] {
+                let (Some(a), Some(b)) = (cam.project(ray), small.project(ray)) else { continue };
+                let expected = (a + DVec2::splat(0.5)) / 4.0 - DVec2::splat(0.5);
+                assert!((b - expected).length() < 1e-9, "{model}: {b} vs {expected}");
+            }
+        }
+    }
+}

@@ -7,7 +7,7 @@
 
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions};
 use fisheye_stereo::calib::synth::{generate, Board as SynthBoard, SynthConfig};
-use fisheye_stereo::detect::render::{corner_truth, render_board, view_transforms, RenderOptions};
+use fisheye_stereo::detect::render::{corner_truth, render_board, render_stereo_views, view_transforms, RenderOptions};
 use fisheye_stereo::detect::{
     detect_board, detect_folders, label_corners, pair_folders, Board, DetectOptions, GridCorner, LabelError, Refinement,
 };
@@ -217,15 +217,9 @@ fn render_folders(dir: &Path, data: &fisheye_stereo::calib::synth::SynthData, bo
     for side in ["left", "right"] {
         std::fs::create_dir_all(dir.join(side)).unwrap();
     }
-    for (v, pose) in data.poses.iter().enumerate() {
-        for (c, (rot, off)) in view_transforms(&data.rig, pose).into_iter().enumerate() {
-            let img = render_board(
-                cameras(&data.rig)[c],
-                rot,
-                off,
-                board,
-                &RenderOptions { seed: (2 * v + c) as u64, ..Default::default() },
-            );
+    let images = render_stereo_views(&data.rig, &data.poses, board, &RenderOptions::default());
+    for (v, pair) in images.into_iter().enumerate() {
+        for (c, img) in pair.into_iter().enumerate() {
             let side = ["left", "right"][c];
             match v % 4 {
                 1 => {

@@ -3,6 +3,8 @@
 //! depth: coverage, relative depth error, occlusions removed.
 
 use fisheye_stereo::gpu::SamplingMode;
+mod common;
+
 use fisheye_stereo::pipeline::{rectify_pair, Backend};
 use fisheye_stereo::stereo::eval::evaluate;
 use fisheye_stereo::stereo::scene::Scene;
@@ -58,8 +60,7 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
     let rig = fisheye_stereo::demo::demo_rig();
     let scene = Scene::default();
     // the test bed rendered on the GPU (its twin test is below)
-    let ctx = fisheye_stereo::gpu::GpuContext::headless()
-        .expect("a GPU adapter (lavapipe: apt-get install mesa-vulkan-drivers)");
+    let ctx = common::gpu();
     let ([l, r], _) = fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig).unwrap();
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
@@ -99,20 +100,10 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
 #[test]
 fn gpu_matcher_equals_its_cpu_twin() {
     use fisheye_stereo::stereo::cpu::{census::census, sgm};
-    let ctx = match fisheye_stereo::gpu::GpuContext::headless() {
-        Ok(c) => c,
-        Err(e) => panic!("no GPU adapter (install mesa-vulkan-drivers): {e}"),
-    };
-    eprintln!("GPU adapter: {}", ctx.describe());
-    // the demo rig at a quarter of the resolution: a 296×302 virtual pair
+    let ctx = common::gpu();
+    // the demo rig at a quarter of the resolution: a 297×301 virtual pair
     let mut rig = fisheye_stereo::demo::demo_rig();
-    for cam in [&mut rig.left, &mut rig.right] {
-        cam.image_size = [320, 240];
-        cam.cx /= 4.0;
-        cam.cy /= 4.0;
-        cam.xh = (cam.xh + 0.5) / 4.0 - 0.5;
-        cam.yh = (cam.yh + 0.5) / 4.0 - 0.5;
-    }
+    (rig.left, rig.right) = (rig.left.binned(4), rig.right.binned(4));
     let ([l, r], _) = Scene::default().render_pair(&rig);
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
@@ -121,7 +112,7 @@ fn gpu_matcher_equals_its_cpu_twin() {
     let (w, h) = (w as usize, h as usize);
     for nd in [24usize, 33, 64] {
         let params = SgmParams { max_disparity: nd, ..SgmParams::default() };
-        let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.xy.iter().map(|p| p[0] >= 0.0).collect()).collect();
+        let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.source_mask()).collect();
         let gray: Vec<Vec<u8>> = pair.images.iter().map(fisheye_stereo::stereo::luma).collect();
         let cl = census(&gray[0], &valid[0], w, h);
         let cr = census(&gray[1], &valid[1], w, h);
@@ -150,21 +141,10 @@ fn gpu_matcher_equals_its_cpu_twin() {
 
 #[test]
 fn gpu_scene_renderer_equals_its_cpu_twin() {
-    let ctx = match fisheye_stereo::gpu::GpuContext::headless() {
-        Ok(c) => c,
-        Err(e) => panic!("no GPU adapter (install mesa-vulkan-drivers): {e}"),
-    };
-    eprintln!("GPU adapter: {}", ctx.describe());
+    let ctx = common::gpu();
     let scene = Scene::default();
     // every camera model, the demo's > 180° equisolid rig among them (half size)
-    let half = |mut cam: fisheye_stereo::Camera| {
-        cam.image_size = [cam.image_size[0] / 2, cam.image_size[1] / 2];
-        cam.cx /= 2.0;
-        cam.cy /= 2.0;
-        cam.xh = (cam.xh + 0.5) / 2.0 - 0.5;
-        cam.yh = (cam.yh + 0.5) / 2.0 - 0.5;
-        cam
-    };
+    let half = |cam: fisheye_stereo::Camera| cam.binned(2);
     let rig = fisheye_stereo::demo::demo_rig();
     let mut cameras = vec![
         (half(rig.left), DMat3::IDENTITY, DVec3::ZERO),

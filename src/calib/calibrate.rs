@@ -97,12 +97,14 @@ impl Calibration {
         all.append(&mut self.views_skipped);
         self.views_skipped = all;
         if let Some(Value::Object(q)) = self.rig.quality.as_mut() {
-            q.insert(
-                "views_skipped".into(),
-                Value::Array(self.views_skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect()),
-            );
+            q.insert("views_skipped".into(), skipped_json(&self.views_skipped));
         }
     }
+}
+
+/// `quality.views_skipped` (FORMATS.md): `[{name, reason}, …]`.
+fn skipped_json(skipped: &[(String, String)]) -> Value {
+    Value::Array(skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect())
 }
 
 /// One model's adjusted state, fit, the observations kept, the outliers removed and the
@@ -499,7 +501,7 @@ fn quality_json(
         "relative_rotation_vector_deg": [rv.x.to_degrees(), rv.y.to_degrees(), rv.z.to_degrees()],
         "std": std,
         "views_used": views_used.len(),
-        "views_skipped": views_skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect::<Vec<_>>(),
+        "views_skipped": skipped_json(views_skipped),
         "outliers": outliers.iter().map(|o| json!({ "view": o.view, "camera": o.camera, "point": o.point, "residual_px": o.residual_px })).collect::<Vec<_>>(),
     });
     if options.refine_target {

@@ -189,6 +189,21 @@ impl Camera {
         [self.cx, self.cy, self.xh, self.yh, d[0], d[1], d[2], d[3], d[4]]
     }
 
+    /// The same lens on a sensor binned `factor`×: the image size divided, pixel centres kept at
+    /// integer coordinates (a point at x in this camera is at (x + 0.5)/factor − 0.5 in the
+    /// binned one).
+    pub fn binned(&self, factor: u32) -> Self {
+        let f = factor.max(1) as f64;
+        Camera {
+            image_size: self.image_size.map(|n| (n / factor.max(1)).max(1)),
+            cx: self.cx / f,
+            cy: self.cy / f,
+            xh: (self.xh + 0.5) / f - 0.5,
+            yh: (self.yh + 0.5) / f - 0.5,
+            ..*self
+        }
+    }
+
     /// The same camera with intrinsics replaced (in [`INTRINSIC_NAMES`] order).
     pub fn with_intrinsics(&self, p: [f64; N_INTRINSICS]) -> Self {
         Camera {

@@ -1,6 +1,6 @@
 //! Image folders → stereo pairs → detections → observations@1.
 
-use super::{detect_board, Board, BoardCorners, DetectOptions, Miss};
+use super::{detect_board, Board, BoardCorners, DetectOptions};
 use crate::calib::{Observation, Observations, View};
 use crate::error::{Error, Result};
 use image::GrayImage;
@@ -220,8 +220,8 @@ pub fn detect_folders(
         let (r, sr) = it.next().expect("two results per pair");
         views.push(DetectedView { pair: p.clone(), left: l, right: r, image_size: [sl, sr] });
     }
-    // One image size per camera: the first readable image fixes it.
-    let mut sizes: [Option<[u32; 2]>; 2] = [None, None];
+    // One image size per camera: the first readable image fixes it; others are misses.
+    let sizes: [Option<[u32; 2]>; 2] = [0, 1].map(|c| views.iter().find_map(|v| v.image_size[c]));
     let mut warnings = Vec::new();
     let mut skipped = Vec::new();
     let mut obs_views = Vec::new();
@@ -240,25 +240,14 @@ pub fn detect_folders(
                         fixed[0],
                         fixed[1]
                     );
-                    if c == 0 {
-                        v.left = ImageResult::Missed(why);
-                    } else {
-                        v.right = ImageResult::Missed(why);
-                    }
+                    *if c == 0 { &mut v.left } else { &mut v.right } = ImageResult::Missed(why);
                 }
             }
-            let result = if c == 0 { &v.left } else { &v.right };
-            match result {
+            match if c == 0 { &v.left } else { &v.right } {
                 ImageResult::Found(b) => {
-                    sizes[c] = sizes[c].or(v.image_size[c]);
                     sides[c] = b.corners.iter().map(|&(point, pixel)| Observation { point, pixel }).collect();
                 }
-                ImageResult::Missed(why) => {
-                    if v.image_size[c].is_some() && sizes[c].is_none() && !why.contains("differs") {
-                        sizes[c] = v.image_size[c];
-                    }
-                    reasons.push(format!("{side} {}: {why}", file_name(path)));
-                }
+                ImageResult::Missed(why) => reasons.push(format!("{side} {}: {why}", file_name(path))),
             }
         }
         if sides[0].is_empty() && sides[1].is_empty() {
@@ -281,13 +270,4 @@ pub fn detect_folders(
     let image_size = [sizes[0].unwrap_or([0, 0]), sizes[1].unwrap_or([0, 0])];
     let observations = Observations { image_size, units: "mm".into(), target: board.points(), views: obs_views };
     Ok(FolderDetection { observations, views, skipped, warnings, seconds: start.elapsed().as_secs_f64() })
-}
-
-/// Convenience: detect one image file.
-pub fn detect_file(
-    path: &Path,
-    board: &Board,
-    options: &DetectOptions,
-) -> Result<std::result::Result<BoardCorners, Miss>> {
-    Ok(detect_board(&load_gray(path)?, board, options))
 }

@@ -23,6 +23,11 @@ pub struct RectificationMap {
 }
 
 impl RectificationMap {
+    /// Per virtual pixel (row-major), whether it has a source in the real image.
+    pub fn source_mask(&self) -> Vec<bool> {
+        self.xy.iter().map(|p| p[0] >= 0.0).collect()
+    }
+
     pub fn get(&self, x: u32, y: u32) -> Option<[f32; 2]> {
         let v = self.xy[(y * self.width + x) as usize];
         (v[0] >= 0.0).then_some(v)

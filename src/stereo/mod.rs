@@ -72,9 +72,8 @@ pub fn match_pair_on(
 ) -> Result<StereoResult> {
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
-    let valid = |m: &RectificationMap| -> Vec<bool> { m.xy.iter().map(|p| p[0] >= 0.0).collect() };
     let (gl, gr) = (luma(left), luma(right));
-    let (vl, vr) = (valid(&maps[0]), valid(&maps[1]));
+    let (vl, vr) = (maps[0].source_mask(), maps[1].source_mask());
     let disp = match backend {
         crate::pipeline::Backend::Cpu => {
             let cl = cpu::census::census(&gl, &vl, w, h);
@@ -155,12 +154,14 @@ pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
     img
 }
 
+/// The files [`write_result`] writes, in its order.
+pub const RESULT_FILES: [&str; 4] = ["disparity.pfm", "depth.pfm", "points.ply", "disparity.png"];
+
 /// Write `disparity.pfm`, `depth.pfm`, `points.ply` and `disparity.png` into `dir`;
 /// nothing is written if one of them exists and `overwrite` is false.
 pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overwrite: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
-    let names = ["disparity.pfm", "depth.pfm", "points.ply", "disparity.png"];
-    let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(n)).collect();
+    let paths: Vec<PathBuf> = RESULT_FILES.iter().map(|n| dir.join(n)).collect();
     if !overwrite {
         if let Some(p) = paths.iter().find(|p| p.exists()) {
             return Err(crate::Error::WouldOverwrite { path: p.clone() });
@@ -174,11 +175,12 @@ pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overw
     Ok(paths)
 }
 
-/// The demo's dense-stereo stage: render [`scene::Scene`] through the demo rig, rectify with
-/// `model`, match, triangulate, and compare with the scene within 3 m. Writes
+/// The demo's dense-stereo stage: rectify `images` (of `scene` through `rig`) with `model`,
+/// match, triangulate, and compare with the scene within 3 m. Writes
 /// `stereo-<model>-disparity.png` and `stereo-<model>-points.ply` into `dir`.
 pub fn run_demo(
     dir: &Path,
+    scene: &scene::Scene,
     rig: &crate::StereoRig,
     images: &[Image8; 2],
     model: crate::RectificationModel,
@@ -192,8 +194,7 @@ pub fn run_demo(
     let t = std::time::Instant::now();
     let result = match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
     let secs = t.elapsed().as_secs_f64();
-    let acc =
-        eval::evaluate(&scene::Scene::default(), rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
+    let acc = eval::evaluate(scene, rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
     let png = dir.join(format!("stereo-{}-disparity.png", model.name()));
     let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
     crate::demo::side_by_side(&pair.images[0], &false_colour(&result.disparity, params.max_disparity as f32))
