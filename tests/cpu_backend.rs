@@ -9,6 +9,44 @@ use fisheye_stereo::{
     Image8, ProjectionModel, RectificationMap, RectificationModel, Side, VirtualOptions, VirtualStereo,
 };
 
+/// The table builder (separable rays, branch-free closed forms, general path behind the
+/// image plane) against the per-pixel reference, for every camera and rectification model.
+#[test]
+fn lut_builder_equals_the_per_pixel_reference() {
+    let mut behind = 0;
+    for cam_model in ProjectionModel::ALL {
+        let rig = common::sample_rig(cam_model);
+        for rect_model in RectificationModel::ALL {
+            let rect = VirtualStereo::for_rig(&rig, rect_model, &VirtualOptions::default()).unwrap().scaled(0.25);
+            for side in Side::BOTH {
+                let cam = rig.camera(side);
+                let map = cpu::rectify_map(cam, &rect, side);
+                let mut valid = 0;
+                for y in 0..rect.size[1] {
+                    for x in 0..rect.size[0] {
+                        let px = glam::DVec2::new(x as f64, y as f64);
+                        let exact = cpu::rectify_map_pixel(cam, &rect, side, px);
+                        let what = format!("{cam_model} {rect_model} {} ({x}, {y})", side.name());
+                        match (exact, map.get(x, y)) {
+                            (Some(e), Some(t)) => {
+                                // f32 storage: within half an f32 step of the f64 value
+                                let d = (e - glam::DVec2::new(t[0] as f64, t[1] as f64)).abs().max_element();
+                                assert!(d <= 1.5e-4, "{what}: table {t:?}, reference {e}");
+                                valid += 1;
+                                behind += rect.camera_ray(side, px).is_some_and(|r| r.z < 0.0) as usize;
+                            }
+                            (None, None) => {}
+                            (e, t) => panic!("{what}: reference {e:?}, table {t:?}"),
+                        }
+                    }
+                }
+                assert!(valid > 100, "{cam_model} {rect_model}: only {valid} valid pixels");
+            }
+        }
+    }
+    assert!(behind > 1000, "only {behind} rays behind the image plane were checked");
+}
+
 #[test]
 fn fixed_point_lut_matches_the_shader_twin_to_one_grey_level() {
     let rig = common::sample_rig(ProjectionModel::Stereographic);

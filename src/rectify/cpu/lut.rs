@@ -30,22 +30,28 @@ impl CpuLut {
     pub fn new(map: &RectificationMap, src_size: [u32; 2]) -> Self {
         let [sw, sh] = src_size;
         assert!(sw >= 2 && sh >= 2, "source images must be at least 2×2");
-        let mut offset = vec![NONE; map.xy.len()];
+        // zeroed (calloc'd) tables, filled row by row: one write per entry
+        let mut offset = vec![0u32; map.xy.len()];
         let mut frac = vec![[0u16; 2]; map.xy.len()];
-        offset.par_iter_mut().zip(frac.par_iter_mut()).zip(map.xy.par_iter()).for_each(|((o, f), &[mx, my])| {
-            if !(mx >= 0.0 && my >= 0.0 && mx <= (sw - 1) as f32 && my <= (sh - 1) as f32) {
-                return;
+        let (sw1, sh1) = ((sw - 1) as f32, (sh - 1) as f32);
+        // v ≥ 0 here, so truncation is floor (and needs no libm call)
+        let split = |v: f32, n: u32| {
+            let i = (v as u32).min(n - 2); // at v = n − 1: last cell, weight 1
+            let q = ((v - i as f32) * ONE as f32 + 0.5) as u32;
+            (i, q.min(ONE))
+        };
+        let w = map.width.max(1) as usize;
+        offset.par_chunks_mut(w).zip(frac.par_chunks_mut(w)).zip(map.xy.par_chunks(w)).for_each(|((o, f), m)| {
+            for ((o, f), &[mx, my]) in o.iter_mut().zip(f.iter_mut()).zip(m) {
+                if !(mx >= 0.0 && my >= 0.0 && mx <= sw1 && my <= sh1) {
+                    *o = NONE;
+                    continue;
+                }
+                let (x0, fx) = split(mx, sw);
+                let (y0, fy) = split(my, sh);
+                *o = y0 * sw + x0;
+                *f = [fx as u16, fy as u16];
             }
-            // v ≥ 0 here, so truncation is floor (and needs no libm call)
-            let split = |v: f32, n: u32| {
-                let i = (v as u32).min(n - 2); // at v = n − 1: last cell, weight 1
-                let q = ((v - i as f32) * ONE as f32 + 0.5) as u32;
-                (i, q.min(ONE))
-            };
-            let (x0, fx) = split(mx, sw);
-            let (y0, fy) = split(my, sh);
-            *o = y0 * sw + x0;
-            *f = [fx as u16, fy as u16];
         });
         CpuLut { width: map.width, height: map.height, src_width: sw, src_height: sh, offset, frac }
     }
