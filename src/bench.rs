@@ -3,6 +3,7 @@
 
 use crate::demo::demo_rig;
 use crate::error::Result;
+use crate::gpu::floor::{FloorKernel, SamplingFloor};
 use crate::gpu::{GpuContext, PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
 
 use crate::rectify::{cpu, RectificationModel, VirtualOptions, VirtualStereo};
@@ -136,6 +137,20 @@ pub fn run(
                     r.download().map(|_| ())
                 })?;
                 push(&format!("GPU: rectify {name} pair ({mode_name}, + upload/download)"), t, true);
+                if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
+                    // what the device's floor is for a kernel of this shape (bench_floor.wgsl)
+                    let floor = SamplingFloor::new(&ctx.device, &ctx.queue, [&tl, &tr], rect.size);
+                    for (kernel, what) in [
+                        (FloorKernel::Store, "GPU floor: a kernel that only stores one word per pixel (pair)"),
+                        (
+                            FloorKernel::Bilinear,
+                            "GPU floor: 4 textureLoads at computed positions + store, no LUT (pair)",
+                        ),
+                    ] {
+                        let t = median_ms(runs, || floor.run(kernel))?;
+                        push(what, t, true);
+                    }
+                }
             }
         }
     }

@@ -2,7 +2,7 @@
 //! checked against naga's reflection.
 
 use fisheye_stereo::gpu::params::{
-    MapParams, RealCameraParams, RemapParams, RenderParams, SgmUniform, ShapeParams, VirtualCameraParams,
+    FloorParams, MapParams, RealCameraParams, RemapParams, RenderParams, SgmUniform, ShapeParams, VirtualCameraParams,
 };
 use fisheye_stereo::gpu::shaders::{validate, Kernel, CAMERA_WGSL, TRIG_WGSL, VIRTUAL_WGSL};
 use std::collections::BTreeSet;
@@ -105,6 +105,17 @@ fn uniform_layouts_match_naga_reflection() {
             ("stride", offset_of!(RemapParams, stride)),
         ],
         size_of::<RemapParams>(),
+    );
+    check(
+        Kernel::BenchFloor,
+        "FloorParams",
+        &[
+            ("width", offset_of!(FloorParams, width)),
+            ("height", offset_of!(FloorParams, height)),
+            ("src_width", offset_of!(FloorParams, src_width)),
+            ("src_height", offset_of!(FloorParams, src_height)),
+        ],
+        size_of::<FloorParams>(),
     );
     check(
         Kernel::Sgm,

@@ -2,6 +2,7 @@
 //! headless context, and [`StereoRectifier`] for real-time use on a user's device.
 
 mod context;
+pub mod floor;
 mod matcher;
 pub mod params;
 mod rectifier;

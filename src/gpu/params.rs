@@ -90,6 +90,16 @@ impl VirtualCameraParams {
     }
 }
 
+/// `FloorParams` of `shaders/bench_floor.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FloorParams {
+    pub width: u32,
+    pub height: u32,
+    pub src_width: u32,
+    pub src_height: u32,
+}
+
 /// `SgmUniform` of `shaders/sgm.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]

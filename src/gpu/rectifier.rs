@@ -96,7 +96,7 @@ pub struct StereoRectifier {
 }
 
 /// `@workgroup_size(64, 4, 1)` of the kernels: wide rows suit lavapipe's SIMD lanes.
-const WORKGROUP: [u32; 2] = [64, 4];
+pub(crate) const WORKGROUP: [u32; 2] = [64, 4];
 
 impl StereoRectifier {
     /// Build pipelines, uniforms and output textures on `device`, and (for
@@ -474,6 +474,20 @@ pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     buffer_entry(binding, wgpu::BufferBindingType::Uniform)
 }
 
+/// A compute-stage binding of a float-sampled 2D texture (read with `textureLoad`).
+pub(crate) fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
 fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
@@ -487,21 +501,7 @@ fn storage_layout(device: &wgpu::Device, label: &str, remap: bool) -> wgpu::Bind
     let storage = storage_entry;
     let uniform = uniform_entry(0);
     let entries: Vec<wgpu::BindGroupLayoutEntry> = if remap {
-        vec![
-            uniform,
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            },
-            storage(2, true),
-            storage(3, false),
-        ]
+        vec![uniform, texture_entry(1), storage(2, true), storage(3, false)]
     } else {
         vec![uniform, storage(1, false)]
     };

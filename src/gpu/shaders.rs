@@ -13,6 +13,7 @@ pub const REMAP_WGSL: &str = include_str!("../../shaders/remap.wgsl");
 pub const TRIG_TEST_WGSL: &str = include_str!("../../shaders/trig_test.wgsl");
 pub const SGM_WGSL: &str = include_str!("../../shaders/sgm.wgsl");
 pub const RENDER_SCENE_WGSL: &str = include_str!("../../shaders/render_scene.wgsl");
+pub const BENCH_FLOOR_WGSL: &str = include_str!("../../shaders/bench_floor.wgsl");
 
 /// The compute kernels of this crate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -28,11 +29,14 @@ pub enum Kernel {
     /// `shaders/render_scene.wgsl`: forward fish-eye rendering of the stereo test scene
     /// (CPU twin: `stereo::scene::Scene::render`).
     RenderScene,
+    /// `shaders/bench_floor.wgsl`: lower bounds of the sampling kernel for `bench` (no twin:
+    /// it measures, its output is not used).
+    BenchFloor,
 }
 
 impl Kernel {
-    pub const ALL: [Kernel; 5] =
-        [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest, Kernel::Sgm, Kernel::RenderScene];
+    pub const ALL: [Kernel; 6] =
+        [Kernel::RectifyMap, Kernel::Remap, Kernel::TrigTest, Kernel::Sgm, Kernel::RenderScene, Kernel::BenchFloor];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -41,6 +45,7 @@ impl Kernel {
             Kernel::TrigTest => "trig_test",
             Kernel::Sgm => "sgm",
             Kernel::RenderScene => "render_scene",
+            Kernel::BenchFloor => "bench_floor",
         }
     }
 
@@ -52,6 +57,7 @@ impl Kernel {
             Kernel::Remap => [library, vec![("remap.wgsl", REMAP_WGSL)]].concat(),
             Kernel::TrigTest => vec![("trig.wgsl", TRIG_WGSL), ("trig_test.wgsl", TRIG_TEST_WGSL)],
             Kernel::Sgm => vec![("sgm.wgsl", SGM_WGSL)],
+            Kernel::BenchFloor => vec![("bench_floor.wgsl", BENCH_FLOOR_WGSL)],
             Kernel::RenderScene => {
                 vec![("trig.wgsl", TRIG_WGSL), ("camera.wgsl", CAMERA_WGSL), ("render_scene.wgsl", RENDER_SCENE_WGSL)]
             }
