@@ -185,3 +185,34 @@ fn rectifier_rejects_textures_of_the_wrong_size() {
     let err = r.rectify(&tex, &tex).unwrap_err().to_string();
     assert!(err.contains("left") && err.contains("10×10"), "{err}");
 }
+
+/// The benchmark's floor kernels bind and run (wgpu validation panics on a mismatch), and
+/// the bilinear floor reads what it is given: a constant image gives that constant.
+#[test]
+fn bench_floor_kernels_run() {
+    use fisheye_stereo::gpu::floor::{FloorKernel, SamplingFloor};
+    let ctx = gpu();
+    let size = wgpu::Extent3d { width: 40, height: 30, depth_or_array_layers: 1 };
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba8Unorm,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    ctx.queue.write_texture(
+        texture.as_image_copy(),
+        &[7u8, 80, 160, 255].repeat(40 * 30),
+        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(160), rows_per_image: None },
+        size,
+    );
+    let floor = SamplingFloor::new(&ctx.device, &ctx.queue, [&texture, &texture], [32, 24]);
+    floor.run(FloorKernel::Store).unwrap();
+    floor.run(FloorKernel::Bilinear).unwrap();
+    let words = floor.read_output(0).unwrap();
+    assert_eq!(words.len(), 32 * 24);
+    assert!(words.iter().all(|&w| w == u32::from_le_bytes([7, 80, 160, 255])), "{:x?}", &words[..4]);
+}

@@ -1,8 +1,8 @@
 //! Lower bounds of the sampling kernel on the device at hand (`shaders/bench_floor.wgsl`),
 //! for `fisheye-stereo bench`: the same dispatch and output as the RGBA sampling kernel with
-//! less work per pixel. Measures only; nothing reads the output.
+//! less work per pixel. Measures only; the output is read back only by a test.
 
-use super::context::wait;
+use super::context::{read_buffer, wait};
 use super::rectifier::{pipeline, storage_entry, texture_entry, uniform_entry, WORKGROUP};
 use super::shaders::Kernel;
 use crate::error::Result;
@@ -26,7 +26,7 @@ pub struct SamplingFloor {
     bilinear: wgpu::ComputePipeline,
     binds: Vec<wgpu::BindGroup>,
     groups: [u32; 2],
-    _outputs: Vec<wgpu::Buffer>,
+    outputs: Vec<wgpu::Buffer>,
 }
 
 impl SamplingFloor {
@@ -51,7 +51,7 @@ impl SamplingFloor {
             let out = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("bench_floor output"),
                 size: size[0] as u64 * size[1] as u64 * 4,
-                usage: wgpu::BufferUsages::STORAGE,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             });
             let view = input.create_view(&wgpu::TextureViewDescriptor::default());
@@ -73,8 +73,15 @@ impl SamplingFloor {
             bilinear,
             binds,
             groups: [size[0].div_ceil(WORKGROUP[0]), size[1].div_ceil(WORKGROUP[1])],
-            _outputs: outputs,
+            outputs,
         }
+    }
+
+    /// The words the last run wrote for camera `index` (0 left, 1 right), for tests.
+    pub fn read_output(&self, index: usize) -> Result<Vec<u32>> {
+        let buffer = &self.outputs[index];
+        let bytes = read_buffer(&self.device, &self.queue, buffer, buffer.size())?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
     }
 
     /// Run the kernel on both cameras in one submission and wait.
