@@ -74,6 +74,16 @@ pub fn run(
         Ok(())
     })?;
     push("CPU: build both LUTs (f64)", t, false);
+    // OpenCV's fisheye model is equidistant: the same rig with that model (atan per pixel)
+    let mut equidistant = rig.clone();
+    for cam in [&mut equidistant.left, &mut equidistant.right] {
+        cam.model = crate::ProjectionModel::Equidistant;
+    }
+    let t = median_ms(runs, || {
+        let _ = Side::BOTH.map(|s| cpu::rectify_map(equidistant.camera(s), &rect, s));
+        Ok(())
+    })?;
+    push("CPU: build both LUTs (f64), equidistant cameras", t, false);
     let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
     let t = median_ms(runs, || {
         let _ = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
