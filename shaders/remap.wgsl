@@ -63,6 +63,14 @@ fn remap_gray(id: vec3<u32>, on_the_fly: bool) {
     out_words[id.y * params.stride + id.x] = word;
 }
 
+// One word per pixel in the matcher's input format (shaders/sgm.wgsl): the gray value in
+// bits 0..7, bit 8 set where the pixel has no source, so rectify -> match stays on the device.
+fn remap_gray_words(id: vec3<u32>, on_the_fly: bool) {
+    if (id.x >= params.virt.width || id.y >= params.virt.height) { return; }
+    let p = source_of(id.x, id.y, on_the_fly);
+    out_words[id.y * params.stride + id.x] = select(unorm8(bilinear(p).r), 0x100u, !(p.x >= 0.0));
+}
+
 @compute @workgroup_size(64, 4, 1)
 fn remap_rgba_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_rgba(id, false); }
 
@@ -74,3 +82,9 @@ fn remap_gray_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id,
 
 @compute @workgroup_size(64, 4, 1)
 fn remap_gray_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray(id, true); }
+
+@compute @workgroup_size(64, 4, 1)
+fn remap_gray_words_lut(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray_words(id, false); }
+
+@compute @workgroup_size(64, 4, 1)
+fn remap_gray_words_fly(@builtin(global_invocation_id) id: vec3<u32>) { remap_gray_words(id, true); }

@@ -184,3 +184,67 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
         assert!(c > 0.99 && m > 0.999 && d > 0.999, "{}: GPU render differs from the CPU twin", cam.model);
     }
 }
+
+/// Rectify → match on the device (`StereoRectifier::encode_into_matcher` + `StereoMatcher::encode`)
+/// against the same frame downloaded and matched with `match_gray`: the matcher's input words
+/// are the downloaded gray values with the no-source flag of the rectifier's own maps, and
+/// the disparities are identical.
+#[test]
+fn rectify_into_matcher_on_the_device_equals_download_then_match() {
+    use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, StereoMatcher, StereoRectifier};
+    let ctx = common::gpu();
+    let mut rig = fisheye_stereo::demo::demo_rig();
+    (rig.left, rig.right) = (rig.left.binned(8), rig.right.binned(8));
+    let ([l, r], _) = Scene::default().render_pair(&rig);
+    let (l, r) = (l.with_channels(1), r.with_channels(1));
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let [w, h] = rect.size;
+    let params = SgmParams { max_disparity: 16, ..SgmParams::default() };
+    let matcher = StereoMatcher::new(&ctx.device, &ctx.queue, w, h, &params).unwrap();
+    for mode in [SamplingMode::Lut, SamplingMode::OnTheFly] {
+        let options = RectifierOptions { mode, format: PixelFormat::Gray8 };
+        let rectifier = StereoRectifier::new(&ctx.device, &ctx.queue, &rig, &rect, options).unwrap();
+        let (tl, tr) = (rectifier.upload(&l).unwrap(), rectifier.upload(&r).unwrap());
+        // the reference: rectify, download, mask from the maps, match
+        rectifier.rectify(&tl, &tr).unwrap();
+        let images = rectifier.download().unwrap();
+        let masks = rectifier.maps().unwrap().map(|m| m.source_mask());
+        let reference = matcher.match_gray((&images[0].data, &masks[0]), (&images[1].data, &masks[1])).unwrap();
+        // on the device
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        rectifier.encode_into_matcher(&mut encoder, &tl, &tr, &matcher).unwrap();
+        matcher.encode(&mut encoder);
+        ctx.queue.submit([encoder.finish()]);
+        let on_device = matcher.disparity().unwrap();
+        for (i, words) in matcher.inputs().unwrap().iter().enumerate() {
+            let expected: Vec<u32> =
+                images[i].data.iter().zip(&masks[i]).map(|(&g, &ok)| if ok { g as u32 } else { 0x100 }).collect();
+            let differing = words.iter().zip(&expected).filter(|(a, b)| a != b).count();
+            assert_eq!(differing, 0, "{mode:?} camera {i}: {differing} input words differ");
+        }
+        let same = reference.iter().zip(&on_device).all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same, "{mode:?}: disparities differ");
+        let finite = on_device.iter().filter(|d| d.is_finite()).count();
+        eprintln!("{mode:?}: {w}×{h}, {finite} matched pixels on the device, identical to download → match");
+        assert!(finite > (w * h / 4) as usize, "{mode:?}: only {finite} matched");
+    }
+    // wrong format or size: one clear error
+    let rgba = StereoRectifier::new(&ctx.device, &ctx.queue, &rig, &rect, RectifierOptions::default()).unwrap();
+    let t = rgba.upload(&l.to_rgba()).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let e = rgba.encode_into_matcher(&mut encoder, &t, &t, &matcher).unwrap_err().to_string();
+    assert!(e.contains("Gray8"), "{e}");
+    let small = StereoMatcher::new(&ctx.device, &ctx.queue, w - 1, h, &params).unwrap();
+    let gray = StereoRectifier::new(
+        &ctx.device,
+        &ctx.queue,
+        &rig,
+        &rect,
+        RectifierOptions { format: PixelFormat::Gray8, ..Default::default() },
+    )
+    .unwrap();
+    let t = gray.upload(&l).unwrap();
+    let e = gray.encode_into_matcher(&mut encoder, &t, &t, &small).unwrap_err().to_string();
+    assert!(e.contains("matcher") && e.contains(&format!("{}", w - 1)), "{e}");
+}

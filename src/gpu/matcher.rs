@@ -66,8 +66,8 @@ impl StereoMatcher {
         };
         let st = wgpu::BufferUsages::STORAGE;
         let gray = [
-            buffer("gray left", n * 4, st | wgpu::BufferUsages::COPY_DST),
-            buffer("gray right", n * 4, st | wgpu::BufferUsages::COPY_DST),
+            buffer("gray left", n * 4, st | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC),
+            buffer("gray right", n * 4, st | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC),
         ];
         let census = [buffer("census left", n * 8, st), buffer("census right", n * 8, st)];
         let cost_usage = st | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
@@ -164,6 +164,16 @@ impl StereoMatcher {
             self.queue.write_buffer(buf, 0, bytemuck::cast_slice(&words));
         }
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sgm") });
+        self.encode(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        self.disparity()
+    }
+
+    /// Record the matching of the pair in the input buffers into `encoder` (nothing is
+    /// submitted): after [`StereoRectifier::encode_into_matcher`](super::StereoRectifier::encode_into_matcher)
+    /// a frame goes rectify → match on the device; read the result with
+    /// [`disparity`](Self::disparity) or keep using [`disparity_buffer`](Self::disparity_buffer).
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
         for c in &self.costs {
             encoder.clear_buffer(c, 0, None);
         }
@@ -174,8 +184,36 @@ impl StereoMatcher {
             pass.set_bind_group(0, &self.bind_group, &[]);
             pass.dispatch_workgroups(*groups, 1, 1);
         }
-        self.queue.submit([encoder.finish()]);
+    }
+
+    /// The left disparity map of the last match (x_L − x_R, ∞ where unknown); waits for the queue.
+    pub fn disparity(&self) -> Result<Vec<f32>> {
         self.read(&self.disparity_left)
+    }
+
+    /// The left disparities on the device: `width × height` f32, row-major, ∞ where unknown.
+    pub fn disparity_buffer(&self) -> &wgpu::Buffer {
+        &self.disparity_left
+    }
+
+    /// The pair size this matcher was made for.
+    pub fn size(&self) -> [u32; 2] {
+        [self.width, self.height]
+    }
+
+    /// The input buffer of one image: one u32 per pixel, gray in bits 0..7, bit 8 = no source.
+    pub(crate) fn input(&self, index: usize) -> &wgpu::Buffer {
+        &self.gray[index]
+    }
+
+    /// The input words of both images as the last match saw them (gray in bits 0..7, bit 8
+    /// set where there is no source), for tests.
+    pub fn inputs(&self) -> Result<[Vec<u32>; 2]> {
+        let n = self.width as u64 * self.height as u64 * 4;
+        let read = |b: &wgpu::Buffer| {
+            read_buffer(&self.device, &self.queue, b, n).map(|bytes| bytemuck::cast_slice(&bytes).to_vec())
+        };
+        Ok([read(&self.gray[0])?, read(&self.gray[1])?])
     }
 
     fn read(&self, buffer: &wgpu::Buffer) -> Result<Vec<f32>> {

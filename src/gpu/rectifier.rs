@@ -93,6 +93,14 @@ pub struct StereoRectifier {
     remap_layout: wgpu::BindGroupLayout,
     stride_words: u32,
     sides: [SideResources; 2],
+    /// Made on first use of [`StereoRectifier::encode_into_matcher`].
+    matcher_input: std::sync::OnceLock<MatcherInput>,
+}
+
+/// The sampling kernels that write the matcher's input words, with their uniforms.
+struct MatcherInput {
+    pipelines: [wgpu::ComputePipeline; 2],
+    params: [wgpu::Buffer; 2],
 }
 
 /// `@workgroup_size(64, 4, 1)` of the kernels: wide rows suit lavapipe's SIMD lanes.
@@ -193,6 +201,7 @@ impl StereoRectifier {
             remap_layout,
             stride_words,
             sides,
+            matcher_input: std::sync::OnceLock::new(),
         };
         if options.mode == SamplingMode::Lut {
             rectifier.build_luts()?;
@@ -365,6 +374,92 @@ impl StereoRectifier {
             );
         }
         Ok(())
+    }
+
+    /// Record the rectification of a gray pair straight into `matcher`'s inputs (gray value
+    /// and no-source flag per pixel, what [`StereoMatcher::match_gray`] uploads), so a frame
+    /// goes rectify → match without leaving the device:
+    ///
+    /// ```no_run
+    /// # fn frame(device: &wgpu::Device, queue: &wgpu::Queue, rectifier: &fisheye_stereo::gpu::StereoRectifier,
+    /// #          matcher: &fisheye_stereo::gpu::StereoMatcher, left: &wgpu::Texture, right: &wgpu::Texture)
+    /// #   -> fisheye_stereo::Result<()> {
+    /// let mut encoder = device.create_command_encoder(&Default::default());
+    /// rectifier.encode_into_matcher(&mut encoder, left, right, matcher)?;
+    /// matcher.encode(&mut encoder);
+    /// queue.submit([encoder.finish()]);
+    /// let disparity = matcher.disparity()?; // or keep matcher.disparity_buffer() on the GPU
+    /// # Ok(()) }
+    /// ```
+    ///
+    /// Needs [`PixelFormat::Gray8`] and a matcher of the virtual size on the same device. The
+    /// output textures are not written. Nothing is submitted.
+    ///
+    /// [`StereoMatcher::match_gray`]: super::StereoMatcher::match_gray
+    pub fn encode_into_matcher(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        left: &wgpu::Texture,
+        right: &wgpu::Texture,
+        matcher: &super::StereoMatcher,
+    ) -> Result<()> {
+        if self.options.format != PixelFormat::Gray8 {
+            return Err(Error::arg("format", "rectifying into a matcher needs a PixelFormat::Gray8 rectifier"));
+        }
+        if matcher.size() != self.rect.size {
+            let ([mw, mh], [w, h]) = (matcher.size(), self.rect.size);
+            return Err(Error::arg("matcher", format!("made for {mw}×{mh}, the virtual images are {w}×{h}")));
+        }
+        self.check_input(Side::Left, left)?;
+        self.check_input(Side::Right, right)?;
+        let input = self.matcher_input.get_or_init(|| self.make_matcher_input());
+        let [w, h] = self.rect.size;
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("remap into matcher"),
+            timestamp_writes: None,
+        });
+        for (i, tex) in [left, right].into_iter().enumerate() {
+            let view = tex.create_view(&wgpu::TextureViewDescriptor::default());
+            let bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("remap into matcher bind group"),
+                layout: &self.remap_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: input.params[i].as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&view) },
+                    wgpu::BindGroupEntry { binding: 2, resource: self.sides[i].lut.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 3, resource: matcher.input(i).as_entire_binding() },
+                ],
+            });
+            pass.set_pipeline(&input.pipelines[i]);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(w.div_ceil(WORKGROUP[0]), h.div_ceil(WORKGROUP[1]), 1);
+        }
+        Ok(())
+    }
+
+    fn make_matcher_input(&self) -> MatcherInput {
+        let entry = match self.options.mode {
+            SamplingMode::Lut => "remap_gray_words_lut",
+            SamplingMode::OnTheFly => "remap_gray_words_fly",
+        };
+        let pipelines = Side::BOTH.map(|s| {
+            let constants = pipeline_constants(self.rig.camera(s), &self.rect);
+            pipeline(&self.device, Kernel::Remap, entry, &self.remap_layout, &constants)
+        });
+        let params = Side::BOTH.map(|s| {
+            let params = RemapParams {
+                virt: VirtualCameraParams::new(&self.rect, s),
+                real: RealCameraParams::new(self.rig.camera(s)),
+                stride: self.rect.size[0], // one word per pixel, rows back to back
+                _pad: [0; 3],
+            };
+            self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("remap into matcher params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+        });
+        MatcherInput { pipelines, params }
     }
 
     /// Rectify a pair of textures (sizes as in the calibration) and submit; the result is
