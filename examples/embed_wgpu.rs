@@ -2,9 +2,13 @@
 //! and the camera textures; the rectifier is built once and rectifies every frame into
 //! output textures the app keeps using (here: copied into a buffer and saved).
 //!
-//! cargo run --release --example embed_wgpu -- [calibration.json]
+//! With `--match`, also rectify a gray pair straight into a `StereoMatcher` (no readback
+//! between rectification and matching) and report the matched pixels.
+//!
+//! cargo run --release --example embed_wgpu -- [calibration.json] [--match]
 
-use fisheye_stereo::gpu::{RectifierOptions, SamplingMode, StereoRectifier};
+use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, SamplingMode, StereoMatcher, StereoRectifier};
+use fisheye_stereo::stereo::SgmParams;
 use fisheye_stereo::synth::Room;
 use fisheye_stereo::{Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 
@@ -16,7 +20,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default()))?;
 
     // --- calibration and virtual camera ------------------------------------------------
-    let rig = match std::env::args().nth(1) {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let rig = match args.iter().find(|a| !a.starts_with("--")) {
         Some(path) => StereoRig::load(path.as_ref())?,
         None => fisheye_stereo::demo::demo_rig(),
     };
@@ -99,5 +104,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     img.with_channels(3).save_png("embed_wgpu_left.png".as_ref(), true)?;
     println!("wrote embed_wgpu_left.png ({vw}×{vh}, {})", rect.model);
+
+    if args.iter().any(|a| a == "--match") {
+        // --- rectify → match without leaving the device (gray textures) ---------------
+        let options = RectifierOptions { format: PixelFormat::Gray8, ..Default::default() };
+        let gray_rectifier = StereoRectifier::new(&device, &queue, &rig, &rect, options)?;
+        let params = SgmParams { max_disparity: 32, ..SgmParams::default() };
+        let matcher = StereoMatcher::new(&device, &queue, vw, vh, &params)?;
+        let (gl, gr) =
+            (gray_rectifier.upload(&left.with_channels(1))?, gray_rectifier.upload(&right.with_channels(1))?);
+        let start = std::time::Instant::now();
+        let mut encoder = device.create_command_encoder(&Default::default());
+        gray_rectifier.encode_into_matcher(&mut encoder, &gl, &gr, &matcher)?;
+        matcher.encode(&mut encoder);
+        queue.submit([encoder.finish()]);
+        let disparity = matcher.disparity()?; // or matcher.disparity_buffer() for the app's own passes
+        let matched = disparity.iter().filter(|d| d.is_finite()).count();
+        println!(
+            "rectify + match on the device: {:.0} ms, {matched} of {} pixels matched",
+            start.elapsed().as_secs_f64() * 1e3,
+            disparity.len()
+        );
+    }
     Ok(())
 }
