@@ -137,24 +137,13 @@ impl StereoRectifier {
             (PixelFormat::Gray8, SamplingMode::Lut) => "remap_gray_lut",
             (PixelFormat::Gray8, SamplingMode::OnTheFly) => "remap_gray_fly",
         };
-        let remap_pipelines = Side::BOTH.map(|s| pipeline(device, Kernel::Remap, entry, &remap_layout, &constants(s)));
+        let remap_pipelines = remap_pipelines(device, rig, rect, &remap_layout, entry);
         let row_bytes = w * options.format.bytes_per_pixel();
         let padded = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let stride_words = padded / 4;
         let sides = Side::BOTH.map(|side| {
-            let cam = rig.camera(side);
-            let remap_params = RemapParams {
-                virt: VirtualCameraParams::new(rect, side),
-                real: RealCameraParams::new(cam),
-                stride: stride_words,
-                _pad: [0; 3],
-            };
             let label = |what: &str| format!("fisheye-stereo {} {what}", side.name());
-            let remap_params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(&label("remap params")),
-                contents: bytemuck::bytes_of(&remap_params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
+            let remap_params = remap_uniform(device, rig, rect, side, stride_words, &label("remap params"));
             let lut_size = if options.mode == SamplingMode::Lut { lut_bytes } else { 8 };
             let lut = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(&label("look-up table")),
@@ -442,22 +431,10 @@ impl StereoRectifier {
             SamplingMode::Lut => "remap_gray_words_lut",
             SamplingMode::OnTheFly => "remap_gray_words_fly",
         };
-        let pipelines = Side::BOTH.map(|s| {
-            let constants = pipeline_constants(self.rig.camera(s), &self.rect);
-            pipeline(&self.device, Kernel::Remap, entry, &self.remap_layout, &constants)
-        });
+        let pipelines = remap_pipelines(&self.device, &self.rig, &self.rect, &self.remap_layout, entry);
+        // one word per pixel, rows back to back
         let params = Side::BOTH.map(|s| {
-            let params = RemapParams {
-                virt: VirtualCameraParams::new(&self.rect, s),
-                real: RealCameraParams::new(self.rig.camera(s)),
-                stride: self.rect.size[0], // one word per pixel, rows back to back
-                _pad: [0; 3],
-            };
-            self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("remap into matcher params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            })
+            remap_uniform(&self.device, &self.rig, &self.rect, s, self.rect.size[0], "remap into matcher params")
         });
         MatcherInput { pipelines, params }
     }
@@ -557,6 +534,39 @@ impl StereoRectifier {
         self.rectify(&l, &r)?;
         self.download()
     }
+}
+
+/// The sampling kernel `entry` for both cameras, specialised for each camera's model.
+fn remap_pipelines(
+    device: &wgpu::Device,
+    rig: &StereoRig,
+    rect: &VirtualStereo,
+    layout: &wgpu::BindGroupLayout,
+    entry: &str,
+) -> [wgpu::ComputePipeline; 2] {
+    Side::BOTH.map(|s| pipeline(device, Kernel::Remap, entry, layout, &pipeline_constants(rig.camera(s), rect)))
+}
+
+/// The sampling kernel's uniform for one camera, output rows `stride` words apart.
+fn remap_uniform(
+    device: &wgpu::Device,
+    rig: &StereoRig,
+    rect: &VirtualStereo,
+    side: Side,
+    stride: u32,
+    label: &str,
+) -> wgpu::Buffer {
+    let params = RemapParams {
+        virt: VirtualCameraParams::new(rect, side),
+        real: RealCameraParams::new(rig.camera(side)),
+        stride,
+        _pad: [0; 3],
+    };
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: bytemuck::bytes_of(&params),
+        usage: wgpu::BufferUsages::UNIFORM,
+    })
 }
 
 /// A compute-stage storage-buffer binding.
