@@ -12,9 +12,11 @@ struct RealCamera {
     h: vec2<f32>,    // x'_H, y'_H
     k: vec4<f32>,    // k1, k2, k3, p1
     p2: f32,
+    k4: f32,
+    // cos of the trusted field (the distortion folds beyond it): rays with
+    // z < |ray| cos_max_angle have no image; -2 where the model's domain is the limit
+    cos_max_angle: f32,
     _pad2: f32,
-    _pad3: f32,
-    _pad4: f32,
 }
 
 // The camera model, a pipeline-overridable constant so each pipeline is specialised and
@@ -57,11 +59,11 @@ fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
 fn project_real(cam: RealCamera, ray: vec3<f32>) -> vec3<f32> {
     let none = vec3<f32>(-1.0, -1.0, 0.0);
     let s = radial_scale(CAMERA_MODEL, ray);
-    if (!(s >= 0.0)) { return none; }
+    if (!(s >= 0.0) || ray.z < cam.cos_max_angle * length(ray)) { return none; }
     let x = s * ray.x;
     let y = s * ray.y;
     let r2 = x * x + y * y;
-    let radial = 1.0 + r2 * (cam.k.x + r2 * (cam.k.y + r2 * cam.k.z));
+    let radial = 1.0 + r2 * (cam.k.x + r2 * (cam.k.y + r2 * (cam.k.z + r2 * cam.k4)));
     let xd = x * radial + 2.0 * cam.k.w * x * y + cam.p2 * (r2 + 2.0 * x * x);
     let yd = y * radial + cam.k.w * (r2 + 2.0 * y * y) + 2.0 * cam.p2 * x * y;
     let p = cam.c * vec2<f32>(xd, yd) + cam.h;

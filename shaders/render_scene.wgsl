@@ -67,6 +67,7 @@ fn remove_distortion(d: vec2<f32>) -> vec3<f32> {
     let k1 = rp.cam.k.x;
     let k2 = rp.cam.k.y;
     let k3 = rp.cam.k.z;
+    let k4 = rp.cam.k4;
     let p1 = rp.cam.k.w;
     let p2 = rp.cam.p2;
     var p = d;
@@ -74,8 +75,8 @@ fn remove_distortion(d: vec2<f32>) -> vec3<f32> {
         let x = p.x;
         let y = p.y;
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        let dr = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)));
+        let dr = k1 + r2 * (2.0 * k2 + r2 * (3.0 * k3 + 4.0 * r2 * k4));
         let f = vec2<f32>(
             x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
             y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y) - d;
@@ -94,7 +95,8 @@ fn pixel_ray(px: vec2<f32>) -> vec4<f32> {
     let ideal = remove_distortion((px - rp.cam.h) / rp.cam.c);
     if (ideal.z == 0.0) { return vec4<f32>(0.0); }
     let r = ray_of_ideal(ideal.xy);
-    if (r.w == 0.0) { return r; }
+    // beyond the trusted field the distortion has folded: no ray (Camera::unproject)
+    if (r.w == 0.0 || r.z < rp.cam.cos_max_angle) { return vec4<f32>(0.0); }
     // cam_to_world * ray, the matrix given by rows
     return vec4<f32>(dot(rp.rot0.xyz, r.xyz), dot(rp.rot1.xyz, r.xyz), dot(rp.rot2.xyz, r.xyz), 1.0);
 }

@@ -182,18 +182,31 @@ pub fn run_calibration(runs: usize, mut progress: impl FnMut(&str)) -> Result<Ve
     use crate::calib::calibrate::{calibrate, CalibrationOptions};
     use crate::calib::synth::{generate, SynthConfig};
     let mut rows = Vec::new();
-    for (views, auto) in [(30, false), (30, true), (100, false), (200, false)] {
-        progress(&format!("{views} views{}", if auto { ", --model auto" } else { "" }));
+    use crate::calib::calibrate::DistortionTerms;
+    let radial = Some(DistortionTerms::Radial);
+    for (views, auto, distortion) in [
+        (30, false, radial),
+        (30, false, None),
+        (30, true, radial),
+        (30, true, None),
+        (100, false, None),
+        (200, false, None),
+    ] {
+        let label = format!(
+            "{}, --distortion {}",
+            if auto { "--model auto" } else { "--model equisolid" },
+            distortion.map_or("auto", |d| d.name())
+        );
+        progress(&format!("{views} views, {label}"));
         let data = generate(&SynthConfig { views, seed: 7, ..Default::default() });
         let n_obs: usize = data.observations.views.iter().map(|v| v.left.len() + v.right.len()).sum();
         let model = if auto { None } else { Some(crate::ProjectionModel::Equisolid) };
-        let options = CalibrationOptions { model, ..Default::default() };
+        let options = CalibrationOptions { model, distortion, ..Default::default() };
         let t = median_ms(runs, || calibrate(&data.observations, &options).map(|_| ()))?;
         rows.push(BenchRow {
             what: format!(
-                "calibrate {} views × 88 points × 2 cameras ({n_obs} observations), {}",
+                "calibrate {} views × 88 points × 2 cameras ({n_obs} observations), {label}",
                 data.observations.views.len(),
-                if auto { "--model auto" } else { "one model" }
             ),
             median_ms: t,
             mpx_per_s: None,

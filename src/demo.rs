@@ -23,7 +23,7 @@ pub fn demo_rig() -> StereoRig {
         836.0,
         641.3,
         478.2,
-        Distortion { k1: 0.01, k2: -0.004, k3: 0.0, p1: 2e-4, p2: -1e-4 },
+        Distortion { k1: 0.01, k2: -0.004, k3: 0.0, k4: 0.0, p1: 2e-4, p2: -1e-4 },
     );
     let right = Camera::new(
         ProjectionModel::Equisolid,
@@ -32,7 +32,7 @@ pub fn demo_rig() -> StereoRig {
         837.5,
         636.9,
         482.6,
-        Distortion { k1: 0.012, k2: -0.005, k3: 0.0, p1: -1e-4, p2: 2e-4 },
+        Distortion { k1: 0.012, k2: -0.005, k3: 0.0, k4: 0.0, p1: -1e-4, p2: 2e-4 },
     );
     let rotation = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.4).normalize(), 2.5f64.to_radians());
     StereoRig::new(left, right, RelativeOrientation { rotation, translation: DVec3::new(120.0, 0.8, -1.5) })

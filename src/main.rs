@@ -176,12 +176,19 @@ fn detect_images(
 
 #[derive(Clone, Copy, ValueEnum)]
 enum DistortionArg {
+    /// Chosen from the data for each model: the smallest of the sets below that an F-test on Ω
+    /// (level --significance) cannot reject against the largest
+    Auto,
     /// No distortion terms
     None,
     /// k1, k2, k3
     Radial,
+    /// k1, k2, k3, k4 (with equidistant: Kannala–Brandt, OpenCV fisheye's model)
+    RadialK4,
     /// k1, k2, k3, p1, p2
     Radtan,
+    /// k1, k2, k3, k4, p1, p2
+    RadtanK4,
 }
 
 #[derive(clap::Args)]
@@ -207,6 +214,20 @@ struct VirtualArgs {
     /// Virtual principal point y_HV (pixels)
     #[arg(long)]
     yh: Option<f64>,
+    /// Image no ray beyond the angle off each camera's axis at which the calibration saw target
+    /// points (quality.max_observed_angle_deg): the lens model is not extrapolated
+    #[arg(long)]
+    limit_to_observed: bool,
+}
+
+/// The rig of a calibration file, limited to the observed field where asked.
+fn load_rig(path: &std::path::Path, limit_to_observed: bool) -> Result<StereoRig, Error> {
+    let rig = StereoRig::load(path)?;
+    if limit_to_observed {
+        rig.limited_to_observed()
+    } else {
+        Ok(rig)
+    }
 }
 
 impl VirtualArgs {
@@ -311,6 +332,9 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         /// Backend of the rectification and the matching (gpu falls back to cpu with a warning)
         #[arg(long, value_enum, default_value = "gpu")]
         backend: BackendArg,
+        /// Image no ray beyond the angle at which the calibration saw target points (no extrapolated model)
+        #[arg(long)]
+        limit_to_observed: bool,
         #[arg(long)]
         force: bool,
     },
@@ -350,9 +374,13 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Projection model of Table 1, or auto: every model that can image the observed field, smallest σ̂0 wins
         #[arg(long, value_enum, default_value = "auto")]
         model: CameraModelArg,
-        /// Distortion terms to estimate
-        #[arg(long, value_enum, default_value = "radial")]
+        /// Distortion terms to estimate (auto: chosen from the data, see --significance)
+        #[arg(long, value_enum, default_value = "auto")]
         distortion: DistortionArg,
+        /// Level α of the F-test of --distortion auto: a set of terms is rejected when its Ω
+        /// exceeds the largest set's by more than noise explains at this level
+        #[arg(long, default_value_t = fisheye_stereo::calib::calibrate::DEFAULT_SIGNIFICANCE)]
+        significance: f64,
         /// Estimate the target points too (they are only approximately known); written to quality.target
         #[arg(long)]
         refine_target: bool,
@@ -419,6 +447,10 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Time the calibration instead (30, 100 and 200 views; one model and --model auto)
         #[arg(long)]
         calibration: bool,
+        /// Run the calibration sweep instead: 60 synthetic rigs (5 models × 3 fields × 2 targets × with and
+        /// without decentering), the defaults against a maximum-likelihood fit of the true model
+        #[arg(long, conflicts_with_all = ["calibration", "stereo", "detection"])]
+        calibration_sweep: bool,
         /// Time the dense matching instead (demo scene, epipolar-equidistant, 64 disparities; GPU and CPU)
         #[arg(long, conflicts_with_all = ["calibration", "detection"])]
         stereo: bool,
@@ -455,7 +487,7 @@ fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Er
 fn run(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Command::Rectify { calibration, virtual_file, virt, left, right, out, backend, mode, force } => {
-            let rig = StereoRig::load(&calibration)?;
+            let rig = load_rig(&calibration, virt.limit_to_observed)?;
             let rect = match &virtual_file {
                 Some(path) => {
                     let rect = VirtualStereo::load(path)?;
@@ -466,6 +498,9 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
                 None => virt.build(&rig)?,
             };
+            if let Some(note) = rig.extrapolation_note(&rect) {
+                eprintln!("{note}");
+            }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
             let mode = match mode {
                 ModeArg::Lut => SamplingMode::Lut,
@@ -487,8 +522,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Command::Virtual { calibration, virt, out, force } => {
-            let rig = StereoRig::load(&calibration)?;
+            let rig = load_rig(&calibration, virt.limit_to_observed)?;
             let rect = virt.build(&rig)?;
+            if let Some(note) = rig.extrapolation_note(&rect) {
+                eprintln!("{note}");
+            }
             rect.save(&out, force)?;
             println!(
                 "wrote {} ({} {}×{}, c = {:.2}/{:.2})",
@@ -555,13 +593,16 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
-        Command::Stereo { calibration, left, right, out, model, max_disparity, backend, force } => {
-            let rig = StereoRig::load(&calibration)?;
+        Command::Stereo { calibration, left, right, out, model, max_disparity, backend, limit_to_observed, force } => {
+            let rig = load_rig(&calibration, limit_to_observed)?;
             let model = match model {
                 EpipolarModelArg::EpipolarEquidistant => RectificationModel::EpipolarEquidistant,
                 EpipolarModelArg::EpipolarStereographic => RectificationModel::EpipolarStereographic,
             };
             let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default())?;
+            if let Some(note) = rig.extrapolation_note(&rect) {
+                eprintln!("{note}");
+            }
             let bad = |m: String| Error::InvalidArgument { name: "--max-disparity".into(), message: m };
             let text = max_disparity.trim().to_ascii_lowercase();
             let px = match text.strip_suffix("deg") {
@@ -624,6 +665,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             observations_out,
             model,
             distortion,
+            significance,
             refine_target,
             out,
             report,
@@ -655,11 +697,26 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", p.display());
             }
             let distortion = match distortion {
-                DistortionArg::None => DistortionTerms::None,
-                DistortionArg::Radial => DistortionTerms::Radial,
-                DistortionArg::Radtan => DistortionTerms::RadTan,
+                DistortionArg::Auto => None,
+                DistortionArg::None => Some(DistortionTerms::None),
+                DistortionArg::Radial => Some(DistortionTerms::Radial),
+                DistortionArg::RadialK4 => Some(DistortionTerms::RadialK4),
+                DistortionArg::Radtan => Some(DistortionTerms::RadTan),
+                DistortionArg::RadtanK4 => Some(DistortionTerms::RadTanK4),
             };
-            let options = CalibrationOptions { model: model.model(), distortion, refine_target, ..Default::default() };
+            if !(significance > 0.0 && significance < 1.0) {
+                return Err(Error::InvalidArgument {
+                    name: "--significance".into(),
+                    message: format!("must lie strictly between 0 and 1, got {significance}"),
+                });
+            }
+            let options = CalibrationOptions {
+                model: model.model(),
+                distortion,
+                significance,
+                refine_target,
+                ..Default::default()
+            };
             let start = std::time::Instant::now();
             let mut cal = calibrate(&obs, &options)?;
             for (name, why) in &cal.views_skipped {
@@ -757,6 +814,20 @@ fn run(cli: Cli) -> Result<(), Error> {
                 "{}",
                 fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "detection")
             );
+        }
+        Command::Bench { calibration_sweep: true, .. } => {
+            use fisheye_stereo::calib::sweep::{all_cases, run_case, sweep_table};
+            let cases = all_cases();
+            let bar = indicatif::ProgressBar::new(cases.len() as u64);
+            let mut rows = Vec::new();
+            for case in &cases {
+                bar.set_message(format!("{} {:.0}°", case.model, case.half_fov_deg));
+                rows.push(run_case(case)?);
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            println!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            print!("{}", sweep_table(&rows));
         }
         Command::Bench { runs, calibration: true, .. } => {
             let rows = fisheye_stereo::bench::run_calibration(runs.clamp(1, 5), |s| eprintln!("… {s}"))?;

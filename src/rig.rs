@@ -55,8 +55,9 @@ pub struct StereoRig {
 }
 
 impl StereoRig {
+    /// A rig of two cameras, each limited to its trusted field ([`Camera::trusted`]).
     pub fn new(left: Camera, right: Camera, relative: RelativeOrientation) -> Self {
-        StereoRig { left, right, relative, quality: None, model_selection: None }
+        StereoRig { left: left.trusted(), right: right.trusted(), relative, quality: None, model_selection: None }
     }
 
     pub fn camera(&self, side: Side) -> &Camera {
@@ -64,6 +65,66 @@ impl StereoRig {
             Side::Left => &self.left,
             Side::Right => &self.right,
         }
+    }
+
+    /// Per camera (left, right), the largest angle off the axis (radians) at which the
+    /// calibration saw target points (`quality.max_observed_angle_deg`), where recorded.
+    pub fn max_observed_angles(&self) -> Option<[f64; 2]> {
+        let q = self.quality.as_ref()?.get("max_observed_angle_deg")?;
+        let get = |side: &str| q.get(side)?.as_f64().filter(|a| a.is_finite() && *a > 0.0).map(f64::to_radians);
+        Some([get("left")?, get("right")?])
+    }
+
+    /// The rig with each camera's field limited to the angle at which its calibration saw
+    /// target points, so no ray is imaged by an extrapolated model. An error where the
+    /// calibration does not record that angle.
+    pub fn limited_to_observed(&self) -> Result<StereoRig> {
+        let [l, r] = self.max_observed_angles().ok_or_else(|| {
+            crate::error::Error::arg(
+                "--limit-to-observed",
+                "the calibration records no quality.max_observed_angle_deg (made by another tool or by hand): there is no observed field to limit to",
+            )
+        })?;
+        Ok(StereoRig { left: self.left.with_max_angle(l), right: self.right.with_max_angle(r), ..self.clone() })
+    }
+
+    /// A one-line note where the virtual camera `rect` samples a camera at angles beyond
+    /// those at which the calibration saw target points (the model is extrapolated there).
+    pub fn extrapolation_note(&self, rect: &crate::rectify::VirtualStereo) -> Option<String> {
+        let observed = self.max_observed_angles()?;
+        let reach = Side::BOTH.map(|side| {
+            let cam = self.camera(side);
+            let mut max = 0.0f64;
+            let step = (rect.size[0].max(rect.size[1]) / 256).max(1) as usize;
+            for y in (0..rect.size[1]).step_by(step) {
+                for x in (0..rect.size[0]).step_by(step) {
+                    let Some(ray) = rect.camera_ray(side, glam::DVec2::new(x as f64, y as f64)) else { continue };
+                    if cam.project(ray).is_some_and(|p| cam.contains(p)) {
+                        max = max.max((ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z));
+                    }
+                }
+            }
+            max
+        });
+        let margin = 0.5f64.to_radians();
+        let beyond: Vec<String> = Side::BOTH
+            .iter()
+            .filter(|s| reach[**s as usize] > observed[**s as usize] + margin)
+            .map(|s| {
+                format!(
+                    "{} camera to {:.1}° off its axis (target points seen up to {:.1}°)",
+                    s.name(),
+                    reach[*s as usize].to_degrees(),
+                    observed[*s as usize].to_degrees()
+                )
+            })
+            .collect();
+        (!beyond.is_empty()).then(|| {
+            format!(
+                "note: the virtual field reaches the {}: the lens model is extrapolated there (--limit-to-observed cuts it)",
+                beyond.join(" and the ")
+            )
+        })
     }
 
     /// Length of the baseline in target units.
@@ -133,8 +194,8 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
     let image_size = o.size("image_size")?;
     let (cx, cy) = (o.f64("cx")?, o.f64("cy")?);
     for (k, v) in [("cx", cx), ("cy", cy)] {
-        if v == 0.0 {
-            return Err(o.err(k, "the principal distance must not be zero"));
+        if v <= 0.0 {
+            return Err(o.err(k, format!("the principal distance must be positive, got {v}")));
         }
     }
     let distortion = match o.opt("distortion") {
@@ -145,12 +206,19 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
                 k1: d.f64_or("k1", 0.0)?,
                 k2: d.f64_or("k2", 0.0)?,
                 k3: d.f64_or("k3", 0.0)?,
+                k4: d.f64_or("k4", 0.0)?,
                 p1: d.f64_or("p1", 0.0)?,
                 p2: d.f64_or("p2", 0.0)?,
             }
         }
     };
-    Ok(Camera { model, image_size, cx, cy, xh: o.f64("xh")?, yh: o.f64("yh")?, distortion })
+    let camera = Camera::new(model, image_size, cx, cy, o.f64("xh")?, o.f64("yh")?, distortion);
+    // the trusted field: as given where it lies inside the fold, never beyond it
+    let given = o.f64_or("max_angle_deg", f64::INFINITY)?;
+    if given.is_nan() || given <= 0.0 {
+        return Err(o.err("max_angle_deg", format!("must be a positive angle in degrees, got {given}")));
+    }
+    Ok(camera.trusted().with_max_angle(given.to_radians()))
 }
 
 fn camera_json(c: &Camera) -> Value {
@@ -159,6 +227,7 @@ fn camera_json(c: &Camera) -> Value {
         "model": c.model.name(),
         "image_size": c.image_size,
         "cx": c.cx, "cy": c.cy, "xh": c.xh, "yh": c.yh,
-        "distortion": { "k1": d.k1, "k2": d.k2, "k3": d.k3, "p1": d.p1, "p2": d.p2 },
+        "distortion": { "k1": d.k1, "k2": d.k2, "k3": d.k3, "k4": d.k4, "p1": d.p1, "p2": d.p2 },
+        "max_angle_deg": c.max_angle.to_degrees(),
     })
 }

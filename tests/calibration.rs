@@ -87,7 +87,7 @@ fn jacobians_match_central_differences() {
 
 /// Rigs of the issue: 0.1 px noise, 30 views, half fields of view 70°, 95°, 100°.
 fn rigs() -> Vec<SynthConfig> {
-    let radial = Distortion { k1: 0.012, k2: -0.004, k3: 0.0005, p1: 0.0, p2: 0.0 };
+    let radial = Distortion { k1: 0.012, k2: -0.004, k3: 0.0005, k4: 0.0, p1: 0.0, p2: 0.0 };
     vec![
         SynthConfig {
             model: ProjectionModel::Stereographic,
@@ -192,7 +192,7 @@ fn three_plane_target_and_radtan() {
     let cfg = SynthConfig { board: Board::ThreePlane { n: 6, square: 40.0 }, seed: 31, ..Default::default() };
     let data = generate(&cfg);
     let options =
-        CalibrationOptions { model: Some(cfg.model), distortion: DistortionTerms::RadTan, ..Default::default() };
+        CalibrationOptions { model: Some(cfg.model), distortion: Some(DistortionTerms::RadTan), ..Default::default() };
     let cal = calibrate(&data.observations, &options).unwrap();
     assert!((cal.fit.sigma0 - 0.1).abs() < 0.01, "σ̂0 = {}", cal.fit.sigma0);
     assert!((cal.rig.left.distortion.p1 - data.rig.left.distortion.p1).abs() < 1e-4);
@@ -310,9 +310,20 @@ fn report_has_tables_and_plots() {
     let _ = std::fs::remove_dir_all(&dir);
     let files = fisheye_stereo::calib::report::write_report(&dir, &cal, &data.observations, false).unwrap();
     let md = std::fs::read_to_string(&files[0]).unwrap();
-    for needle in
-        ["| model | σ̂0 (px) |", "(selected)", "| cx |", "±", "| view | RMS (px) |", "residuals.png", "histogram.png"]
-    {
+    for needle in [
+        "| model | distortion | σ̂0 (px) |",
+        "(selected)",
+        "| terms | Ω (px²) |",
+        "chosen",
+        "| cx |",
+        "±",
+        "| view | RMS (px) |",
+        "residuals.png",
+        "radius.png",
+        "histogram.png",
+        "magnified",
+        "trusted field",
+    ] {
         assert!(md.contains(needle), "report lacks {needle}");
     }
     for png in &files[1..] {
@@ -336,7 +347,7 @@ fn model_selection_across_models_sensors_and_distortion() {
         (ProjectionModel::Stereographic, 80.0, [960, 600], 1.0, 207),
     ];
     for (model, fov, size, k, seed) in cases {
-        let distortion = Distortion { k1: 0.01 * k, k2: -0.003 * k, k3: 0.0, p1: 0.0, p2: 0.0 };
+        let distortion = Distortion { k1: 0.01 * k, k2: -0.003 * k, k3: 0.0, k4: 0.0, p1: 0.0, p2: 0.0 };
         let cfg = SynthConfig {
             model,
             half_fov_deg: fov,

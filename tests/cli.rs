@@ -171,6 +171,55 @@ fn synth_then_calibrate() {
     let truth = StereoRig::load(&dir.join("truth.json")).unwrap();
     assert!((cal.baseline() - truth.baseline()).abs() < 0.2);
     assert!(dir.join("report/report.md").exists() && dir.join("report/residuals.png").exists());
+    // the trusted field and the observed field are recorded
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let observed = json["quality"]["max_observed_angle_deg"]["left"].as_f64().unwrap();
+    let trusted = json["left"]["max_angle_deg"].as_f64().unwrap();
+    assert!(trusted > 90.0 && observed > 60.0 && observed < 120.0, "trusted {trusted}°, observed {observed}°");
+    assert!(json["model_selection"][0]["candidates"].is_array(), "{}", json["model_selection"]);
+    // a calibration from the central points only (within 62° of the axis): the default virtual
+    // camera then reaches past the observed field, which is said in one line; limited, it does not
+    let mut central: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&obs).unwrap()).unwrap();
+    for view in central["views"].as_array_mut().unwrap() {
+        for side in ["left", "right"] {
+            view[side].as_array_mut().unwrap().retain(|o| {
+                let (u, v) = (o[1].as_f64().unwrap() - 639.5, o[2].as_f64().unwrap() - 479.5);
+                (u * u + v * v).sqrt() < 400.0
+            });
+        }
+    }
+    std::fs::write(dir.join("central.json"), central.to_string()).unwrap();
+    let central_cal = dir.join("central-cal.json");
+    let (ok, _, stderr) = run(bin()
+        .arg("calibrate")
+        .arg(dir.join("central.json"))
+        .args(["--model", "equidistant", "--out"])
+        .arg(&central_cal));
+    assert!(ok, "{stderr}");
+    let (ok, _, stderr) =
+        run(bin().args(["virtual", "--calibration"]).arg(&central_cal).arg("--out").arg(dir.join("v.json")));
+    assert!(ok && stderr.contains("extrapolated") && stderr.lines().count() == 1, "{stderr}");
+    let (ok, _, stderr) = run(bin()
+        .args(["virtual", "--limit-to-observed", "--calibration"])
+        .arg(&central_cal)
+        .arg("--out")
+        .arg(dir.join("v-observed.json")));
+    assert!(ok && !stderr.contains("extrapolated"), "{stderr}");
+    let size = |f: &str| {
+        let v = VirtualStereo::load(&dir.join(f)).unwrap();
+        v.size[0] * v.size[1]
+    };
+    assert!(size("v-observed.json") < size("v.json"));
+    // a calibration without quality has no observed field to limit to
+    let mut bare = json.clone();
+    bare.as_object_mut().unwrap().remove("quality");
+    std::fs::write(dir.join("bare.json"), bare.to_string()).unwrap();
+    let (ok, _, stderr) = run(bin()
+        .args(["virtual", "--limit-to-observed", "--calibration"])
+        .arg(dir.join("bare.json"))
+        .arg("--out")
+        .arg(dir.join("v-bare.json")));
+    assert!(!ok && stderr.contains("--limit-to-observed") && !dir.join("v-bare.json").exists(), "{stderr}");
     // no silent overwrite
     let (ok, _, stderr) = run(bin().arg("calibrate").arg(&obs).arg("--out").arg(&out));
     assert!(!ok && stderr.contains("exists already"), "{stderr}");

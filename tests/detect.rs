@@ -175,7 +175,7 @@ fn board_rig(model: ProjectionModel, image_size: [u32; 2], views: usize, seed: u
         views,
         baseline: 110.0,
         seed,
-        distortion: fisheye_stereo::Distortion { k1: 0.01, k2: -0.003, k3: 0.0, p1: 0.0, p2: 0.0 },
+        distortion: fisheye_stereo::Distortion { k1: 0.01, k2: -0.003, k3: 0.0, k4: 0.0, p1: 0.0, p2: 0.0 },
         ..Default::default()
     }
 }
@@ -373,11 +373,68 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
     let reference_t =
         DVec3::new(-1.0995575263878363e-01, 4.3325053142132761e-04, 1.0159552508102005e-03).length() * 1000.0;
     assert!(cal.fit.rms <= 0.488, "rms {:.3} px above OpenCV's 0.488", cal.fit.rms);
+    // at least as good as the radial-only default before `--distortion auto` (0.310 px)
+    assert!(cal.fit.rms <= 0.311, "rms {:.3} px above the earlier default's 0.310", cal.fit.rms);
+    // the trusted field: the fitted polynomials stop increasing somewhere; the default virtual
+    // camera then samples nothing beyond (the folded rings of lens housing and mirrored board)
+    eprintln!(
+        "real set: distortion {}, trusted field left {:.1}°, right {:.1}°, target seen up to {:.1}° / {:.1}°",
+        cal.distortion_terms,
+        cal.rig.left.max_angle.to_degrees(),
+        cal.rig.right.max_angle.to_degrees(),
+        cal.max_observed_angle[0].to_degrees(),
+        cal.max_observed_angle[1].to_degrees()
+    );
+    let open_cam = |c: &fisheye_stereo::Camera| fisheye_stereo::Camera { max_angle: c.model.max_angle(), ..*c };
+    let open_rig =
+        fisheye_stereo::StereoRig { left: open_cam(&cal.rig.left), right: open_cam(&cal.rig.right), ..cal.rig.clone() };
+    let model = fisheye_stereo::RectificationModel::EpipolarEquidistant;
+    let rect = fisheye_stereo::VirtualStereo::for_rig(&cal.rig, model, &Default::default()).unwrap();
+    let rect_open = fisheye_stereo::VirtualStereo::for_rig(&open_rig, model, &Default::default()).unwrap();
+    // (pixels with a source from beyond the fold, pixels with a source)
+    let count = |c: &fisheye_stereo::Camera, r: &fisheye_stereo::VirtualStereo, side: fisheye_stereo::Side| {
+        let map = fisheye_stereo::rectify::cpu::rectify_map(c, r, side);
+        let limit = cal.rig.camera(side).max_angle;
+        let mut n = (0, 0);
+        for y in 0..r.size[1] {
+            for x in 0..r.size[0] {
+                if map.get(x, y).is_some() {
+                    let ray = r.camera_ray(side, glam::DVec2::new(x as f64, y as f64)).unwrap();
+                    n.0 += ((ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z) > limit) as usize;
+                    n.1 += 1;
+                }
+            }
+        }
+        n
+    };
+    for side in fisheye_stereo::Side::BOTH {
+        let cam = cal.rig.camera(side);
+        let before = count(&open_cam(cam), &rect_open, side);
+        let given = count(cam, &rect_open, side);
+        let default = count(cam, &rect, side);
+        eprintln!(
+            "real set {}: trusting the polynomial everywhere, {} of {} rectified pixels come from beyond the fold \
+             ({}×{} virtual); cut: {} with that virtual camera, {} of {} with the default ({}×{})",
+            side.name(),
+            before.0,
+            before.1,
+            rect_open.size[0],
+            rect_open.size[1],
+            given.0,
+            default.0,
+            default.1,
+            rect.size[0],
+            rect.size[1]
+        );
+        assert_eq!((given.0, default.0), (0, 0));
+    }
     assert!((baseline - reference_t).abs() < 1.0, "baseline {baseline:.2} mm vs reference {reference_t:.2} mm");
     assert!(cal.views_used.len() >= 25);
     let (l, r) = (&cal.rig.left, &cal.rig.right);
-    // principal distance and point agree with the reference K1/K2 (fx ≈ 227.5/226.9, c ≈ (472.4, 307.4)/(477.8, 296.2))
-    assert!((l.cx - 227.5).abs() < 3.0 && (r.cx - 226.9).abs() < 3.0, "c {} {}", l.cx, r.cx);
+    // principal distance and point agree with the reference K1/K2 (fx ≈ 227.5/226.9, c ≈ (472.4, 307.4)/(477.8, 296.2));
+    // the reference has no decentering terms, which --distortion auto selects here (p ≈ 1e-3)
+    // and which move c by about 3 px
+    assert!((l.cx - 227.5).abs() < 4.5 && (r.cx - 226.9).abs() < 4.5, "c {} {}", l.cx, r.cx);
     assert!(
         (l.xh - 472.4).abs() < 3.0
             && (l.yh - 307.4).abs() < 3.0

@@ -12,7 +12,7 @@ use fisheye_stereo::{
     Camera, Distortion, Image8, ProjectionModel, RectificationModel, RelativeOrientation, StereoRig, VirtualOptions,
     VirtualStereo,
 };
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DVec2, DVec3};
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
@@ -20,32 +20,11 @@ fn data_dir() -> Option<PathBuf> {
     dir.join("SOURCE.md").exists().then_some(dir)
 }
 
-/// Fit θ(1 + a1θ² + a2θ⁴ + a3θ⁶) to OpenCV's θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸) by least squares
-/// over θ ∈ [0, 1.2 rad] (69°; the rows are checked well inside it); returns (a1, a2, a3) and the largest
-/// difference in radians.
-fn fit_without_k4(k: [f64; 4]) -> ([f64; 3], f64) {
-    let thetas: Vec<f64> = (0..=400).map(|i| 1.2 * i as f64 / 400.0).collect();
-    let basis = |t: f64| [t.powi(3), t.powi(5), t.powi(7)];
-    let target = |t: f64| k[0] * t.powi(3) + k[1] * t.powi(5) + k[2] * t.powi(7) + k[3] * t.powi(9);
-    let (mut n, mut b) = (glam::DMat3::ZERO, DVec3::ZERO);
-    for &t in &thetas {
-        let f = DVec3::from_array(basis(t));
-        n += glam::DMat3::from_cols(f * f.x, f * f.y, f * f.z);
-        b += f * target(t);
-    }
-    let a = n.inverse() * b;
-    let err = thetas.iter().map(|&t| (DVec3::from_array(basis(t)).dot(a) - target(t)).abs()).fold(0.0, f64::max);
-    (a.to_array(), err)
-}
-
-/// SOURCE.md's reference (OpenCV fisheye: θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)). That is the
-/// equidistant model with radial distortion on r* = θ; k4 has no counterpart here, so k1..k3 are
-/// refitted to the whole polynomial (the fit's error is asserted below 0.2 px).
+/// SOURCE.md's reference (OpenCV fisheye: θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)). That is
+/// exactly the equidistant model with radial distortion k1..k4 on r* = θ.
 /// OpenCV's X_R = R X_L + T is eq 2 with t = −Rᵀ T (mm).
 fn reference_rig() -> StereoRig {
     let cam = |k: [f64; 4], d: [f64; 4]| {
-        let (a, err) = fit_without_k4(d);
-        assert!(err * k[0] < 0.2, "k4 refit error {:.3} px", err * k[0]);
         Camera::new(
             ProjectionModel::Equidistant,
             [960, 600],
@@ -53,7 +32,7 @@ fn reference_rig() -> StereoRig {
             k[1],
             k[2],
             k[3],
-            Distortion { k1: a[0], k2: a[1], k3: a[2], p1: 0.0, p2: 0.0 },
+            Distortion { k1: d[0], k2: d[1], k3: d[2], k4: d[3], p1: 0.0, p2: 0.0 },
         )
     };
     let left = cam(
@@ -150,6 +129,13 @@ fn real_pairs_rectify_onto_common_rows() {
         return;
     };
     let rig = reference_rig();
+    // the source's right polynomial (negative k4) folds inside its field: the trusted field cuts it
+    eprintln!(
+        "reference rig: trusted field left {:.1}°, right {:.1}°",
+        rig.left.max_angle.to_degrees(),
+        rig.right.max_angle.to_degrees()
+    );
+    assert!(rig.right.max_angle < 100f64.to_radians() && rig.right.max_angle > 80f64.to_radians());
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
     let mut tilted = rig.clone();
@@ -159,6 +145,20 @@ fn real_pairs_rectify_onto_common_rows() {
         let l = Image8::load(&dir.join(format!("left/left{pair}.jpg"))).unwrap().with_channels(1);
         let r = Image8::load(&dir.join(format!("right/right{pair}.jpg"))).unwrap().with_channels(1);
         let good = rectify_pair(&rig, &rect, &l, &r, Backend::Gpu, SamplingMode::Lut).unwrap();
+        // no rectified pixel comes from beyond a camera's fold (the rays of the virtual camera)
+        for side in fisheye_stereo::Side::BOTH {
+            let limit = rig.camera(side).max_angle;
+            let map = &good.maps[side as usize];
+            let beyond = (0..rect.size[1])
+                .flat_map(|y| (0..rect.size[0]).map(move |x| (x, y)))
+                .filter(|&(x, y)| map.get(x, y).is_some())
+                .filter(|&(x, y)| {
+                    let ray = rect.camera_ray(side, DVec2::new(x as f64, y as f64)).unwrap();
+                    (ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z) > limit
+                })
+                .count();
+            assert_eq!(beyond, 0, "pair {pair} {}: {beyond} pixels from beyond the fold", side.name());
+        }
         let dys = row_offsets(&good.images[0], &good.images[1]);
         let mut bad_rect = rect.clone();
         bad_rect.right_rotation = tilted.relative.rotation * rect.left_rotation;

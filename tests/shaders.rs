@@ -73,6 +73,8 @@ fn uniform_layouts_match_naga_reflection() {
             ("h", offset_of!(RealCameraParams, h)),
             ("k", offset_of!(RealCameraParams, k)),
             ("p2", offset_of!(RealCameraParams, p2)),
+            ("k4", offset_of!(RealCameraParams, k4)),
+            ("cos_max_angle", offset_of!(RealCameraParams, cos_max_angle)),
         ],
         size_of::<RealCameraParams>(),
     );

@@ -5,31 +5,91 @@ use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
 use super::init::{init_camera, relative_from_poses};
 use super::linalg::log_so3;
 use super::observations::Observations;
-use crate::camera::{ProjectionModel, INTRINSIC_NAMES};
+use super::stats;
+use crate::camera::{Camera, ProjectionModel, INTRINSIC_NAMES};
 use crate::error::{Error, Result};
 use crate::rig::StereoRig;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
-/// Which distortion terms are estimated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Which distortion terms of ERRATA.md are estimated, from the smallest set to the largest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum DistortionTerms {
     None,
     /// k1, k2, k3.
     #[default]
     Radial,
+    /// k1, k2, k3, k4 (with equidistant: Kannala–Brandt, OpenCV fisheye's model).
+    RadialK4,
     /// k1, k2, k3, p1, p2.
     RadTan,
+    /// k1, k2, k3, k4, p1, p2.
+    RadTanK4,
 }
 
 impl DistortionTerms {
-    pub fn free_intrinsics(self) -> Vec<usize> {
+    /// Every set, in the order `--distortion auto` tries them (by size).
+    pub const ALL: [DistortionTerms; 5] = [
+        DistortionTerms::None,
+        DistortionTerms::Radial,
+        DistortionTerms::RadialK4,
+        DistortionTerms::RadTan,
+        DistortionTerms::RadTanK4,
+    ];
+
+    /// The name on the command line and in calibration@1's `model_selection`.
+    pub fn name(self) -> &'static str {
         match self {
-            DistortionTerms::None => vec![0, 1, 2, 3],
-            DistortionTerms::Radial => vec![0, 1, 2, 3, 4, 5, 6],
-            DistortionTerms::RadTan => vec![0, 1, 2, 3, 4, 5, 6, 7, 8],
+            DistortionTerms::None => "none",
+            DistortionTerms::Radial => "radial",
+            DistortionTerms::RadialK4 => "radial-k4",
+            DistortionTerms::RadTan => "radtan",
+            DistortionTerms::RadTanK4 => "radtan-k4",
         }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Indices into [`Camera::intrinsics`](crate::Camera::intrinsics) that are estimated.
+    pub fn free_intrinsics(self) -> Vec<usize> {
+        let terms: &[usize] = match self {
+            DistortionTerms::None => &[],
+            DistortionTerms::Radial => &[4, 5, 6],
+            DistortionTerms::RadialK4 => &[4, 5, 6, 7],
+            DistortionTerms::RadTan => &[4, 5, 6, 8, 9],
+            DistortionTerms::RadTanK4 => &[4, 5, 6, 7, 8, 9],
+        };
+        [0, 1, 2, 3].iter().chain(terms).copied().collect()
+    }
+
+    /// Number of distortion coefficients per camera.
+    pub fn len(self) -> usize {
+        self.free_intrinsics().len() - 4
+    }
+
+    pub fn is_empty(self) -> bool {
+        self == DistortionTerms::None
+    }
+
+    /// The camera with the coefficients outside this set set to zero.
+    pub fn restrict(self, camera: &Camera) -> Camera {
+        let free = self.free_intrinsics();
+        let mut p = camera.intrinsics();
+        for (i, v) in p.iter_mut().enumerate().skip(4) {
+            if !free.contains(&i) {
+                *v = 0.0;
+            }
+        }
+        camera.with_intrinsics(p)
+    }
+}
+
+impl std::fmt::Display for DistortionTerms {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -38,7 +98,12 @@ impl DistortionTerms {
 pub struct CalibrationOptions {
     /// `None`: every Table 1 model that can image the observed field, the smallest σ̂0 wins.
     pub model: Option<ProjectionModel>,
-    pub distortion: DistortionTerms,
+    /// `None` (the default): chosen from the data for each model by an F-test at level
+    /// [`significance`](Self::significance) ([`select_terms`]).
+    pub distortion: Option<DistortionTerms>,
+    /// Level α of the F-test that chooses the distortion terms: a set is rejected when the
+    /// drop of Ω to the largest set has a p-value below α.
+    pub significance: f64,
     pub max_iterations: usize,
     /// Estimate the target points too (they are then only approximately known); the datum
     /// is the first point, the point farthest from it, and one coordinate of a third point
@@ -50,16 +115,46 @@ pub struct CalibrationOptions {
     pub outlier_sigmas: f64,
 }
 
+/// The default level of the F-test of `--distortion auto`.
+pub const DEFAULT_SIGNIFICANCE: f64 = 0.01;
+
 impl Default for CalibrationOptions {
     fn default() -> Self {
         CalibrationOptions {
             model: None,
-            distortion: DistortionTerms::Radial,
+            distortion: None,
+            significance: DEFAULT_SIGNIFICANCE,
             refine_target: false,
             max_iterations: 100,
             outlier_sigmas: 3.4,
         }
     }
+}
+
+/// One candidate set of distortion terms of one projection model, fitted to the same
+/// observations as the others.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TermsCandidate {
+    pub terms: DistortionTerms,
+    /// Ω, the redundancy and σ̂0 of its fit, or why it failed.
+    pub fit: std::result::Result<(f64, i64, f64), String>,
+    /// F statistic and p-value of the test against the largest set that could be fitted.
+    pub test: Option<(f64, f64)>,
+    pub verdict: String,
+}
+
+/// What was tried for one projection model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelCandidate {
+    pub model: ProjectionModel,
+    /// σ̂0 of the model's final fit, or why it failed.
+    pub sigma0: std::result::Result<f64, String>,
+    /// The distortion terms of its final fit.
+    pub terms: Option<DistortionTerms>,
+    /// RMS displacement (px) its distortion applies to the observed points.
+    pub distortion_rms_px: Option<f64>,
+    /// The distortion candidates (empty where the terms were given).
+    pub candidates: Vec<TermsCandidate>,
 }
 
 /// A removed observation.
@@ -83,6 +178,13 @@ pub struct Calibration {
     pub outliers: Vec<Outlier>,
     /// (model, σ̂0 or the reason it failed), for every model tried.
     pub model_table: Vec<(ProjectionModel, std::result::Result<f64, String>)>,
+    /// Every projection model tried with its distortion candidates and verdicts.
+    pub selection: Vec<ModelCandidate>,
+    /// The distortion terms of the final fit.
+    pub distortion_terms: DistortionTerms,
+    /// Per camera (left, right), the largest angle off the optical axis at which a kept
+    /// target point was seen (radians): beyond it the model is extrapolated.
+    pub max_observed_angle: [f64; 2],
     /// Per used view, RMS of its residuals (px).
     pub view_rms: Vec<(String, f64)>,
     /// The observations used in the final fit and their residuals (for reports).
@@ -107,9 +209,18 @@ fn skipped_json(skipped: &[(String, String)]) -> Value {
     Value::Array(skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect())
 }
 
-/// One model's adjusted state, fit, the observations kept, the outliers removed and the
-/// views dropped as a whole (index into the start's `used`, reason).
-type ModelFit = (State, Fit, Vec<Obs>, Vec<(Obs, f64)>, Vec<(usize, String)>);
+/// One model's adjusted state and fit, the observations kept, the outliers removed, the
+/// views dropped as a whole (index into the start's `used`, reason), the distortion terms
+/// and the candidates tried for them.
+struct ModelFit {
+    state: State,
+    fit: Fit,
+    kept: Vec<Obs>,
+    outliers: Vec<(Obs, f64)>,
+    dropped_views: Vec<(usize, String)>,
+    terms: DistortionTerms,
+    candidates: Vec<TermsCandidate>,
+}
 
 /// A view whose median residual exceeds this many times the median over all views is left
 /// out as a whole (its board moved between the two exposures, bent, or was mislabelled):
@@ -172,19 +283,36 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         })
         .collect();
     let mut meta = Vec::new();
+    let mut selection = Vec::new();
     for (model, r) in results {
         match r {
             Ok((m, mut used, mut skipped)) => {
                 // views dropped by the fit: out of `used` (the fit's view indices are compacted)
-                for (k, why) in m.4.iter().rev() {
+                for (k, why) in m.dropped_views.iter().rev() {
                     skipped.push((obs.views[used[*k]].name.clone(), why.clone()));
                     used.remove(*k);
                 }
-                table.push((model, Ok(m.1.sigma0)));
+                table.push((model, Ok(m.fit.sigma0)));
+                selection.push(ModelCandidate {
+                    model,
+                    sigma0: Ok(m.fit.sigma0),
+                    terms: Some(m.terms),
+                    distortion_rms_px: Some(distortion_rms_px(&m.state, &m.kept)).filter(|b| b.is_finite()),
+                    candidates: m.candidates.clone(),
+                });
                 fits.push((model, m));
                 meta.push((used, skipped));
             }
-            Err(e) => table.push((model, Err(e))),
+            Err(e) => {
+                table.push((model, Err(e.clone())));
+                selection.push(ModelCandidate {
+                    model,
+                    sigma0: Err(e),
+                    terms: None,
+                    distortion_rms_px: None,
+                    candidates: Vec::new(),
+                });
+            }
         }
     }
     if fits.is_empty() {
@@ -195,17 +323,18 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     // The smallest σ̂0 wins (paper section 4). Distortion terms can bend one model into
     // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so among models
     // within 1 % of the best σ̂0 the one whose distortion moves the points least wins.
-    let best_sigma = fits.iter().map(|f| f.1 .1.sigma0).fold(f64::INFINITY, f64::min);
-    let close: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].1 .1.sigma0 <= 1.01 * best_sigma).collect();
+    let best_sigma = fits.iter().map(|f| f.1.fit.sigma0).fold(f64::INFINITY, f64::min);
+    let close: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].1.fit.sigma0 <= 1.01 * best_sigma).collect();
     // Tie-break: the model that needs the least distortion to fit, measured as the RMS
     // displacement (px) its distortion applies to the observed points.
-    let bend: Vec<(ProjectionModel, f64)> = fits.iter().map(|(m, f)| (*m, distortion_rms_px(&f.0, &f.2))).collect();
-    let chosen = if close.len() == 1 || options.distortion == DistortionTerms::None {
+    let bend: Vec<f64> = fits.iter().map(|(_, f)| distortion_rms_px(&f.state, &f.kept)).collect();
+    let chosen = if close.len() == 1 || options.distortion == Some(DistortionTerms::None) {
         close[0]
     } else {
-        *close.iter().min_by(|&&a, &&b| bend[a].1.total_cmp(&bend[b].1)).unwrap()
+        *close.iter().min_by(|&&a, &&b| bend[a].total_cmp(&bend[b])).unwrap()
     };
-    let (_, (state, fit, kept, raw_outliers, _)) = fits.swap_remove(chosen);
+    let (chosen_model, m) = fits.swap_remove(chosen);
+    let ModelFit { state, fit, kept, outliers: raw_outliers, terms, .. } = m;
     let (used, skipped) = meta.swap_remove(chosen);
     views_skipped.extend(skipped);
     let outliers = raw_outliers
@@ -227,26 +356,95 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     }
     let view_rms =
         view_sq.iter().zip(&views_used).map(|((s, n), name)| (name.clone(), (s / (*n).max(1) as f64).sqrt())).collect();
+    let max_observed_angle = max_observed_angles(&state, &kept);
     let mut rig = StereoRig::new(state.cameras[0], state.cameras[1], state.relative.unwrap());
-    rig.quality = Some(quality_json(&state, &fit, options, &views_used, &views_skipped, &outliers));
-    if options.model.is_none() {
-        rig.model_selection = Some(Value::Array(
-            table
-                .iter()
-                .map(|(m, r)| {
-                    let mut v = match r {
-                        Ok(s) => json!({ "model": m.name(), "sigma0_px": s }),
-                        Err(e) => json!({ "model": m.name(), "error": e }),
-                    };
-                    if let Some((_, b)) = bend.iter().find(|(bm, _)| bm == m).filter(|(_, b)| b.is_finite()) {
-                        v["distortion_rms_px"] = json!(b);
-                    }
-                    v
-                })
-                .collect(),
-        ));
+    let mut quality = quality_json(&state, &fit, terms, options, &views_used, &views_skipped, &outliers);
+    quality["max_observed_angle_deg"] =
+        json!({ "left": max_observed_angle[0].to_degrees(), "right": max_observed_angle[1].to_degrees() });
+    quality["distortion_terms"] = json!(terms.name());
+    rig.quality = Some(quality);
+    if options.model.is_none() || options.distortion.is_none() {
+        rig.model_selection = Some(selection_json(&selection, chosen_model, options));
     }
-    Ok(Calibration { rig, fit, views_used, views_skipped, warnings, outliers, model_table: table, view_rms, residuals })
+    Ok(Calibration {
+        rig,
+        fit,
+        views_used,
+        views_skipped,
+        warnings,
+        outliers,
+        model_table: table,
+        selection,
+        distortion_terms: terms,
+        max_observed_angle,
+        view_rms,
+        residuals,
+    })
+}
+
+/// Per camera, the largest angle φ = atan2(ρ, Z) of the kept observations' rays.
+fn max_observed_angles(state: &State, kept: &[Obs]) -> [f64; 2] {
+    let mut max = [0.0f64; 2];
+    for o in kept {
+        let (r, t) = state.poses[o.view];
+        let q = r * (state.target[o.point] - t);
+        let ray = match (o.cam, state.relative) {
+            (0, _) => q,
+            (_, Some(rel)) => rel.left_to_right(q),
+            _ => continue,
+        };
+        let phi = (ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z);
+        max[o.cam] = max[o.cam].max(phi);
+    }
+    max
+}
+
+/// calibration@1's `model_selection`: per projection model its σ̂0, its distortion terms and
+/// every distortion candidate with Ω, redundancy, σ̂0, the F-test and the verdict.
+fn selection_json(selection: &[ModelCandidate], chosen: ProjectionModel, options: &CalibrationOptions) -> Value {
+    Value::Array(
+        selection
+            .iter()
+            .map(|m| {
+                let mut v = match &m.sigma0 {
+                    Ok(s) => json!({ "model": m.model.name(), "sigma0_px": s }),
+                    Err(e) => json!({ "model": m.model.name(), "error": e }),
+                };
+                if let Some(t) = m.terms {
+                    v["distortion"] = json!(t.name());
+                }
+                if let Some(b) = m.distortion_rms_px {
+                    v["distortion_rms_px"] = json!(b);
+                }
+                v["selected"] = json!(m.model == chosen && m.sigma0.is_ok());
+                if !m.candidates.is_empty() {
+                    v["significance"] = json!(options.significance);
+                    v["candidates"] = Value::Array(
+                        m.candidates
+                            .iter()
+                            .map(|c| {
+                                let mut e = json!({ "distortion": c.terms.name(), "verdict": c.verdict });
+                                match &c.fit {
+                                    Ok((omega, r, s0)) => {
+                                        e["omega_px2"] = json!(omega);
+                                        e["redundancy"] = json!(r);
+                                        e["sigma0_px"] = json!(s0);
+                                    }
+                                    Err(why) => e["error"] = json!(why),
+                                }
+                                if let Some((f, p)) = c.test {
+                                    e["f_statistic"] = json!(f);
+                                    e["p_value"] = json!(p);
+                                }
+                                e
+                            })
+                            .collect(),
+                    );
+                }
+                v
+            })
+            .collect(),
+    )
 }
 
 /// The target coordinates estimated with `refine_target`: all but the datum (the first
@@ -365,51 +563,108 @@ fn start_for_model(
     Ok(Start { state, obs: all_obs, used, skipped })
 }
 
+/// What every fit of one model shares: the options and the free target coordinates (their
+/// datum chosen once, on the given target).
+struct FitContext<'a> {
+    options: &'a CalibrationOptions,
+    free_target: Vec<(usize, usize)>,
+}
+
+/// Adjust `state` on `obs` with `terms` free; an error where it fails or does not converge.
+fn adjust_terms(
+    state: &mut State,
+    obs: &[Obs],
+    terms: DistortionTerms,
+    ctx: &FitContext,
+) -> std::result::Result<Fit, String> {
+    let free = terms.free_intrinsics();
+    let settings = Settings {
+        free_intrinsics: vec![free.clone(), free],
+        free_target: ctx.free_target.clone(),
+        max_iterations: ctx.options.max_iterations,
+    };
+    let fit = adjust(state, obs, &settings)
+        .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
+    if !fit.converged {
+        return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
+    }
+    if !fit.sigma0.is_finite() {
+        return Err("no redundancy: too few observations for the parameters".into());
+    }
+    Ok(fit)
+}
+
+/// Fit one projection model: the first fit drops whole views that do not fit
+/// ([`bad_views`]), then outliers are removed until none is left. With `terms` = `None` the
+/// outlier rejection runs with the radial terms, then every set of [`DistortionTerms::ALL`]
+/// is fitted to the same observations and [`select_terms`] chooses; the rejection then goes
+/// on with the chosen terms.
 fn fit_model(
     start: &State,
     obs: &[Obs],
-    distortion: DistortionTerms,
+    terms: Option<DistortionTerms>,
     options: &CalibrationOptions,
 ) -> std::result::Result<ModelFit, String> {
+    let base = terms.unwrap_or(DistortionTerms::Radial);
+    let ctx = FitContext {
+        options,
+        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
+    };
+    let ctx = &ctx;
     let mut state = start.clone();
+    for c in state.cameras.iter_mut() {
+        // fit the full model's domain; the trusted field is cut once the fit is done
+        *c = Camera { max_angle: c.model.max_angle(), ..base.restrict(c) };
+    }
     let mut kept = obs.to_vec();
     let mut outliers = Vec::new();
-    let free = distortion.free_intrinsics();
-    let settings = Settings {
-        free_intrinsics: vec![free.clone(), free],
-        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
-        max_iterations: options.max_iterations,
-    };
+    let mut fit = adjust_terms(&mut state, &kept, base, ctx)?;
+    let bad = bad_views(&kept, &fit, state.poses.len());
     let mut dropped_views: Vec<(usize, String)> = Vec::new();
-    for round in 0..10 {
-        let fit = adjust(&mut state, &kept, &settings)
-            .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
-        if !fit.converged {
-            return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
+    if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
+        for &(k, _) in bad.iter().rev() {
+            state.poses.remove(k);
         }
-        if !fit.sigma0.is_finite() {
-            return Err("no redundancy: too few observations for the parameters".into());
-        }
-        if round == 0 {
-            let bad = bad_views(&kept, &fit, state.poses.len());
-            if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
-                for &(k, _) in bad.iter().rev() {
-                    state.poses.remove(k);
-                }
-                let drop: Vec<usize> = bad.iter().map(|b| b.0).collect();
-                kept = kept
-                    .into_iter()
-                    .filter(|o| !drop.contains(&o.view))
-                    .map(|mut o| {
-                        o.view -= drop.iter().filter(|&&d| d < o.view).count();
-                        o
-                    })
-                    .collect();
-                dropped_views = bad;
-                continue;
+        let drop: Vec<usize> = bad.iter().map(|b| b.0).collect();
+        kept = kept
+            .into_iter()
+            .filter(|o| !drop.contains(&o.view))
+            .map(|mut o| {
+                o.view -= drop.iter().filter(|&&d| d < o.view).count();
+                o
+            })
+            .collect();
+        dropped_views = bad;
+        fit = adjust_terms(&mut state, &kept, base, ctx)?;
+    }
+    reject_outliers(&mut state, &mut kept, &mut fit, base, &mut outliers, obs.len(), ctx)?;
+    let (terms, candidates) = match terms {
+        Some(t) => (t, Vec::new()),
+        None => {
+            let (chosen, candidates, fitted) = select_terms(&state, &fit, &kept, base, ctx);
+            if let Some((s, f)) = fitted {
+                state = s;
+                fit = f;
+                reject_outliers(&mut state, &mut kept, &mut fit, chosen, &mut outliers, obs.len(), ctx)?;
             }
+            (chosen, candidates)
         }
-        let limit = options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
+    };
+    Ok(ModelFit { state, fit, kept, outliers, dropped_views, terms, candidates })
+}
+
+/// Remove observations beyond the outlier limit and refit, until none is beyond it.
+fn reject_outliers(
+    state: &mut State,
+    kept: &mut Vec<Obs>,
+    fit: &mut Fit,
+    terms: DistortionTerms,
+    outliers: &mut Vec<(Obs, f64)>,
+    n_total: usize,
+    ctx: &FitContext,
+) -> std::result::Result<(), String> {
+    for _ in 0..10 {
+        let limit = ctx.options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
         let mut next = Vec::with_capacity(kept.len());
         let mut removed = 0;
         for (o, r) in kept.iter().zip(&fit.residuals) {
@@ -422,20 +677,98 @@ fn fit_model(
             }
         }
         if removed == 0 {
-            return Ok((state, fit, kept, outliers, dropped_views));
+            return Ok(());
         }
-        if outliers.len() * 20 > obs.len() {
+        if outliers.len() * 20 > n_total {
             return Err(format!(
                 "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px)",
                 outliers.len(),
-                obs.len(),
+                n_total,
                 limit,
                 fit.sigma0
             ));
         }
-        kept = next;
+        *kept = next;
+        *fit = adjust_terms(state, kept, terms, ctx)?;
     }
     Err("outlier rejection did not settle in 10 rounds".into())
+}
+
+/// `--distortion auto`: fit every set of [`DistortionTerms::ALL`] to the same observations
+/// (each started from the `base` fit, so the richer sets need a few iterations only) and take
+/// the smallest set the data cannot reject. A set with p parameters is tested against the
+/// largest set that could be fitted (q > p parameters, both cameras counted) by
+/// F = ((Ω_p − Ω_q) / (q − p)) / (Ω_q / r_q), which is F(q − p, r_q)-distributed when the
+/// smaller set is the true model and the noise Gaussian; it is rejected when P(F' > F) < α.
+/// Returns the chosen terms, every candidate with its verdict, and the chosen fit where it is
+/// not the base's.
+fn select_terms(
+    state: &State,
+    fit: &Fit,
+    kept: &[Obs],
+    base: DistortionTerms,
+    ctx: &FitContext,
+) -> (DistortionTerms, Vec<TermsCandidate>, Option<(State, Fit)>) {
+    type Fitted = std::result::Result<(State, Fit), String>;
+    let mut fits: Vec<(DistortionTerms, Fitted)> = DistortionTerms::ALL
+        .par_iter()
+        .map(|&t| {
+            if t == base {
+                return (t, Ok((state.clone(), fit.clone())));
+            }
+            let mut s = state.clone();
+            for c in s.cameras.iter_mut() {
+                *c = t.restrict(c);
+            }
+            (t, adjust_terms(&mut s, kept, t, ctx).map(|f| (s, f)))
+        })
+        .collect();
+    let n_params = |t: DistortionTerms| 2 * t.len();
+    // the reference: the largest set that could be fitted (the base always was)
+    let reference = fits.iter().rev().find(|(_, r)| r.is_ok()).map(|(t, _)| *t).unwrap_or(base);
+    let (ref_omega, ref_r) = match &fits.iter().find(|(t, _)| *t == reference).unwrap().1 {
+        Ok((_, f)) => (f.omega, f.redundancy),
+        Err(_) => unreachable!("the reference was fitted"),
+    };
+    let mut chosen = None;
+    let mut candidates = Vec::new();
+    for (t, r) in &fits {
+        let candidate = match r {
+            Err(why) => TermsCandidate { terms: *t, fit: Err(why.clone()), test: None, verdict: "failed".into() },
+            Ok((_, f)) => {
+                let stats = Ok((f.omega, f.redundancy, f.sigma0));
+                if *t == reference {
+                    let verdict = if chosen.is_none() { "chosen (largest set)" } else { "reference (largest set)" };
+                    chosen.get_or_insert(*t);
+                    TermsCandidate { terms: *t, fit: stats, test: None, verdict: verdict.into() }
+                } else {
+                    let d1 = (n_params(reference) - n_params(*t)) as f64;
+                    let d2 = ref_r as f64;
+                    let f_stat = ((f.omega - ref_omega).max(0.0) / d1) / (ref_omega / d2);
+                    let p = stats::f_upper_tail(f_stat, d1, d2);
+                    let alpha = ctx.options.significance;
+                    let verdict = if p < alpha {
+                        format!("rejected: p < {alpha} against {reference}")
+                    } else if chosen.is_none() {
+                        chosen = Some(*t);
+                        "chosen: the smallest set not rejected".to_string()
+                    } else {
+                        "not rejected, larger than the chosen set".to_string()
+                    };
+                    TermsCandidate { terms: *t, fit: stats, test: Some((f_stat, p)), verdict }
+                }
+            }
+        };
+        candidates.push(candidate);
+    }
+    let chosen = chosen.unwrap_or(reference);
+    let fitted = if chosen == base {
+        None
+    } else {
+        let k = fits.iter().position(|(t, _)| *t == chosen).unwrap();
+        fits.swap_remove(k).1.ok()
+    };
+    (chosen, candidates, fitted)
 }
 
 /// Views (ascending index) whose median residual length exceeds [`VIEW_MEDIAN_FACTOR`] times
@@ -468,13 +801,14 @@ fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, String)> {
 fn quality_json(
     state: &State,
     fit: &Fit,
+    terms: DistortionTerms,
     options: &CalibrationOptions,
     views_used: &[String],
     views_skipped: &[(String, String)],
     outliers: &[Outlier],
 ) -> Value {
     let sd = |i: usize| fit.covariance.at(i, i).max(0.0).sqrt();
-    let free = options.distortion.free_intrinsics();
+    let free = terms.free_intrinsics();
     let mut std = serde_json::Map::new();
     for (c, side) in ["left", "right"].iter().enumerate() {
         let mut m = serde_json::Map::new();

@@ -11,3 +11,5 @@ pub mod calibrate;
 pub mod init;
 pub mod linalg;
 pub mod report;
+pub mod stats;
+pub mod sweep;

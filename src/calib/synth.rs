@@ -95,7 +95,7 @@ impl Default for SynthConfig {
             model: ProjectionModel::Equisolid,
             half_fov_deg: 95.0,
             image_size: [1280, 960],
-            distortion: Distortion { k1: 0.01, k2: -0.003, k3: 0.0, p1: 2e-4, p2: -1e-4 },
+            distortion: Distortion { k1: 0.01, k2: -0.003, k3: 0.0, k4: 0.0, p1: 2e-4, p2: -1e-4 },
             baseline: 120.0,
             views: 30,
             board: Board::Planar { cols: 11, rows: 8, square: 30.0 },

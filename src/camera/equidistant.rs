@@ -40,7 +40,17 @@ pub fn sample_cameras() -> Vec<Camera> {
             266.5,
             645.1,
             472.9,
-            Distortion { k1: 0.01, k2: -0.002, k3: 0.0001, p1: 2e-4, p2: 1e-4 },
+            Distortion { k1: 0.01, k2: -0.002, k3: 0.0001, k4: 0.0, p1: 2e-4, p2: 1e-4 },
+        ),
+        // Kannala–Brandt with all four terms (OpenCV fisheye's model), radial only
+        Camera::new(
+            ProjectionModel::Equidistant,
+            [1280, 960],
+            272.0,
+            271.0,
+            638.2,
+            483.5,
+            Distortion { k1: -0.013, k2: 0.018, k3: -0.012, k4: 0.003, p1: 0.0, p2: 0.0 },
         ),
     ]
 }

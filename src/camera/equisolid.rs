@@ -41,7 +41,7 @@ pub fn sample_cameras() -> Vec<Camera> {
             601.0,
             642.5,
             477.5,
-            Distortion { k1: 0.02, k2: -0.01, k3: 0.001, p1: 1e-4, p2: -3e-4 },
+            Distortion { k1: 0.02, k2: -0.01, k3: 0.001, k4: 0.0, p1: 1e-4, p2: -3e-4 },
         ),
     ]
 }

@@ -11,6 +11,7 @@ pub mod equisolid;
 pub mod orthogonal;
 pub mod perspective;
 pub mod stereographic;
+pub mod trusted;
 
 pub use distortion::{Distortion, N_DISTORTION};
 
@@ -146,7 +147,7 @@ impl fmt::Display for ProjectionModel {
 /// Number of intrinsic parameters in [`Camera::intrinsics`] order.
 pub const N_INTRINSICS: usize = 4 + N_DISTORTION;
 /// Names of the intrinsics, in the order of [`Camera::intrinsics`].
-pub const INTRINSIC_NAMES: [&str; N_INTRINSICS] = ["cx", "cy", "xh", "yh", "k1", "k2", "k3", "p1", "p2"];
+pub const INTRINSIC_NAMES: [&str; N_INTRINSICS] = ["cx", "cy", "xh", "yh", "k1", "k2", "k3", "k4", "p1", "p2"];
 
 /// A real camera: projection model, principal distances, principal point and
 /// distortion (eq 3), and its image size in pixels.
@@ -159,6 +160,12 @@ pub struct Camera {
     pub xh: f64,
     pub yh: f64,
     pub distortion: Distortion,
+    /// Largest angle φ off the axis (radians) the camera images: the model's domain
+    /// ([`ProjectionModel::max_angle`]) or less, the *trusted field*, where the distortion
+    /// polynomial stops increasing and folds back ([`Camera::trusted`]). Rays beyond it have
+    /// no image: `project` gives `None`, `unproject` gives `None` for pixels whose ray lies
+    /// beyond it.
+    pub max_angle: f64,
 }
 
 /// Jacobians of [`Camera::project`]: rows are (u, v).
@@ -180,13 +187,25 @@ impl Camera {
         yh: f64,
         distortion: Distortion,
     ) -> Self {
-        Camera { model, image_size, cx, cy, xh, yh, distortion }
+        Camera { model, image_size, cx, cy, xh, yh, distortion, max_angle: model.max_angle() }
+    }
+
+    /// cos of [`max_angle`](Self::max_angle) where it cuts into the model's domain; `None`
+    /// where the model's domain is the limit.
+    pub fn cos_max_angle(&self) -> Option<f64> {
+        (self.max_angle < self.model.max_angle()).then(|| self.max_angle.cos())
+    }
+
+    /// Whether a ray (any length) lies beyond the trusted field.
+    #[inline]
+    fn beyond_field(&self, ray: DVec3, n: f64) -> bool {
+        self.max_angle < self.model.max_angle() && ray.z < n * self.max_angle.cos()
     }
 
     /// Intrinsics as a vector in [`INTRINSIC_NAMES`] order.
     pub fn intrinsics(&self) -> [f64; N_INTRINSICS] {
         let d = self.distortion.to_array();
-        [self.cx, self.cy, self.xh, self.yh, d[0], d[1], d[2], d[3], d[4]]
+        [self.cx, self.cy, self.xh, self.yh, d[0], d[1], d[2], d[3], d[4], d[5]]
     }
 
     /// The same lens on a sensor binned `factor`×: the image size divided, pixel centres kept at
@@ -211,7 +230,7 @@ impl Camera {
             cy: p[1],
             xh: p[2],
             yh: p[3],
-            distortion: Distortion::from_array([p[4], p[5], p[6], p[7], p[8]]),
+            distortion: Distortion::from_array([p[4], p[5], p[6], p[7], p[8], p[9]]),
             ..*self
         }
     }
@@ -225,6 +244,9 @@ impl Camera {
         let rho = (ray.x * ray.x + ray.y * ray.y).sqrt();
         if ray.z < 0.0 && rho <= 1e-12 * n {
             return None; // within 1e-12 rad of φ = 180°: no model images it
+        }
+        if self.beyond_field(ray, n) {
+            return None;
         }
         let s = self.model.radial_scale(rho, ray.z, n)?;
         Some(ray.truncate() * s)
@@ -241,6 +263,9 @@ impl Camera {
 
     /// Pixel with analytic Jacobians w.r.t. the ray and the intrinsics.
     pub fn project_with_jacobians(&self, ray: DVec3) -> Option<(DVec2, ProjectionJacobians)> {
+        if self.beyond_field(ray, ray.length()) {
+            return None;
+        }
         let (ideal, j_ideal) = ideal_with_jacobian(self.model, ray)?;
         let (d, j_dist, j_coeff) = self.distortion.apply_with_jacobians(ideal);
         let px = DVec2::new(self.cx * d.x + self.xh, self.cy * d.y + self.yh);
@@ -277,7 +302,8 @@ impl Camera {
         }
         let distorted = DVec2::new((px.x - self.xh) / self.cx, (px.y - self.yh) / self.cy);
         let ideal = self.distortion.remove(distorted)?;
-        ray_of_ideal(self.model, ideal)
+        let ray = ray_of_ideal(self.model, ideal)?;
+        (!self.beyond_field(ray, 1.0)).then_some(ray)
     }
 
     /// Whether a pixel lies in [0, w−1] × [0, h−1], where bilinear interpolation has

@@ -36,7 +36,7 @@ pub fn sample_cameras() -> Vec<Camera> {
             457.0,
             636.4,
             483.3,
-            Distortion { k1: 0.02, k2: -0.005, k3: 0.0, p1: -2e-4, p2: 1e-4 },
+            Distortion { k1: 0.02, k2: -0.005, k3: 0.0, k4: 0.0, p1: -2e-4, p2: 1e-4 },
         ),
     ]
 }

@@ -38,7 +38,7 @@ pub fn sample_cameras() -> Vec<Camera> {
             401.5,
             640.2,
             479.6,
-            Distortion { k1: -0.02, k2: 0.001, k3: 0.0, p1: 2e-4, p2: -1e-4 },
+            Distortion { k1: -0.02, k2: 0.001, k3: 0.0, k4: 0.0, p1: 2e-4, p2: -1e-4 },
         ),
     ]
 }

@@ -42,7 +42,7 @@ pub fn sample_cameras() -> Vec<Camera> {
             392.0,
             633.7,
             488.2,
-            Distortion { k1: 0.015, k2: -0.003, k3: 0.0002, p1: 3e-4, p2: -2e-4 },
+            Distortion { k1: 0.015, k2: -0.003, k3: 0.0002, k4: 0.0, p1: 3e-4, p2: -2e-4 },
         ),
     ]
 }

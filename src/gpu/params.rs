@@ -22,9 +22,14 @@ pub struct RealCameraParams {
     pub _pad0: [u32; 2],
     pub c: [f32; 2],
     pub h: [f32; 2],
+    /// k1, k2, k3, p1.
     pub k: [f32; 4],
     pub p2: f32,
-    pub _pad1: [f32; 3],
+    pub k4: f32,
+    /// cos of the trusted field's half angle ([`Camera::max_angle`]): rays with
+    /// Z < |X| · cos_max_angle have no image; −2 where the model's own domain is the limit.
+    pub cos_max_angle: f32,
+    pub _pad1: f32,
 }
 
 /// `struct VirtualCamera` of `shaders/virtual.wgsl`.
@@ -70,7 +75,9 @@ impl RealCameraParams {
             h: [cam.xh as f32, cam.yh as f32],
             k: [d.k1 as f32, d.k2 as f32, d.k3 as f32, d.p1 as f32],
             p2: d.p2 as f32,
-            _pad1: [0.0; 3],
+            k4: d.k4 as f32,
+            cos_max_angle: cam.cos_max_angle().map_or(-2.0, |c| c as f32),
+            _pad1: 0.0,
         }
     }
 }

@@ -125,17 +125,19 @@ fn map_row_with(
     };
     let d = camera.distortion;
     let (wmax, hmax) = (camera.image_size[0] as f64 - 1.0, camera.image_size[1] as f64 - 1.0);
+    // the trusted field (Camera::max_angle): unit rays with z below cos φ_max have no image
+    let cos_max = camera.cos_max_angle().unwrap_or(-2.0);
     let mut behind = false;
     for ((out, (&a, &b)), &ok) in row.iter_mut().zip(cols.a.iter().zip(cols.b)).zip(cols.ok) {
         let ray = ray_of(a, b);
         let s = scale(DVec3::new(ray.x, ray.y, ray.z.max(0.0)));
         let (x, y) = (s * ray.x, s * ray.y);
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
+        let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * (d.k3 + r2 * d.k4)));
         let xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
         let yd = y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
         let (px, py) = (camera.cx * xd + camera.xh, camera.cy * yd + camera.yh);
-        let inside = ok & (ray.z >= 0.0) & (px >= 0.0) & (py >= 0.0) & (px <= wmax) & (py <= hmax);
+        let inside = ok & (ray.z >= 0.0) & (ray.z >= cos_max) & (px >= 0.0) & (py >= 0.0) & (px <= wmax) & (py <= hmax);
         *out = if inside { [px as f32, py as f32] } else { [NO_SOURCE; 2] };
         behind |= ok & (ray.z < 0.0);
     }

@@ -1,0 +1,131 @@
+//! `--distortion auto`: the distortion terms chosen from the data by an F-test on Ω. On
+//! synthetic rigs with known truth: the true terms are chosen, the relative orientation
+//! reaches a maximum-likelihood fit of the true model, the reported σ are honest, and under
+//! pure noise terms are added about as often as the test's level says.
+
+use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
+use fisheye_stereo::calib::sweep::{run_case, sweep_table, SweepCase};
+use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+use fisheye_stereo::{Distortion, ProjectionModel};
+
+#[test]
+fn sweep_part_selects_the_true_terms_and_reaches_the_reference_fit() {
+    // a part of `bench --calibration-sweep` (60 rigs, README): decentred and not, both targets
+    let cases = [
+        SweepCase {
+            model: ProjectionModel::Equisolid,
+            half_fov_deg: 90.0,
+            three_plane: false,
+            decentred: true,
+            seed: 7001,
+        },
+        SweepCase {
+            model: ProjectionModel::Equidistant,
+            half_fov_deg: 110.0,
+            three_plane: true,
+            decentred: true,
+            seed: 7002,
+        },
+        SweepCase {
+            model: ProjectionModel::Stereographic,
+            half_fov_deg: 70.0,
+            three_plane: false,
+            decentred: false,
+            seed: 7003,
+        },
+        SweepCase {
+            model: ProjectionModel::Perspective,
+            half_fov_deg: 65.0,
+            three_plane: false,
+            decentred: true,
+            seed: 7004,
+        },
+    ];
+    let rows: Vec<_> = cases.iter().map(|c| run_case(c).unwrap()).collect();
+    eprintln!("{}", sweep_table(&rows));
+    let (mut within, mut total) = (0, 0);
+    for r in &rows {
+        let what = format!("{} {}° decentred {}", r.case.model, r.case.half_fov_deg, r.case.decentred);
+        assert!(r.selection_ok(), "{what}: selected {} {}", r.selected_model, r.selected_terms);
+        if !r.case.decentred {
+            // a lens without decentering gets no tangential terms
+            assert!(
+                matches!(r.selected_terms, DistortionTerms::Radial | DistortionTerms::RadialK4),
+                "{what}: {}",
+                r.selected_terms
+            );
+        }
+        assert!(
+            r.orientation_ok(),
+            "{what}: rotation {:.4}° (ML {:.4}° ± {:.4}°), translation {:.3} mm (ML {:.3} ± {:.3})",
+            r.rotation_error_deg,
+            r.reference_rotation_error_deg,
+            r.reference_rotation_sigma_deg,
+            r.translation_error,
+            r.reference_translation_error,
+            r.reference_translation_sigma
+        );
+        within += r.within_3_sigma;
+        total += r.parameters;
+    }
+    assert!(within * 10 >= total * 9, "{within}/{total} parameters within 3σ");
+}
+
+#[test]
+fn terms_are_added_under_pure_noise_about_as_often_as_the_level() {
+    // Radial lenses (the radial set holds the truth): the F statistic of radial against the
+    // largest set is F(6, r)-distributed, so its mean is ≈ 1, P(p < 0.1) ≈ 0.1, and a set
+    // larger than radial is chosen with probability α = 0.01.
+    let seeds = 50;
+    let (mut added, mut below_tenth, mut f_sum) = (0, 0, 0.0);
+    for seed in 0..seeds {
+        let data = generate(&SynthConfig {
+            model: ProjectionModel::Equisolid,
+            half_fov_deg: 90.0,
+            image_size: [800, 600],
+            distortion: Distortion { k1: 0.05, k2: -0.01, ..Distortion::NONE },
+            views: 8,
+            board: Board::Planar { cols: 8, rows: 6, square: 40.0 },
+            seed: 5000 + seed,
+            ..Default::default()
+        });
+        let options = CalibrationOptions { model: Some(ProjectionModel::Equisolid), ..Default::default() };
+        let cal = calibrate(&data.observations, &options).unwrap();
+        let radial = cal.selection[0].candidates.iter().find(|c| c.terms == DistortionTerms::Radial).unwrap();
+        let (f, p) = radial.test.expect("radial is tested against the largest set");
+        f_sum += f;
+        below_tenth += (p < 0.1) as usize;
+        added += (cal.distortion_terms != DistortionTerms::Radial) as usize;
+        // none is always rejected: the lens is clearly distorted
+        assert_ne!(cal.distortion_terms, DistortionTerms::None, "seed {seed}: {:#?}", cal.selection[0].candidates);
+    }
+    let mean_f = f_sum / seeds as f64;
+    eprintln!("{seeds} rigs: terms added {added} times (α = 0.01), p < 0.1 in {below_tenth}, mean F = {mean_f:.3}");
+    // mean of 50 F(6, ∞) values: 1 ± 0.082 (1σ); P(p < 0.1) = 0.1: 5 ± 2.1 of 50
+    assert!((0.75..=1.25).contains(&mean_f), "mean F {mean_f}");
+    assert!((1..=11).contains(&below_tenth), "{below_tenth} of {seeds} with p < 0.1");
+    assert!(added <= 3, "{added} of {seeds} rigs got terms they do not have (α = 0.01)");
+}
+
+#[test]
+fn k4_is_selected_when_the_lens_has_it() {
+    // an equidistant (Kannala–Brandt) lens whose r⁸ term matters at the rim: radial-k4 chosen
+    let data = generate(&SynthConfig {
+        model: ProjectionModel::Equidistant,
+        half_fov_deg: 110.0,
+        distortion: Distortion { k1: -0.02, k2: 0.01, k3: -0.004, k4: 0.0015, ..Distortion::NONE },
+        seed: 6001,
+        ..Default::default()
+    });
+    let options = CalibrationOptions { model: Some(ProjectionModel::Equidistant), ..Default::default() };
+    let cal = calibrate(&data.observations, &options).unwrap();
+    let rows: Vec<String> =
+        cal.selection[0].candidates.iter().map(|c| format!("{} {:?} {}", c.terms, c.test, c.verdict)).collect();
+    assert_eq!(cal.distortion_terms, DistortionTerms::RadialK4, "{rows:#?}");
+    assert!((cal.rig.left.distortion.k4 - 0.0015).abs() < 5e-4, "k4 = {}", cal.rig.left.distortion.k4);
+    // the selection is written to calibration@1
+    let ms = cal.rig.model_selection.as_ref().unwrap();
+    assert_eq!(ms[0]["distortion"], "radial-k4");
+    assert_eq!(ms[0]["candidates"].as_array().unwrap().len(), 5);
+    assert!(ms[0]["candidates"][1]["p_value"].as_f64().unwrap() < 0.01);
+}
