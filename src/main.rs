@@ -850,7 +850,31 @@ fn run(cli: Cli) -> Result<(), Error> {
     Ok(())
 }
 
+/// The Vulkan loader's window-system probes print `error: XDG_RUNTIME_DIR is invalid or not
+/// set` on a headless machine although nothing is wrong; with a private runtime folder they
+/// stay quiet. Called first, while the process has one thread.
+#[cfg(unix)]
+fn quiet_window_system_probes() {
+    let valid = std::env::var_os("XDG_RUNTIME_DIR").map(std::path::PathBuf::from).is_some_and(|p| p.is_dir());
+    if valid {
+        return;
+    }
+    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+    let dir = std::env::temp_dir().join(format!("fisheye-stereo-runtime-{user}"));
+    let made = std::fs::create_dir_all(&dir).is_ok() && {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+    };
+    if made {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
+#[cfg(not(unix))]
+fn quiet_window_system_probes() {}
+
 fn main() -> ExitCode {
+    quiet_window_system_probes();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -313,7 +313,7 @@ fn report_has_tables_and_plots() {
     for needle in [
         "| model | distortion | σ̂0 (px) |",
         "(selected)",
-        "| terms | Ω (px²) |",
+        "| model | terms | Ω (px²) |",
         "chosen",
         "| cx |",
         "±",

@@ -259,3 +259,59 @@ fn maps_and_kernels_sample_nothing_beyond_the_fold() {
         }
     }
 }
+
+#[test]
+fn no_disparity_or_point_from_beyond_the_fold() {
+    // the folding rig at a quarter of its resolution (quick to render), fold at 99.9°: a large
+    // part of the untrusted virtual field lies beyond it
+    let full = folding_rig_with(-0.0216);
+    let rig = StereoRig::new(full.left.binned(4), full.right.binned(4), full.relative);
+    let open = untrusted(&rig);
+    let rect = VirtualStereo::for_rig(&open, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())
+        .unwrap()
+        .scaled(0.5);
+    let (images, _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+    let pair = fisheye_stereo::pipeline::rectify_pair(
+        &rig,
+        &rect,
+        &images[0],
+        &images[1],
+        fisheye_stereo::pipeline::Backend::Cpu,
+        SamplingMode::Lut,
+    )
+    .unwrap();
+    let params = fisheye_stereo::stereo::SgmParams { max_disparity: 16, ..Default::default() };
+    let result =
+        fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+    let (mut matched, mut beyond) = (0, 0);
+    for y in 0..rect.size[1] {
+        for x in 0..rect.size[0] {
+            let d = result.disparity.get(x, y);
+            if !d.is_finite() {
+                continue;
+            }
+            matched += 1;
+            let left_ray = rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64)).unwrap();
+            let right_ray = rect.camera_ray(Side::Right, DVec2::new(x as f64 - d as f64, y as f64)).unwrap();
+            beyond += (ray_angle(left_ray) > rig.left.max_angle || ray_angle(right_ray) > rig.right.max_angle + 1e-3)
+                as usize;
+        }
+    }
+    // every point comes from a finite disparity; none of them from beyond the fold
+    let fold_side: usize = (0..rect.size[1])
+        .flat_map(|y| (0..rect.size[0]).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64))
+                .is_some_and(|r| ray_angle(r) > rig.left.max_angle)
+        })
+        .count();
+    eprintln!(
+        "{}×{} virtual: {matched} disparities, {} points, {beyond} from beyond the fold ({fold_side} virtual pixels look beyond it)",
+        rect.size[0],
+        rect.size[1],
+        result.points.len()
+    );
+    assert!(matched > 1000 && fold_side > 1000);
+    assert_eq!(beyond, 0);
+    assert!(result.points.len() <= matched);
+}

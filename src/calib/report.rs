@@ -32,21 +32,27 @@ pub fn summary(cal: &Calibration) -> String {
         }
         s.push('\n');
     }
-    if let Some(m) = cal.selection.iter().find(|m| m.model == cal.rig.left.model && !m.candidates.is_empty()) {
+    if cal.selection.iter().any(|m| !m.candidates.is_empty()) {
         let _ = writeln!(
             s,
-            "Distortion terms of {} (F-test of each set against the largest, on the same observations):\n\n\
-             | terms | Ω (px²) | redundancy | σ̂0 (px) | F | p | verdict |\n|---|---:|---:|---:|---:|---:|---|",
-            m.model
+            "Distortion terms (per model, each set tested against the largest by an F-test on the same observations):\n\n\
+             | model | terms | Ω (px²) | redundancy | σ̂0 (px) | F | p | verdict |\n|---|---|---:|---:|---:|---:|---:|---|"
         );
-        for c in &m.candidates {
-            let (omega, r, s0) = match &c.fit {
-                Ok((o, r, s0)) => (format!("{o:.2}"), r.to_string(), format!("{s0:.5}")),
-                Err(e) => (format!("failed: {e}"), String::new(), String::new()),
-            };
-            let (f, p) =
-                c.test.map_or((String::new(), String::new()), |(f, p)| (format!("{f:.2}"), format!("{p:.3e}")));
-            let _ = writeln!(s, "| {} | {omega} | {r} | {s0} | {f} | {p} | {} |", c.terms, c.verdict);
+        for m in cal.selection.iter().filter(|m| !m.candidates.is_empty()) {
+            let selected = if m.model == cal.rig.left.model { " (selected)" } else { "" };
+            for c in &m.candidates {
+                let (omega, r, s0) = match &c.fit {
+                    Ok((o, r, s0)) => (format!("{o:.2}"), r.to_string(), format!("{s0:.5}")),
+                    Err(e) => (format!("failed: {e}"), String::new(), String::new()),
+                };
+                let (f, p) =
+                    c.test.map_or((String::new(), String::new()), |(f, p)| (format!("{f:.2}"), format!("{p:.3e}")));
+                let _ = writeln!(
+                    s,
+                    "| {}{selected} | {} | {omega} | {r} | {s0} | {f} | {p} | {} |",
+                    m.model, c.terms, c.verdict
+                );
+            }
         }
         s.push('\n');
     }

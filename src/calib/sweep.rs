@@ -232,11 +232,18 @@ pub fn sweep_table(rows: &[SweepRow]) -> String {
                 && e(r.radial_translation_error, r.reference_translation_error, r.reference_translation_sigma)
         })
         .count();
+    // lenses without decentering: what `auto` costs against the radial-only fit
+    let worst_ratio = rows
+        .iter()
+        .filter(|r| !r.case.decentred)
+        .map(|r| r.rotation_error_deg / r.radial_rotation_error_deg.max(1e-12))
+        .fold(0.0, f64::max);
     let mut times: Vec<f64> = rows.iter().map(|r| r.seconds).collect();
     times.sort_by(f64::total_cmp);
     s.push_str(&format!(
         "\n{sel}/{n} rigs: true model selected (and tangential terms where decentred); {ori}/{n}: relative orientation within max(1.5 × ML error, ML σ) \
-         (the old radial-only default: {radial_ok}/{n}); {w}/{t} parameters ({:.1} %) within 3σ; calibration time median {:.2} s, max {:.2} s\n",
+         (the old radial-only default: {radial_ok}/{n}); without decentering the rotation error is at most {worst_ratio:.2}× the radial-only fit's; \
+         {w}/{t} parameters ({:.1} %) within 3σ; calibration time median {:.2} s, max {:.2} s\n",
         100.0 * w as f64 / t.max(1) as f64,
         times.get(n / 2).copied().unwrap_or(0.0),
         times.last().copied().unwrap_or(0.0),
