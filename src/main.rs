@@ -3,8 +3,8 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use fisheye_stereo::gpu::SamplingMode;
-use fisheye_stereo::pipeline::{rectify_pair, write_rectification, Backend};
-use fisheye_stereo::{Error, Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
+use fisheye_stereo::pipeline::{check_image_size, rectify_pair, write_rectification, Backend};
+use fisheye_stereo::{Error, Image8, RectificationModel, Side, StereoRig, VirtualOptions, VirtualStereo};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -28,6 +28,9 @@ struct Cli {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum BackendArg {
+    /// The GPU, unless the adapter is a software rasterizer (llvmpipe: the CPU backend is faster there) or
+    /// there is none; says which in one line
+    Auto,
     /// WGSL compute shaders through wgpu (lavapipe when there is no GPU); falls back to cpu with a warning
     Gpu,
     /// Rust on all cores
@@ -223,6 +226,9 @@ struct VirtualArgs {
 /// The rig of a calibration file, limited to the observed field where asked.
 fn load_rig(path: &std::path::Path, limit_to_observed: bool) -> Result<StereoRig, Error> {
     let rig = StereoRig::load(path)?;
+    for note in rig.fold_notes(&path.display().to_string()) {
+        eprintln!("{note}");
+    }
     if limit_to_observed {
         rig.limited_to_observed()
     } else {
@@ -232,6 +238,28 @@ fn load_rig(path: &std::path::Path, limit_to_observed: bool) -> Result<StereoRig
 
 impl VirtualArgs {
     fn build(&self, rig: &StereoRig) -> Result<VirtualStereo, Error> {
+        let max = fisheye_stereo::rectify::MAX_VIRTUAL_SIDE;
+        for (flag, v) in [("--width", self.width), ("--height", self.height)] {
+            if let Some(v) = v.filter(|&v| v == 0 || v > max) {
+                return Err(Error::InvalidArgument {
+                    name: flag.into(),
+                    message: format!("{v} pixels: use 1 to {max}"),
+                });
+            }
+        }
+        for (flag, v) in [("--cx", self.cx), ("--cy", self.cy)] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(Error::InvalidArgument {
+                    name: flag.into(),
+                    message: format!("the virtual principal distance must be a positive number, got {v}"),
+                });
+            }
+        }
+        for (flag, v) in [("--xh", self.xh), ("--yh", self.yh)] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(Error::InvalidArgument { name: flag.into(), message: format!("must be finite, got {v}") });
+            }
+        }
         let size = match (self.width, self.height) {
             (Some(w), Some(h)) => Some([w, h]),
             (None, None) => None,
@@ -274,7 +302,8 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
         /// Output folder (created if needed)
         #[arg(long)]
         out: PathBuf,
-        #[arg(long, value_enum, default_value = "gpu")]
+        /// Where rectification runs (auto: the GPU unless the adapter is a software rasterizer)
+        #[arg(long, value_enum, default_value = "auto")]
         backend: BackendArg,
         #[arg(long, value_enum, default_value = "lut")]
         mode: ModeArg,
@@ -330,7 +359,7 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         #[arg(long, default_value = "64")]
         max_disparity: String,
         /// Backend of the rectification and the matching (gpu falls back to cpu with a warning)
-        #[arg(long, value_enum, default_value = "gpu")]
+        #[arg(long, value_enum, default_value = "auto")]
         backend: BackendArg,
         /// Image no ray beyond the angle at which the calibration saw target points (no extrapolated model)
         #[arg(long)]
@@ -468,6 +497,11 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
 
 fn backend_of(b: BackendArg) -> Backend {
     match b {
+        BackendArg::Auto => {
+            let (backend, why) = fisheye_stereo::pipeline::auto_backend();
+            eprintln!("{why}");
+            backend
+        }
         BackendArg::Gpu => Backend::Gpu,
         BackendArg::Cpu => Backend::Cpu,
     }
@@ -502,6 +536,8 @@ fn run(cli: Cli) -> Result<(), Error> {
                 eprintln!("{note}");
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+            check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;
+            check_image_size(&rig, Side::Right, &r, &right.display().to_string())?;
             let mode = match mode {
                 ModeArg::Lut => SamplingMode::Lut,
                 ModeArg::OnTheFly => SamplingMode::OnTheFly,
@@ -624,6 +660,8 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+            check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;
+            check_image_size(&rig, Side::Right, &r, &right.display().to_string())?;
             let pair = with_fallback(backend_of(backend), |b| rectify_pair(&rig, &rect, &l, &r, b, SamplingMode::Lut))?;
             let params = fisheye_stereo::stereo::SgmParams { max_disparity: px as usize, ..Default::default() };
             let t = std::time::Instant::now();
@@ -718,7 +756,16 @@ fn run(cli: Cli) -> Result<(), Error> {
                 ..Default::default()
             };
             let start = std::time::Instant::now();
-            let mut cal = calibrate(&obs, &options)?;
+            // calibration errors name what was calibrated (a view with too few points names itself)
+            let source = match (&observations, &images.left_dir) {
+                (Some(p), _) => p.display().to_string(),
+                (None, Some(l)) => format!("the images of {}", l.display()),
+                (None, None) => String::new(),
+            };
+            let mut cal = calibrate(&obs, &options).map_err(|e| match e {
+                Error::Calibration(m) => Error::Calibration(format!("{source}: {m}")),
+                e => e,
+            })?;
             for (name, why) in &cal.views_skipped {
                 eprintln!("warning: view `{name}` left out: {why}");
             }

@@ -18,6 +18,30 @@ pub enum Backend {
     Cpu,
 }
 
+/// The backend `--backend auto` picks, with one line saying why: the GPU, unless the only
+/// adapter is a software rasterizer (`DeviceType::Cpu`, e.g. lavapipe's llvmpipe), where the
+/// CPU backend of the same binary is 3–5× faster (`bench`), or there is no adapter at all.
+pub fn auto_backend() -> (Backend, String) {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    match pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default())) {
+        Ok(adapter) => {
+            let info = adapter.get_info();
+            if info.device_type == wgpu::DeviceType::Cpu {
+                (
+                    Backend::Cpu,
+                    format!(
+                        "backend: cpu ({} is a software rasterizer, where the CPU backend is faster; --backend gpu forces it)",
+                        info.name
+                    ),
+                )
+            } else {
+                (Backend::Gpu, format!("backend: gpu ({})", info.name))
+            }
+        }
+        Err(e) => (Backend::Cpu, format!("backend: cpu (no GPU adapter: {e})")),
+    }
+}
+
 /// A rectified pair, the maps of both cameras and the backend that made the images.
 #[derive(Debug, Clone)]
 pub struct RectifiedPair {
@@ -29,12 +53,13 @@ pub struct RectifiedPair {
     pub adapter: Option<String>,
 }
 
-/// Check that an image matches its camera's calibrated size.
+/// Check that an image matches its camera's calibrated size; `label` names the image (its
+/// file on the command line), the error names the flag `--left`/`--right` too.
 pub fn check_image_size(rig: &StereoRig, side: Side, img: &Image8, label: &str) -> Result<()> {
     let cam = rig.camera(side);
     if [img.width, img.height] != cam.image_size {
         return Err(Error::arg(
-            side.name(),
+            &format!("--{}", side.name()),
             format!(
                 "{label} is {}×{}, the calibration's {} camera is {}×{}",
                 img.width,

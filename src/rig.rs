@@ -10,6 +10,9 @@ use std::path::Path;
 
 pub const CALIBRATION_FORMAT: &str = "fisheye-stereo/calibration@1";
 
+/// A camera whose distortion folds closer than this to its axis (degrees) is refused.
+pub const MIN_TRUSTED_FIELD_DEG: f64 = 5.0;
+
 /// Which camera of the rig.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Side {
@@ -86,6 +89,42 @@ impl StereoRig {
             )
         })?;
         Ok(StereoRig { left: self.left.with_max_angle(l), right: self.right.with_max_angle(r), ..self.clone() })
+    }
+
+    /// One line per camera whose distortion folds inside its image (`label` names the file):
+    /// the field is cut there ([`Camera::max_angle`]), so part of the frame has no ray.
+    pub fn fold_notes(&self, label: &str) -> Vec<String> {
+        Side::BOTH
+            .iter()
+            .filter_map(|&side| {
+                let cam = self.camera(side);
+                if cam.max_angle >= cam.model.max_angle() {
+                    return None;
+                }
+                let open = Camera { max_angle: cam.model.max_angle(), ..*cam };
+                let centre = glam::DVec2::new(cam.xh, cam.yh);
+                let (phi, [w, h]) = (cam.max_angle, cam.image_size.map(|n| n as f64));
+                // the fold's image: its nearest point to the principal point, over the azimuths
+                let fold_px = (0..36)
+                    .filter_map(|k| {
+                        let a = k as f64 * std::f64::consts::TAU / 36.0;
+                        let ray = glam::DVec3::new(phi.sin() * a.cos(), phi.sin() * a.sin(), phi.cos());
+                        open.project(ray).map(|p| (p - centre).length())
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                let corner = [(0.0, 0.0), (w - 1.0, 0.0), (0.0, h - 1.0), (w - 1.0, h - 1.0)]
+                    .iter()
+                    .map(|&(x, y)| (glam::DVec2::new(x, y) - centre).length())
+                    .fold(0.0, f64::max);
+                (fold_px < corner).then(|| {
+                    format!(
+                        "note: {label}: the {} camera's distortion stops increasing {:.1}° off its axis ({fold_px:.0} px from the principal point, inside the image): rays beyond are not imaged",
+                        side.name(),
+                        phi.to_degrees()
+                    )
+                })
+            })
+            .collect()
     }
 
     /// A one-line note where the virtual camera `rect` samples a camera at angles beyond
@@ -212,13 +251,34 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
             }
         }
     };
-    let camera = Camera::new(model, image_size, cx, cy, o.f64("xh")?, o.f64("yh")?, distortion);
+    let (xh, yh) = (o.f64("xh")?, o.f64("yh")?);
+    for (k, v, n) in [("xh", xh, image_size[0]), ("yh", yh, image_size[1])] {
+        // a principal point far off the sensor is a unit or convention mix-up, not a lens
+        if (v - 0.5 * n as f64).abs() > 2.0 * n as f64 {
+            return Err(o.err(k, format!("the principal point {v} lies far outside the image (0 … {n} px)")));
+        }
+    }
+    let camera = Camera::new(model, image_size, cx, cy, xh, yh, distortion);
+    // a distortion that folds right at the centre leaves no usable field
+    let fold = camera.fold_angle();
+    if fold < MIN_TRUSTED_FIELD_DEG.to_radians() {
+        return Err(o.err(
+            "distortion",
+            format!(
+                "the distortion stops increasing {:.2}° off the axis (the map folds there): no usable field",
+                fold.to_degrees()
+            ),
+        ));
+    }
     // the trusted field: as given where it lies inside the fold, never beyond it
     let given = o.f64_or("max_angle_deg", f64::INFINITY)?;
     if given.is_nan() || given <= 0.0 {
         return Err(o.err("max_angle_deg", format!("must be a positive angle in degrees, got {given}")));
     }
-    Ok(camera.trusted().with_max_angle(given.to_radians()))
+    let trusted = camera.trusted();
+    // a value written from this angle (in degrees) reads back as the same angle
+    let given = given.to_radians();
+    Ok(if given >= trusted.max_angle - 1e-9 { trusted } else { trusted.with_max_angle(given) })
 }
 
 fn camera_json(c: &Camera) -> Value {

@@ -198,7 +198,7 @@ fn synth_then_calibrate() {
     assert!(ok, "{stderr}");
     let (ok, _, stderr) =
         run(bin().args(["virtual", "--calibration"]).arg(&central_cal).arg("--out").arg(dir.join("v.json")));
-    assert!(ok && stderr.contains("extrapolated") && stderr.lines().count() == 1, "{stderr}");
+    assert!(ok && stderr.lines().filter(|l| l.contains("extrapolated")).count() == 1, "{stderr}");
     let (ok, _, stderr) = run(bin()
         .args(["virtual", "--limit-to-observed", "--calibration"])
         .arg(&central_cal)

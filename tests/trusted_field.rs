@@ -17,7 +17,8 @@ use fisheye_stereo::{
 use glam::{DVec2, DVec3};
 
 /// The fold by brute force, independent of the library's derivatives: the distorted radius
-/// |x_d| along each azimuth sampled every 0.002°, the first sample where it stops growing.
+/// along each azimuth (signed: x_d · u) sampled every 0.002°, the first sample where it stops
+/// growing.
 fn dense_scan_fold(model: ProjectionModel, d: &Distortion) -> f64 {
     let domain = model.max_angle();
     let n = (domain.to_degrees() / 0.002) as usize;
@@ -29,7 +30,8 @@ fn dense_scan_fold(model: ProjectionModel, d: &Distortion) -> f64 {
         let mut last = 0.0;
         for i in 1..n {
             let phi = domain * i as f64 / n as f64;
-            let r = d.apply(u * model.radius(phi)).length();
+            // the signed distorted radius along the azimuth (negative: flipped through the centre)
+            let r = d.apply(u * model.radius(phi)).dot(u);
             if r.is_nan() || r <= last {
                 fold = fold.min(domain * (i - 1) as f64 / n as f64);
                 break;
@@ -52,6 +54,8 @@ fn folding_sets() -> Vec<(ProjectionModel, Distortion, Option<f64>)> {
         (ProjectionModel::Equisolid, Distortion { k1: -0.6, ..none }, Some(2.0 * (1.0 / 1.8f64).sqrt().asin())),
         // OpenCV-like Kannala–Brandt with a negative k4 (folds near 87°, as the real set's right lens)
         (ProjectionModel::Equidistant, Distortion { k1: 0.0201, k2: -0.0155, k3: 0.0201, k4: -0.0098, ..none }, None),
+        // a radial factor that turns negative almost at once (1 + k1 r² < 0 beyond 0.0006°)
+        (ProjectionModel::Equidistant, Distortion { k1: -1e10, ..none }, Some((1.0f64 / 3e10).sqrt())),
         // a folding radial polynomial with tangential terms: the fold depends on the azimuth
         (ProjectionModel::Equidistant, Distortion { k2: -0.004, p1: 2e-3, p2: -1e-3, ..none }, None),
     ]
@@ -113,7 +117,7 @@ fn folds_are_found_for_every_sample_and_folding_set() {
         }
         folding += (found < model.max_angle()) as usize;
     }
-    assert_eq!(folding, 5, "the five folding sets fold; the samples do not");
+    assert_eq!(folding, 6, "the six folding sets fold; the samples do not");
 }
 
 #[test]

@@ -101,6 +101,13 @@ impl Observations {
                     if !(u.is_finite() && vv.is_finite()) {
                         return Err(bad());
                     }
+                    let [w, h] = image_size[si];
+                    if u < -0.5 || vv < -0.5 || u > w as f64 - 0.5 || vv > h as f64 - 0.5 {
+                        return Err(root.err(
+                            &format!("{k}[{oi}]"),
+                            format!("view `{name}`: pixel ({u}, {vv}) lies outside the {w}×{h} {side} image"),
+                        ));
+                    }
                     if idx >= points.len() {
                         return Err(root.err(
                             &format!("{k}[{oi}]"),

@@ -3,14 +3,35 @@
 use crate::error::{Error, Result};
 use std::path::Path;
 
+/// Largest image side and decoder allocation accepted: a corrupt header cannot make the
+/// decoder reserve more.
+pub const MAX_IMAGE_SIDE: u32 = 32768;
+pub const MAX_DECODE_BYTES: u64 = 1 << 30;
+
+fn limits() -> image::Limits {
+    let mut l = image::Limits::default();
+    l.max_image_width = Some(MAX_IMAGE_SIDE);
+    l.max_image_height = Some(MAX_IMAGE_SIDE);
+    l.max_alloc = Some(MAX_DECODE_BYTES);
+    l
+}
+
 /// Decode any PNG/JPEG/TIFF file (format guessed from the content), errors naming the file.
 pub fn decode(path: &Path) -> Result<image::DynamicImage> {
-    image::ImageReader::open(path)
-        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-        .with_guessed_format()
-        .map_err(|source| Error::Io { path: path.to_path_buf(), source })?
-        .decode()
-        .map_err(|e| Error::Image { path: path.display().to_string(), message: e.to_string() })
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    decode_bytes(&bytes, &path.display().to_string())
+}
+
+/// [`decode`] of bytes in memory; `label` names them in errors.
+pub fn decode_bytes(bytes: &[u8], label: &str) -> Result<image::DynamicImage> {
+    let bad = |message: String| Error::Image { path: label.to_string(), message };
+    let mut reader =
+        image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| bad(e.to_string()))?;
+    if reader.format().is_none() {
+        return Err(bad("not a PNG, JPEG or TIFF image".into()));
+    }
+    reader.limits(limits());
+    reader.decode().map_err(|e| bad(e.to_string()))
 }
 
 /// An interleaved 8-bit image with 1 (gray), 3 (RGB) or 4 (RGBA) channels.

@@ -4,6 +4,9 @@
 
 use crate::error::{Error, Result};
 
+/// Largest width or height a PFM may claim (the readers allocate only what the file holds).
+pub const MAX_SIDE: u32 = 65536;
+
 /// A one-channel float image, rows top to bottom in memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FloatImage {
@@ -59,13 +62,23 @@ pub fn decode(bytes: &[u8], label: &str) -> Result<FloatImage> {
     if fields.len() < 4 || fields[0] != "Pf" {
         return Err(bad("not a one-channel PFM (expected the `Pf` header)"));
     }
-    let width: u32 = fields[1].parse().map_err(|_| bad("bad width"))?;
-    let height: u32 = fields[2].parse().map_err(|_| bad("bad height"))?;
-    let scale: f32 = fields[3].parse().map_err(|_| bad("bad scale"))?;
+    let size = |f: &str, what: &str| -> Result<u32> {
+        f.parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0 && n <= MAX_SIDE)
+            .ok_or_else(|| bad(&format!("bad {what} `{f}` (expected 1 to {MAX_SIDE})")))
+    };
+    let width = size(fields[1], "width")?;
+    let height = size(fields[2], "height")?;
+    let scale: f32 = fields[3]
+        .parse()
+        .ok()
+        .filter(|s: &f32| s.is_finite() && *s != 0.0)
+        .ok_or_else(|| bad("bad scale (expected a finite non-zero number, negative for little-endian)"))?;
     let n = width as usize * height as usize;
     let body = bytes.get(pos..).ok_or_else(|| bad("truncated"))?;
     if body.len() < n * 4 {
-        return Err(bad("truncated pixel data"));
+        return Err(bad(&format!("truncated pixel data ({} of {} bytes)", body.len(), n * 4)));
     }
     let mut data = vec![0f32; n];
     let w = width as usize;

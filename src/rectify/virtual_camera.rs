@@ -192,9 +192,13 @@ impl VirtualStereo {
         }
         let (cx, cy) = (root.f64("cx")?, root.f64("cy")?);
         for (k, v) in [("cx", cx), ("cy", cy)] {
-            if v == 0.0 {
-                return Err(root.err(k, "the principal distance must not be zero"));
+            if v <= 0.0 {
+                return Err(root.err(k, format!("the principal distance must be positive, got {v}")));
             }
+        }
+        let baseline = root.f64_or("baseline", 0.0)?;
+        if baseline < 0.0 {
+            return Err(root.err("baseline", format!("must not be negative, got {baseline}")));
         }
         Ok(VirtualStereo {
             model,
@@ -205,7 +209,7 @@ impl VirtualStereo {
             yh: root.f64("yh")?,
             left_rotation: root.rotation("left_rotation")?,
             right_rotation: root.rotation("right_rotation")?,
-            baseline: root.f64_or("baseline", 0.0)?,
+            baseline,
         })
     }
 

@@ -1,0 +1,9 @@
+//! rectification@1: Ok or one error.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = fisheye_stereo::VirtualStereo::from_json_str(text, "fuzz.json");
+    }
+});
