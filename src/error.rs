@@ -21,6 +21,8 @@ pub enum Error {
     Image { path: String, message: String },
     #[error("{path}: {message}")]
     Pfm { path: String, message: String },
+    #[error("{path}: {message}")]
+    Format { path: String, message: String },
     #[error("{path} exists already; pass --force to overwrite it")]
     WouldOverwrite { path: PathBuf },
     #[error("invalid argument `{name}`: {message}")]

@@ -8,6 +8,7 @@
 
 pub mod camera;
 pub mod error;
+pub mod interop;
 pub mod io;
 pub mod rectify;
 pub mod rig;

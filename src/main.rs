@@ -221,11 +221,75 @@ struct VirtualArgs {
     /// points (quality.max_observed_angle_deg): the lens model is not extrapolated
     #[arg(long)]
     limit_to_observed: bool,
+    /// Length units of an OpenCV calibration file, which carries none (default mm; other formats say theirs)
+    #[arg(long, value_enum)]
+    units: Option<UnitsArg>,
 }
 
-/// The rig of a calibration file, limited to the observed field where asked.
-fn load_rig(path: &std::path::Path, limit_to_observed: bool) -> Result<StereoRig, Error> {
-    let rig = StereoRig::load(path)?;
+#[derive(Clone, Copy, ValueEnum)]
+enum UnitsArg {
+    Mm,
+    Cm,
+    M,
+}
+
+impl UnitsArg {
+    fn units(self) -> fisheye_stereo::interop::Units {
+        use fisheye_stereo::interop::Units;
+        match self {
+            UnitsArg::Mm => Units::Mm,
+            UnitsArg::Cm => Units::Cm,
+            UnitsArg::M => Units::M,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FormatArg {
+    /// This project's calibration@1 (JSON, mm)
+    Calibration,
+    /// OpenCV FileStorage YAML with K1 D1 K2 D2 R T (cv::fisheye or pinhole), cv2.FileStorage reads it
+    Opencv,
+    /// Kalibr camchain.yaml (pinhole cameras, equidistant or radtan distortion, metres)
+    Kalibr,
+    /// basalt calibration.json (kb4 or pinhole cameras, the left at the IMU origin, metres)
+    Basalt,
+    /// A folder with left.cameramodel and right.cameramodel for mrcal (PINHOLE, OPENCV5, STEREOGRAPHIC)
+    Mrcal,
+}
+
+/// An image file's size from its header (None where it cannot be read: the image's own load
+/// reports that).
+fn image_size_of(path: &std::path::Path) -> Option<[u32; 2]> {
+    let (w, h) = image::ImageReader::open(path).ok()?.with_guessed_format().ok()?.into_dimensions().ok()?;
+    Some([w, h])
+}
+
+/// `WxH`.
+fn parse_size(flag: &str, text: &str) -> Result<[u32; 2], Error> {
+    let bad =
+        || Error::InvalidArgument { name: flag.into(), message: format!("`{text}` is not WIDTHxHEIGHT, e.g. 960x600") };
+    let (w, h) = text.split_once(['x', '×']).ok_or_else(bad)?;
+    let n = |s: &str| s.trim().parse::<u32>().ok().filter(|&v| (1..=65536).contains(&v));
+    Ok([n(w).ok_or_else(bad)?, n(h).ok_or_else(bad)?])
+}
+
+/// The rig of a calibration file of any supported single-file format (calibration@1, OpenCV,
+/// Kalibr, basalt), limited to the observed field where asked; `image_size` stands in where an
+/// OpenCV file gives none.
+fn load_rig_from(
+    path: &std::path::Path,
+    limit_to_observed: bool,
+    units: Option<UnitsArg>,
+    image_size: Option<[u32; 2]>,
+) -> Result<StereoRig, Error> {
+    let options =
+        fisheye_stereo::interop::ReadOptions { units: units.map(UnitsArg::units), image_size, opencv_keys: None };
+    let imported = fisheye_stereo::interop::read(&[path.to_path_buf()], &options)?;
+    for note in &imported.notes {
+        eprintln!("{note}");
+    }
+    let rig = imported.rig;
     for note in rig.fold_notes(&path.display().to_string()) {
         eprintln!("{note}");
     }
@@ -364,6 +428,9 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         /// Image no ray beyond the angle at which the calibration saw target points (no extrapolated model)
         #[arg(long)]
         limit_to_observed: bool,
+        /// Length units of an OpenCV calibration file, which carries none (default mm)
+        #[arg(long, value_enum)]
+        units: Option<UnitsArg>,
         #[arg(long)]
         force: bool,
     },
@@ -420,6 +487,42 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// overlay PNG per image: detected corners green, reprojected red, outliers magenta)
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
+    /// Convert a calibration between this project's calibration@1 and OpenCV, Kalibr, basalt and
+    /// mrcal files (input format detected from the content), exactly where the camera models match
+    #[command(after_help = "Examples:\n  \
+fisheye-stereo convert mystereocalib.yml --units m --image-size 960x600 --to calibration --out cal.json\n  \
+fisheye-stereo convert cal.json --to kalibr --out camchain.yaml\n  \
+fisheye-stereo convert left.cameramodel right.cameramodel --to calibration --out cal.json\n  \
+fisheye-stereo convert cal.json --to mrcal --out rig-mrcal   # writes rig-mrcal/left.cameramodel, right.cameramodel\n\n\
+Exact counterparts: Kannala–Brandt (OpenCV fisheye, Kalibr pinhole-equi, basalt kb4) = equidistant + k1..k4;\n\
+the pinhole models (OpenCV D of 5, Kalibr pinhole-radtan, mrcal OPENCV4/OPENCV5/PINHOLE) = perspective + radtan;\n\
+mrcal STEREOGRAPHIC = stereographic with c = 2f. Lengths: calibration@1 mm; Kalibr, basalt, mrcal metres;\n\
+OpenCV files carry none (--units, default mm).")]
+    Convert {
+        /// calibration@1, OpenCV FileStorage (YAML or XML), Kalibr camchain.yaml, basalt calibration.json, or the
+        /// left mrcal .cameramodel
+        input: PathBuf,
+        /// The right mrcal .cameramodel (with the left one as INPUT)
+        input2: Option<PathBuf>,
+        /// Output format
+        #[arg(long, value_enum)]
+        to: FormatArg,
+        /// Output file (for mrcal: a folder)
+        #[arg(long)]
+        out: PathBuf,
+        /// Length units of OpenCV files, read or written (they carry none; default mm)
+        #[arg(long, value_enum)]
+        units: Option<UnitsArg>,
+        /// Image size where an OpenCV file gives none, e.g. 960x600
+        #[arg(long)]
+        image_size: Option<String>,
+        /// OpenCV key names of K1 D1 K2 D2 R T in that order, e.g. M1,D1,M2,D2,R,T
+        #[arg(long)]
+        opencv_keys: Option<String>,
         /// Replace existing output files
         #[arg(long)]
         force: bool,
@@ -521,7 +624,7 @@ fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Er
 fn run(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Command::Rectify { calibration, virtual_file, virt, left, right, out, backend, mode, force } => {
-            let rig = load_rig(&calibration, virt.limit_to_observed)?;
+            let rig = load_rig_from(&calibration, virt.limit_to_observed, virt.units, image_size_of(&left))?;
             let rect = match &virtual_file {
                 Some(path) => {
                     let rect = VirtualStereo::load(path)?;
@@ -557,8 +660,53 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
+        Command::Convert { input, input2, to, out, units, image_size, opencv_keys, force } => {
+            use fisheye_stereo::interop::{self, Format, ReadOptions};
+            let image_size = image_size.as_deref().map(|t| parse_size("--image-size", t)).transpose()?;
+            let opencv_keys = match opencv_keys {
+                None => None,
+                Some(text) => {
+                    let keys: Vec<String> = text.split(',').map(|k| k.trim().to_string()).collect();
+                    let keys: [String; 6] = keys.try_into().map_err(|_| Error::InvalidArgument {
+                        name: "--opencv-keys".into(),
+                        message: format!("`{text}`: give six names, for K1 D1 K2 D2 R T"),
+                    })?;
+                    Some(keys)
+                }
+            };
+            let options = ReadOptions { units: units.map(UnitsArg::units), image_size, opencv_keys };
+            let inputs: Vec<PathBuf> = std::iter::once(input.clone()).chain(input2).collect();
+            let imported = interop::read(&inputs, &options)?;
+            for note in &imported.notes {
+                eprintln!("{note}");
+            }
+            let rig = &imported.rig;
+            println!(
+                "read {} ({}): left {} {}×{}, right {} {}×{}, baseline {:.3} mm",
+                input.display(),
+                imported.format.name(),
+                rig.left.model,
+                rig.left.image_size[0],
+                rig.left.image_size[1],
+                rig.right.model,
+                rig.right.image_size[0],
+                rig.right.image_size[1],
+                rig.baseline()
+            );
+            let format = match to {
+                FormatArg::Calibration => Format::Calibration,
+                FormatArg::Opencv => Format::OpenCv,
+                FormatArg::Kalibr => Format::Kalibr,
+                FormatArg::Basalt => Format::Basalt,
+                FormatArg::Mrcal => Format::Mrcal,
+            };
+            let units = units.map(UnitsArg::units).unwrap_or(interop::Units::Mm);
+            for f in interop::write(rig, format, &out, units, force)? {
+                println!("wrote {}", f.display());
+            }
+        }
         Command::Virtual { calibration, virt, out, force } => {
-            let rig = load_rig(&calibration, virt.limit_to_observed)?;
+            let rig = load_rig_from(&calibration, virt.limit_to_observed, virt.units, None)?;
             let rect = virt.build(&rig)?;
             if let Some(note) = rig.extrapolation_note(&rect) {
                 eprintln!("{note}");
@@ -629,8 +777,19 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
-        Command::Stereo { calibration, left, right, out, model, max_disparity, backend, limit_to_observed, force } => {
-            let rig = load_rig(&calibration, limit_to_observed)?;
+        Command::Stereo {
+            calibration,
+            left,
+            right,
+            out,
+            model,
+            max_disparity,
+            backend,
+            limit_to_observed,
+            units,
+            force,
+        } => {
+            let rig = load_rig_from(&calibration, limit_to_observed, units, image_size_of(&left))?;
             let model = match model {
                 EpipolarModelArg::EpipolarEquidistant => RectificationModel::EpipolarEquidistant,
                 EpipolarModelArg::EpipolarStereographic => RectificationModel::EpipolarStereographic,

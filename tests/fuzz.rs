@@ -342,3 +342,40 @@ fn image_decoder_survives_mutations() {
         });
     }
 }
+
+#[test]
+fn foreign_readers_survive_mutations() {
+    use fisheye_stereo::interop::{self, basalt, kalibr, mrcal, opencv, Format, ReadOptions, Units};
+    let dir = std::env::temp_dir().join(format!("fisheye-stereo-fuzz-foreign-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut kb = common::sample_rig(ProjectionModel::Equidistant);
+    // Kannala–Brandt without tangential terms, so every tool has it
+    for cam in [&mut kb.left, &mut kb.right] {
+        cam.distortion.p1 = 0.0;
+        cam.distortion.p2 = 0.0;
+    }
+    let kb = StereoRig::new(kb.left, kb.right, kb.relative);
+    let mut pin = common::sample_rig(ProjectionModel::Perspective);
+    pin = StereoRig::new(pin.left, pin.right, pin.relative);
+    let text = |rig: &StereoRig, f: Format, name: &str| {
+        let files = interop::write(rig, f, &dir.join(name), Units::Mm, true).unwrap();
+        files.iter().map(|p| std::fs::read(p).unwrap()).collect::<Vec<_>>()
+    };
+    let utf8 = |b: &[u8]| std::str::from_utf8(b).ok().map(str::to_string);
+    let ocv = text(&kb, Format::OpenCv, "o.yml").remove(0);
+    fuzz("OpenCV YAML", &ocv, 1500, 8, &|b| {
+        let Some(t) = utf8(b) else { return false };
+        opencv::read(&t, "o.yml", &ReadOptions::default(), &mut Vec::new()).is_ok()
+    });
+    let kal = text(&kb, Format::Kalibr, "k.yaml").remove(0);
+    fuzz("Kalibr", &kal, 1500, 9, &|b| utf8(b).is_some_and(|t| kalibr::read(&t, "k.yaml").is_ok()));
+    let bas = text(&kb, Format::Basalt, "b.json").remove(0);
+    fuzz("basalt", &bas, 1500, 10, &|b| utf8(b).is_some_and(|t| basalt::read(&t, "b.json").is_ok()));
+    let mr = text(&pin, Format::Mrcal, "m");
+    let right = String::from_utf8(mr[1].clone()).unwrap();
+    fuzz("mrcal", &mr[0], 1500, 11, &|b| {
+        utf8(b).is_some_and(|t| mrcal::read_pair((&t, "l.cameramodel"), (&right, "r.cameramodel")).is_ok())
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,5 +1,5 @@
 //! Real fish-eye stereo pairs (FISHEYE_DATA, see ../shared/data/*/SOURCE.md): with the
-//! source's own OpenCV calibration converted to this crate's model, rectified rows line up
+//! source's own OpenCV calibration file read by the converter, rectified rows line up
 //! (textured patches of the left image are found by NCC in the same row of the right image,
 //! no systematic offset), and clearly better than with a virtual camera 1° off — the control.
 
@@ -7,11 +7,9 @@
 #![allow(clippy::excessive_precision)]
 
 use fisheye_stereo::gpu::SamplingMode;
+use fisheye_stereo::interop::{self, ReadOptions, Units};
 use fisheye_stereo::pipeline::{rectify_pair, Backend};
-use fisheye_stereo::{
-    Camera, Distortion, Image8, ProjectionModel, RectificationModel, RelativeOrientation, StereoRig, VirtualOptions,
-    VirtualStereo,
-};
+use fisheye_stereo::{Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 use glam::{DMat3, DVec2, DVec3};
 use std::path::PathBuf;
 
@@ -20,37 +18,17 @@ fn data_dir() -> Option<PathBuf> {
     dir.join("SOURCE.md").exists().then_some(dir)
 }
 
-/// SOURCE.md's reference (OpenCV fisheye: θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)). That is
-/// exactly the equidistant model with radial distortion k1..k4 on r* = θ.
-/// OpenCV's X_R = R X_L + T is eq 2 with t = −Rᵀ T (mm).
-fn reference_rig() -> StereoRig {
-    let cam = |k: [f64; 4], d: [f64; 4]| {
-        Camera::new(
-            ProjectionModel::Equidistant,
-            [960, 600],
-            k[0],
-            k[1],
-            k[2],
-            k[3],
-            Distortion { k1: d[0], k2: d[1], k3: d[2], k4: d[3], p1: 0.0, p2: 0.0 },
-        )
-    };
-    let left = cam(
-        [2.2750744488053189e+02, 2.2702521428699586e+02, 4.7238657542377592e+02, 3.0739834016088594e+02],
-        [1.2859899764153051e-02, 2.6601517038215153e-03, -5.8691339612657262e-03, 1.2578107543810778e-03],
-    );
-    let right = cam(
-        [2.2685825428425480e+02, 2.2600341713162445e+02, 4.7780421917084459e+02, 2.9615788550621158e+02],
-        [2.0135754805252818e-02, -1.5476457075718731e-02, 2.0050891948510570e-02, -9.8079718162947492e-03],
-    );
-    let r = [
-        [9.9999604461793556e-01, -2.3154294286072429e-03, -1.5967263525422982e-03],
-        [2.3242822449594173e-03, 9.9998181425737487e-01, 5.5649677963920795e-03],
-        [1.5838120246828237e-03, -5.5686570275295319e-03, 9.9998324065875244e-01],
-    ];
-    let rotation = DMat3::from_cols_array_2d(&r).transpose();
+/// SOURCE.md's reference, `reference/mystereocalib.yml` (OpenCV fisheye, metres, no image
+/// size), through the converter: exactly the equidistant model with k1..k4.
+fn reference_rig(dir: &std::path::Path) -> StereoRig {
+    let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), opencv_keys: None };
+    let rig = interop::read(&[dir.join("reference/mystereocalib.yml")], &options).unwrap().rig;
+    // the reference values, copied digit for digit from SOURCE.md
+    assert_eq!(rig.left.cx, 2.2750744488053189e+02);
+    assert_eq!(rig.right.distortion.k4, -9.8079718162947492e-03);
     let t = DVec3::new(-1.0995575263878363e-01, 4.3325053142132761e-04, 1.0159552508102005e-03);
-    StereoRig::new(left, right, RelativeOrientation { rotation, translation: -(rotation.transpose() * t) * 1000.0 })
+    assert!((rig.baseline() - t.length() * 1000.0).abs() < 1e-9);
+    rig
 }
 
 /// Vertical offsets (sub-pixel) of textured left patches found in the right image by NCC.
@@ -128,7 +106,7 @@ fn real_pairs_rectify_onto_common_rows() {
         eprintln!("FISHEYE_DATA not set (or no sourishg-fisheye-stereo in it): real-image rectification NOT tested");
         return;
     };
-    let rig = reference_rig();
+    let rig = reference_rig(&dir);
     // the source's right polynomial (negative k4) folds inside its field: the trusted field cuts it
     eprintln!(
         "reference rig: trusted field left {:.1}°, right {:.1}°",

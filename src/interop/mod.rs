@@ -1,0 +1,359 @@
+//! Other tools' calibration files (../shared/INTEROP.md): OpenCV FileStorage (YAML, XML),
+//! Kalibr camchain.yaml, basalt calibration.json and a pair of mrcal .cameramodel files, read
+//! and written exactly where the camera models have an exact counterpart here:
+//! Kannala–Brandt (OpenCV fisheye, Kalibr pinhole-equi, basalt kb4) = equidistant + k1..k4,
+//! the pinhole models (OpenCV, Kalibr pinhole-radtan, mrcal OPENCV4/5, PINHOLE) = perspective
+//! with radial-tangential distortion, mrcal STEREOGRAPHIC = stereographic with c = 2f. Models
+//! without an exact counterpart are refused by name.
+
+pub mod basalt;
+pub mod kalibr;
+pub mod mrcal;
+pub mod opencv;
+
+use crate::camera::{Camera, Distortion, ProjectionModel};
+use crate::error::{Error, Result};
+use crate::rig::{RelativeOrientation, Side, StereoRig};
+use glam::{DMat3, DVec3};
+use std::path::{Path, PathBuf};
+
+/// A calibration file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// This project's calibration@1.
+    Calibration,
+    /// OpenCV FileStorage with K1 D1 K2 D2 R T.
+    OpenCv,
+    /// Kalibr camchain.yaml.
+    Kalibr,
+    /// basalt calibration.json.
+    Basalt,
+    /// Two mrcal .cameramodel files (left, right).
+    Mrcal,
+}
+
+impl Format {
+    pub const ALL: [Format; 5] = [Format::Calibration, Format::OpenCv, Format::Kalibr, Format::Basalt, Format::Mrcal];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Calibration => "calibration",
+            Format::OpenCv => "opencv",
+            Format::Kalibr => "kalibr",
+            Format::Basalt => "basalt",
+            Format::Mrcal => "mrcal",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == name)
+    }
+}
+
+/// Length units of a file (calibration@1 is in mm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Units {
+    Mm,
+    Cm,
+    M,
+}
+
+impl Units {
+    /// Millimetres per unit.
+    pub fn mm(self) -> f64 {
+        match self {
+            Units::Mm => 1.0,
+            Units::Cm => 10.0,
+            Units::M => 1000.0,
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "mm" => Some(Units::Mm),
+            "cm" => Some(Units::Cm),
+            "m" => Some(Units::M),
+            _ => None,
+        }
+    }
+}
+
+/// What a reader may need beyond the file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Units of an OpenCV file (which carries none): mm when not given.
+    pub units: Option<Units>,
+    /// Image size where the file has none (OpenCV stereo files often do not).
+    pub image_size: Option<[u32; 2]>,
+    /// OpenCV key names for K1 D1 K2 D2 R T, in that order (other spellings: M1, K_l, …).
+    pub opencv_keys: Option<[String; 6]>,
+}
+
+/// A calibration read from any supported file, with notes for the user.
+#[derive(Debug, Clone)]
+pub struct Imported {
+    pub rig: StereoRig,
+    pub format: Format,
+    pub notes: Vec<String>,
+}
+
+/// The format of a file's text, from its content.
+pub fn detect(text: &str) -> Option<Format> {
+    let t = text.trim_start_matches('\u{feff}').trim_start();
+    if t.starts_with('{') {
+        if let Ok(v) = serde_json::from_str::<serde_json::Value>(t) {
+            if v.get("format").and_then(|f| f.as_str()).is_some_and(|f| f.starts_with("fisheye-stereo/")) {
+                return Some(Format::Calibration);
+            }
+            if v.get("value0").is_some() {
+                return Some(Format::Basalt);
+            }
+            // JSON of neither: calibration@1's reader names what is missing
+            return Some(Format::Calibration);
+        }
+        // a Python literal dict, else broken JSON: the JSON reader of the format it names says where
+        if t.contains("'lensmodel'") || t.contains("\"lensmodel\"") {
+            return Some(Format::Mrcal);
+        }
+        return Some(if t.contains("\"value0\"") { Format::Basalt } else { Format::Calibration });
+    }
+    if t.starts_with('[') {
+        return Some(Format::Calibration); // JSON whose top level is not an object: said so by the reader
+    }
+    if t.starts_with("%YAML:") || t.starts_with("<?xml") || t.starts_with("<opencv_storage") {
+        return Some(Format::OpenCv);
+    }
+    if t.starts_with('#') && (t.contains("'lensmodel'") || t.contains("\"lensmodel\"")) {
+        return Some(Format::Mrcal);
+    }
+    let has = |k: &str| t.lines().any(|l| l.starts_with(k));
+    if has("cam0:") {
+        return Some(Format::Kalibr);
+    }
+    if has("K1:") || has("M1:") || has("cameraMatrix1:") {
+        return Some(Format::OpenCv);
+    }
+    None
+}
+
+/// Read a calibration from one file of any supported format, or from two mrcal files.
+pub fn read(paths: &[PathBuf], options: &ReadOptions) -> Result<Imported> {
+    let first = paths.first().ok_or_else(|| Error::arg("INPUT", "no calibration file given"))?;
+    let text = crate::io::read_text(first)?;
+    let label = first.display().to_string();
+    let format = detect(&text).ok_or_else(|| {
+        Error::Format {
+            path: label.clone(),
+            message: "not a calibration file of a known format (calibration@1, OpenCV FileStorage with K1 D1 K2 D2 R T, Kalibr camchain, basalt calibration.json, mrcal .cameramodel)".into(),
+        }
+    })?;
+    if format != Format::Mrcal && paths.len() > 1 {
+        return Err(Error::arg(
+            "INPUT2",
+            format!("{label} is a {} file, which holds both cameras: give it alone", format.name()),
+        ));
+    }
+    let mut notes = Vec::new();
+    let rig = match format {
+        Format::Calibration => StereoRig::from_json_str(&text, &label)?,
+        Format::OpenCv => opencv::read(&text, &label, options, &mut notes)?,
+        Format::Kalibr => kalibr::read(&text, &label)?,
+        Format::Basalt => basalt::read(&text, &label)?,
+        Format::Mrcal => {
+            let second = paths.get(1).ok_or_else(|| {
+                Error::arg(
+                    "INPUT2",
+                    format!("{label} is an mrcal .cameramodel of one camera: give the left and the right file"),
+                )
+            })?;
+            let text2 = crate::io::read_text(second)?;
+            mrcal::read_pair((&text, &label), (&text2, &second.display().to_string()))?
+        }
+    };
+    Ok(Imported { rig, format, notes })
+}
+
+/// Write `rig` in `format` to `path` (for mrcal: a folder with left.cameramodel and
+/// right.cameramodel); lengths in `units` where the format has no fixed unit (OpenCV).
+/// Nothing is written when the rig has no exact counterpart in the format.
+pub fn write(rig: &StereoRig, format: Format, path: &Path, units: Units, overwrite: bool) -> Result<Vec<PathBuf>> {
+    match format {
+        Format::Calibration => {
+            rig.save(path, overwrite)?;
+            Ok(vec![path.to_path_buf()])
+        }
+        Format::OpenCv => {
+            let text = opencv::write(rig, units)?;
+            crate::io::write_file(path, text.as_bytes(), overwrite)?;
+            Ok(vec![path.to_path_buf()])
+        }
+        Format::Kalibr => {
+            let text = kalibr::write(rig)?;
+            crate::io::write_file(path, text.as_bytes(), overwrite)?;
+            Ok(vec![path.to_path_buf()])
+        }
+        Format::Basalt => {
+            let text = basalt::write(rig)?;
+            crate::io::write_file(path, text.as_bytes(), overwrite)?;
+            Ok(vec![path.to_path_buf()])
+        }
+        Format::Mrcal => {
+            let [l, r] = mrcal::write_pair(rig)?;
+            let files = [path.join("left.cameramodel"), path.join("right.cameramodel")];
+            if !overwrite {
+                if let Some(p) = files.iter().find(|p| p.exists()) {
+                    return Err(Error::WouldOverwrite { path: p.clone() });
+                }
+            }
+            std::fs::create_dir_all(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+            crate::io::write_file(&files[0], l.as_bytes(), overwrite)?;
+            crate::io::write_file(&files[1], r.as_bytes(), overwrite)?;
+            Ok(files.to_vec())
+        }
+    }
+}
+
+/// A lens model of another tool that has an exact counterpart here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Lens {
+    /// θ_d = θ(1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸): equidistant + k1..k4.
+    KannalaBrandt([f64; 4]),
+    /// The pinhole model with k1 k2 p1 p2 k3 (OpenCV's order): perspective + radtan.
+    RadTan { k1: f64, k2: f64, p1: f64, p2: f64, k3: f64 },
+    /// u = f · 2 tan(θ/2) cos α + c (mrcal): stereographic with c = 2f.
+    Stereographic,
+}
+
+/// A camera as the tools write it: focal lengths, principal point, size and lens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolCamera {
+    pub f: [f64; 2],
+    pub c: [f64; 2],
+    pub size: [u32; 2],
+    pub lens: Lens,
+}
+
+impl ToolCamera {
+    /// The camera here; `label`/`key` name the file and the camera's key in errors.
+    pub fn to_camera(&self, label: &str, key: &str) -> Result<Camera> {
+        for (k, v) in [("fx", self.f[0]), ("fy", self.f[1])] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::field(
+                    label,
+                    &format!("{key}.{k}"),
+                    format!("the focal length must be positive, got {v}"),
+                ));
+            }
+        }
+        for (k, v) in [("cx", self.c[0]), ("cy", self.c[1])] {
+            if !v.is_finite() {
+                return Err(Error::field(label, &format!("{key}.{k}"), format!("expected a finite number, got {v}")));
+            }
+        }
+        if self.size.iter().any(|&n| n == 0 || n > 65536) {
+            return Err(Error::field(
+                label,
+                &format!("{key}.size"),
+                format!("image size {:?} out of range", self.size),
+            ));
+        }
+        let (model, scale, d) = match self.lens {
+            Lens::KannalaBrandt(k) => (
+                ProjectionModel::Equidistant,
+                1.0,
+                Distortion { k1: k[0], k2: k[1], k3: k[2], k4: k[3], ..Distortion::NONE },
+            ),
+            Lens::RadTan { k1, k2, p1, p2, k3 } => {
+                (ProjectionModel::Perspective, 1.0, Distortion { k1, k2, k3, k4: 0.0, p1, p2 })
+            }
+            Lens::Stereographic => (ProjectionModel::Stereographic, 2.0, Distortion::NONE),
+        };
+        if let Some(bad) = d.to_array().iter().find(|v| !v.is_finite()) {
+            return Err(Error::field(
+                label,
+                &format!("{key}.distortion"),
+                format!("expected finite coefficients, got {bad}"),
+            ));
+        }
+        let cam = Camera::new(model, self.size, scale * self.f[0], scale * self.f[1], self.c[0], self.c[1], d);
+        if cam.fold_angle() < crate::rig::MIN_TRUSTED_FIELD_DEG.to_radians() {
+            return Err(Error::field(
+                label,
+                &format!("{key}.distortion"),
+                "the distortion folds at the centre: no usable field",
+            ));
+        }
+        Ok(cam)
+    }
+
+    /// The tool's camera of `cam`, where `accepts` takes its lens; else an error naming the
+    /// camera, the tool and why.
+    pub fn from_camera(cam: &Camera, side: Side, tool: &str, accepts: impl Fn(&Lens) -> bool) -> Result<ToolCamera> {
+        let d = &cam.distortion;
+        let lens = match cam.model {
+            ProjectionModel::Equidistant if d.is_radial() => Some(Lens::KannalaBrandt([d.k1, d.k2, d.k3, d.k4])),
+            ProjectionModel::Perspective if d.k4 == 0.0 => {
+                Some(Lens::RadTan { k1: d.k1, k2: d.k2, p1: d.p1, p2: d.p2, k3: d.k3 })
+            }
+            ProjectionModel::Stereographic if d.is_none() => Some(Lens::Stereographic),
+            _ => None,
+        };
+        let scale = if matches!(lens, Some(Lens::Stereographic)) { 0.5 } else { 1.0 };
+        match lens.filter(|l| accepts(l)) {
+            Some(lens) => {
+                Ok(ToolCamera { f: [scale * cam.cx, scale * cam.cy], c: [cam.xh, cam.yh], size: cam.image_size, lens })
+            }
+            None => {
+                let terms: Vec<&str> =
+                    Distortion::NAMES.iter().zip(d.to_array()).filter(|(_, v)| *v != 0.0).map(|(n, _)| *n).collect();
+                let terms = if terms.is_empty() { "no distortion".to_string() } else { terms.join(" ") };
+                Err(Error::arg(
+                    "--to",
+                    format!(
+                        "the {} camera ({} with {terms}) has no exact counterpart in {tool}'s models; \
+                         refitting is not implemented yet",
+                        side.name(),
+                        cam.model
+                    ),
+                ))
+            }
+        }
+    }
+}
+
+/// A rotation read from another tool's file: orthonormal with det +1 to 1e-6, else an error.
+pub(crate) fn checked_rotation(m: DMat3, label: &str, key: &str) -> Result<DMat3> {
+    let defect = (m.transpose() * m - DMat3::IDENTITY).to_cols_array().iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    if defect.is_nan() || defect > 1e-6 || m.determinant() <= 0.0 {
+        return Err(Error::field(
+            label,
+            key,
+            format!("not a rotation matrix (|RᵀR − I| = {defect:.1e}, det = {:.6})", m.determinant()),
+        ));
+    }
+    Ok(m)
+}
+
+/// The relative orientation from another tool's X_R = R X_L + T (OpenCV, Kalibr), T in mm.
+pub(crate) fn relative_from_rt(r: DMat3, t_mm: DVec3, label: &str, key: &str) -> Result<RelativeOrientation> {
+    if !t_mm.is_finite() || t_mm.length() == 0.0 {
+        return Err(Error::field(label, key, "the baseline has zero length or is not finite"));
+    }
+    Ok(RelativeOrientation { rotation: r, translation: -(r.transpose() * t_mm) })
+}
+
+/// OpenCV's (R, T) of a rig, T in mm: X_R = R X_L + T.
+pub(crate) fn rt_of(rig: &StereoRig) -> (DMat3, DVec3) {
+    let r = rig.relative.rotation;
+    (r, -(r * rig.relative.translation))
+}
+
+/// A number as YAML 1.1 (PyYAML, Kalibr), YAML 1.2 and OpenCV read it back exactly: 17
+/// significant digits, a point and a signed exponent.
+pub(crate) fn float_text(v: f64) -> String {
+    let s = format!("{v:.16e}");
+    match s.find('e') {
+        Some(i) if !s[i + 1..].starts_with('-') => format!("{}e+{}", &s[..i], &s[i + 1..]),
+        _ => s,
+    }
+}
