@@ -284,7 +284,7 @@ fn load_rig_from(
     image_size: Option<[u32; 2]>,
 ) -> Result<StereoRig, Error> {
     let options =
-        fisheye_stereo::interop::ReadOptions { units: units.map(UnitsArg::units), image_size, opencv_keys: None };
+        fisheye_stereo::interop::ReadOptions { units: units.map(UnitsArg::units), image_size, ..Default::default() };
     let imported = fisheye_stereo::interop::read(&[path.to_path_buf()], &options)?;
     for note in &imported.notes {
         eprintln!("{note}");
@@ -523,6 +523,10 @@ OpenCV files carry none (--units, default mm).")]
         /// OpenCV key names of K1 D1 K2 D2 R T in that order, e.g. M1,D1,M2,D2,R,T
         #[arg(long)]
         opencv_keys: Option<String>,
+        /// A camera model without an exact counterpart in the other format is refitted to that format's
+        /// nearest model over the image; refused when its largest error exceeds this (pixels)
+        #[arg(long, default_value_t = fisheye_stereo::interop::refit::DEFAULT_MAX_REFIT_ERROR_PX)]
+        max_refit_error: f64,
         /// Replace existing output files
         #[arg(long)]
         force: bool,
@@ -660,7 +664,13 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
-        Command::Convert { input, input2, to, out, units, image_size, opencv_keys, force } => {
+        Command::Convert { input, input2, to, out, units, image_size, opencv_keys, max_refit_error, force } => {
+            if !(max_refit_error.is_finite() && max_refit_error > 0.0) {
+                return Err(Error::InvalidArgument {
+                    name: "--max-refit-error".into(),
+                    message: format!("must be a positive number of pixels, got {max_refit_error}"),
+                });
+            }
             use fisheye_stereo::interop::{self, Format, ReadOptions};
             let image_size = image_size.as_deref().map(|t| parse_size("--image-size", t)).transpose()?;
             let opencv_keys = match opencv_keys {
@@ -674,7 +684,12 @@ fn run(cli: Cli) -> Result<(), Error> {
                     Some(keys)
                 }
             };
-            let options = ReadOptions { units: units.map(UnitsArg::units), image_size, opencv_keys };
+            let options = ReadOptions {
+                units: units.map(UnitsArg::units),
+                image_size,
+                opencv_keys,
+                max_refit_error: Some(max_refit_error),
+            };
             let inputs: Vec<PathBuf> = std::iter::once(input.clone()).chain(input2).collect();
             let imported = interop::read(&inputs, &options)?;
             for note in &imported.notes {
@@ -701,7 +716,12 @@ fn run(cli: Cli) -> Result<(), Error> {
                 FormatArg::Mrcal => Format::Mrcal,
             };
             let units = units.map(UnitsArg::units).unwrap_or(interop::Units::Mm);
-            for f in interop::write(rig, format, &out, units, force)? {
+            let (files, notes) =
+                interop::write(rig, format, &out, &interop::WriteOptions { units, overwrite: force, max_refit_error })?;
+            for note in notes {
+                eprintln!("{note}");
+            }
+            for f in files {
                 println!("wrote {}", f.display());
             }
         }

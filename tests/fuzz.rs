@@ -359,7 +359,14 @@ fn foreign_readers_survive_mutations() {
     let mut pin = common::sample_rig(ProjectionModel::Perspective);
     pin = StereoRig::new(pin.left, pin.right, pin.relative);
     let text = |rig: &StereoRig, f: Format, name: &str| {
-        let files = interop::write(rig, f, &dir.join(name), Units::Mm, true).unwrap();
+        let files = interop::write(
+            rig,
+            f,
+            &dir.join(name),
+            &interop::WriteOptions { units: Units::Mm, overwrite: true, ..Default::default() },
+        )
+        .map(|w| w.0)
+        .unwrap();
         files.iter().map(|p| std::fs::read(p).unwrap()).collect::<Vec<_>>()
     };
     let utf8 = |b: &[u8]| std::str::from_utf8(b).ok().map(str::to_string);

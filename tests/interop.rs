@@ -86,20 +86,20 @@ fn every_format_round_trips_exactly() {
     for (name, rig) in rigs() {
         for format in formats_for(name) {
             let out = dir.join(format!("{}-{}", name.replace(' ', "-"), format.name()));
-            let files = interop::write(&rig, format, &out, Units::M, false).unwrap();
+            let files = interop::write(
+                &rig,
+                format,
+                &out,
+                &interop::WriteOptions { units: Units::M, overwrite: false, ..Default::default() },
+            )
+            .map(|w| w.0)
+            .unwrap();
             let back = interop::read(&files, &ReadOptions::default()).unwrap();
             assert_eq!(back.format, format, "{name}: detected as {:?}", back.format);
             assert!(back.notes.is_empty(), "{name} {format:?}: {:?}", back.notes);
             assert_same(&rig, &back.rig, &format!("{name} via {}", format.name()));
             eprintln!("{name:>15} → {:<7} → calibration@1: exact to 1e-12 ({} file(s))", format.name(), files.len());
         }
-    }
-    // formats without an exact counterpart refuse, writing nothing
-    let [kb, _, st] = [0, 1, 2].map(|i| rigs()[i].1.clone());
-    for (rig, format) in [(&kb, Format::Mrcal), (&st, Format::OpenCv), (&st, Format::Kalibr), (&st, Format::Basalt)] {
-        let out = dir.join(format!("refused-{}", format.name()));
-        let e = interop::write(rig, format, &out, Units::Mm, false).unwrap_err().to_string();
-        assert!(e.contains("no exact counterpart") && !out.exists(), "{e}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -142,7 +142,7 @@ fn the_real_opencv_file_converts_and_projects_as_opencv_does() {
     let e = interop::read(std::slice::from_ref(&path), &ReadOptions { units: Some(Units::M), ..Default::default() })
         .unwrap_err();
     assert!(e.to_string().contains("image_width") && e.to_string().contains("--image-size"), "{e}");
-    let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), opencv_keys: None };
+    let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), ..Default::default() };
     let imported = interop::read(std::slice::from_ref(&path), &options).unwrap();
     assert_eq!(imported.format, Format::OpenCv);
     let rig = imported.rig;
@@ -197,7 +197,14 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
     let (_, pin) = rigs().remove(1);
     let text = |rig: &StereoRig, f: Format| {
         let out = dir.join(format!("valid-{}", f.name()));
-        let files = interop::write(rig, f, &out, Units::Mm, true).unwrap();
+        let files = interop::write(
+            rig,
+            f,
+            &out,
+            &interop::WriteOptions { units: Units::Mm, overwrite: true, ..Default::default() },
+        )
+        .map(|w| w.0)
+        .unwrap();
         std::fs::read_to_string(&files[0]).unwrap()
     };
     let ocv = text(&kb, Format::OpenCv);
@@ -245,7 +252,7 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
                     1,
                 ),
             )],
-            vec!["d8.yml", "D1", "no exact counterpart"],
+            vec!["d8.yml", "D1", "rational", "--max-refit-error"],
         ),
         (
             "Kalibr unknown camera_model",
@@ -308,7 +315,7 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
                 ),
                 write(&dir, "r.cameramodel", &mrcal_r),
             ],
-            vec!["l.cameramodel", "lensmodel", "no exact counterpart"],
+            vec!["l.cameramodel", "lensmodel", "no counterpart"],
         ),
         (
             "mrcal files of different sizes",
@@ -358,12 +365,25 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
 fn rectify_takes_a_kalibr_file_directly() {
     let dir = scratch("rectify");
     let (_, rig) = rigs().remove(0);
-    let files = interop::write(&rig, Format::Kalibr, &dir.join("camchain.yaml"), Units::Mm, false).unwrap();
+    let files = interop::write(
+        &rig,
+        Format::Kalibr,
+        &dir.join("camchain.yaml"),
+        &interop::WriteOptions { units: Units::Mm, overwrite: false, ..Default::default() },
+    )
+    .map(|w| w.0)
+    .unwrap();
     let small = StereoRig { left: rig.left.binned(3), right: rig.right.binned(3), ..rig.clone() };
     let [l, r] = fisheye_stereo::synth::Room::default().render_pair(&small);
     // the camchain holds the full-size rig; write the binned one to match the images
-    let files_small =
-        interop::write(&small, Format::Kalibr, &dir.join("camchain-small.yaml"), Units::Mm, false).unwrap();
+    let files_small = interop::write(
+        &small,
+        Format::Kalibr,
+        &dir.join("camchain-small.yaml"),
+        &interop::WriteOptions { units: Units::Mm, overwrite: false, ..Default::default() },
+    )
+    .map(|w| w.0)
+    .unwrap();
     l.save_png(&dir.join("l.png"), false).unwrap();
     r.save_png(&dir.join("r.png"), false).unwrap();
     let o = bin()
@@ -454,7 +474,14 @@ fn mrcal_models_project_as_mrcal_does() {
         assert!(worst < 1e-6, "{name}: {worst} px");
         // and back to mrcal: the same text numbers (mrcal read these files in the script)
         let dir = scratch(&format!("mrcal-{name}"));
-        let written = interop::write(&rig, Format::Mrcal, &dir.join("out"), Units::Mm, false).unwrap();
+        let written = interop::write(
+            &rig,
+            Format::Mrcal,
+            &dir.join("out"),
+            &interop::WriteOptions { units: Units::Mm, overwrite: false, ..Default::default() },
+        )
+        .map(|w| w.0)
+        .unwrap();
         let again = interop::read(&written, &ReadOptions::default()).unwrap().rig;
         assert_same(&rig, &again, name);
         let _ = std::fs::remove_dir_all(&dir);
@@ -477,4 +504,105 @@ fn opencv_xml_written_by_cv2_reads() {
     assert!((rig.relative.rotation - r).to_cols_array().iter().all(|v| v.abs() < 1e-15));
     let t = -(r.transpose() * DVec3::new(-120.0, 0.5, 1.25));
     assert!((rig.relative.translation - t).length() < 1e-12);
+}
+
+/// Largest pixel difference between two cameras over directions that land in `a`'s frame.
+fn max_difference(a: &Camera, b: &dyn Fn(DVec3) -> Option<DVec2>, max_angle: f64) -> (f64, usize) {
+    let mut rng = fisheye_stereo::calib::synth::Rng::new(5);
+    let (mut worst, mut n) = (0f64, 0);
+    for _ in 0..20_000 {
+        let phi = max_angle * rng.uniform().sqrt();
+        let al = rng.range(0.0, std::f64::consts::TAU);
+        let ray = DVec3::new(phi.sin() * al.cos(), phi.sin() * al.sin(), phi.cos());
+        let Some(p) = a.project(ray).filter(|p| a.contains(*p)) else { continue };
+        let q = b(ray).expect("the refit images every direction the source does in the frame");
+        worst = worst.max((p - q).length());
+        n += 1;
+    }
+    (worst, n)
+}
+
+#[test]
+fn models_without_an_exact_counterpart_are_refitted_within_the_tolerance_or_refused() {
+    let dir = scratch("refit");
+    // an equisolid 200° rig has no exact counterpart in OpenCV: refitted as Kannala–Brandt
+    let eq = ProjectionModel::Equisolid.sample_cameras()[0];
+    let rig = rig_of(eq, Camera { cx: eq.cx * 1.01, ..eq });
+    let options = interop::WriteOptions { units: Units::Mm, overwrite: false, ..Default::default() };
+    let (files, notes) = interop::write(&rig, Format::OpenCv, &dir.join("eq.yml"), &options).unwrap();
+    eprintln!("{notes:#?}");
+    assert_eq!(notes.len(), 2, "both cameras refitted: {notes:?}");
+    assert!(notes[0].contains("RMS") && notes[0].contains("max"), "{notes:?}");
+    let back = interop::read(&files, &ReadOptions::default()).unwrap().rig;
+    assert_eq!(back.left.model, ProjectionModel::Equidistant);
+    // independent of the refit's own numbers: the written file against the source
+    let (worst, n) = max_difference(&rig.left, &|r| back.left.project(r), rig.left.max_angle);
+    eprintln!("equisolid → cv::fisheye: max {worst:.2e} px over {n} random directions in the frame");
+    assert!(n > 2_000 && worst <= 0.05, "{worst} px");
+    // a 200° Kannala–Brandt lens has no pinhole counterpart in mrcal: refused with both numbers
+    let (_, kb) = rigs().remove(0);
+    let wide = rig_of(
+        Camera::new(ProjectionModel::Equidistant, [1280, 960], 270.0, 270.0, 640.0, 480.0, kb.left.distortion),
+        Camera::new(ProjectionModel::Equidistant, [1280, 960], 271.0, 270.5, 641.0, 479.0, kb.right.distortion),
+    );
+    let e = interop::write(&wide, Format::Mrcal, &dir.join("mr"), &options).unwrap_err().to_string();
+    assert!(e.contains("--max-refit-error") && e.contains("RMS") && e.contains("tolerance"), "{e}");
+    assert!(!dir.join("mr").exists());
+    // OpenCV's rational model (D of 8) is read as its nearest pinhole + k1..k4 p1 p2
+    let d8 = [0.12, 0.015, 2e-4, -1e-4, 0.001, 0.1, 0.012, 0.0008];
+    let mut yml = interop::write(&rigs()[1].1, Format::OpenCv, &dir.join("pin.yml"), &options).map(|w| w.0).unwrap();
+    let text = std::fs::read_to_string(&yml[0]).unwrap();
+    let d_line = |k: &str| {
+        format!(
+            "{k}: !!opencv-matrix\n   rows: 1\n   cols: 8\n   dt: d\n   data: [ {} ]\n",
+            d8.map(|v| format!("{v:e}")).join(", ")
+        )
+    };
+    let mut out = String::new();
+    let mut skip = 0;
+    for line in text.lines() {
+        if skip > 0 {
+            skip -= 1;
+            continue;
+        }
+        if line.starts_with("D1:") || line.starts_with("D2:") {
+            out.push_str(&d_line(&line[..2]));
+            skip = 4;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    std::fs::write(dir.join("rational.yml"), out).unwrap();
+    yml[0] = dir.join("rational.yml");
+    let imported = interop::read(&yml, &ReadOptions::default()).unwrap();
+    eprintln!("{:#?}", imported.notes);
+    assert!(imported.notes.iter().any(|n| n.contains("rational") && n.contains("RMS")), "{:?}", imported.notes);
+    let k = &rigs()[1].1.left;
+    let rational = |r: DVec3| interop::refit::rational_project([k.cx, k.cy], [k.xh, k.yh], d8, r);
+    let (worst, n) = max_difference(&imported.rig.left, &rational, 80f64.to_radians());
+    eprintln!("OpenCV rational → pinhole k1..k4: max {worst:.2e} px over {n} random directions in the frame");
+    assert!(n > 5_000 && worst <= 0.05, "{worst} px");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// mrcal 2.2, LENSMODEL_OPENCV8 (rational) fixtures: mrcal.project of MRCAL_RAYS (the first two
+// land in the frame)
+const OPENCV8_LEFT: [[f64; 2]; 2] = [[640.300000000000, 479.100000000000], [850.961348574610, 338.530914427869]];
+const OPENCV8_RIGHT: [[f64; 2]; 2] = [[642.900000000000, 481.500000000000], [852.817209762863, 341.383861746463]];
+
+#[test]
+fn mrcal_opencv8_is_refitted_within_the_tolerance() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mrcal");
+    let files = [fixtures.join("opencv8-left.cameramodel"), fixtures.join("opencv8-right.cameramodel")];
+    let rig = interop::read(&files, &ReadOptions::default()).unwrap().rig;
+    assert_eq!(rig.left.model, ProjectionModel::Perspective);
+    let mut worst = 0f64;
+    for (cam, want) in [(&rig.left, &OPENCV8_LEFT), (&rig.right, &OPENCV8_RIGHT)] {
+        for (ray, m) in MRCAL_RAYS.iter().zip(want.iter()) {
+            worst = worst.max((cam.project(DVec3::from_array(*ray)).unwrap() - DVec2::new(m[0], m[1])).length());
+        }
+    }
+    eprintln!("mrcal OPENCV8 refitted: max |ours − mrcal.project| = {worst:.2e} px");
+    assert!(worst <= 0.05, "{worst} px");
 }

@@ -21,7 +21,7 @@ fn data_dir() -> Option<PathBuf> {
 /// SOURCE.md's reference, `reference/mystereocalib.yml` (OpenCV fisheye, metres, no image
 /// size), through the converter: exactly the equidistant model with k1..k4.
 fn reference_rig(dir: &std::path::Path) -> StereoRig {
-    let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), opencv_keys: None };
+    let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), ..Default::default() };
     let rig = interop::read(&[dir.join("reference/mystereocalib.yml")], &options).unwrap().rig;
     // the reference values, copied digit for digit from SOURCE.md
     assert_eq!(rig.left.cx, 2.2750744488053189e+02);

@@ -10,6 +10,7 @@ pub mod basalt;
 pub mod kalibr;
 pub mod mrcal;
 pub mod opencv;
+pub mod refit;
 
 use crate::camera::{Camera, Distortion, ProjectionModel};
 use crate::error::{Error, Result};
@@ -87,6 +88,9 @@ pub struct ReadOptions {
     pub image_size: Option<[u32; 2]>,
     /// OpenCV key names for K1 D1 K2 D2 R T, in that order (other spellings: M1, K_l, …).
     pub opencv_keys: Option<[String; 6]>,
+    /// Largest pixel error of a refit of a model without an exact counterpart here (OpenCV's
+    /// and mrcal's rational OPENCV8); `None`: [`refit::DEFAULT_MAX_REFIT_ERROR_PX`].
+    pub max_refit_error: Option<f64>,
 }
 
 /// A calibration read from any supported file, with notes for the user.
@@ -173,29 +177,113 @@ pub fn read(paths: &[PathBuf], options: &ReadOptions) -> Result<Imported> {
     Ok(Imported { rig, format, notes })
 }
 
+/// How [`write`] writes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WriteOptions {
+    /// Lengths of formats without a fixed unit (OpenCV).
+    pub units: Units,
+    pub overwrite: bool,
+    /// A camera without an exact counterpart in the format is refitted ([`refit`]) when the
+    /// largest pixel error stays within this; else refused with both numbers.
+    pub max_refit_error: f64,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        WriteOptions { units: Units::Mm, overwrite: false, max_refit_error: refit::DEFAULT_MAX_REFIT_ERROR_PX }
+    }
+}
+
+/// Whether `format` has `lens` (its writers accept exactly these).
+fn format_accepts(format: Format, lens: &Lens) -> bool {
+    match (format, lens) {
+        (Format::Calibration, _) => true,
+        (Format::OpenCv, l) => !matches!(l, Lens::Stereographic),
+        (Format::Kalibr, Lens::KannalaBrandt(_)) => true,
+        (Format::Kalibr, Lens::RadTan { k3, .. }) => *k3 == 0.0,
+        (Format::Basalt, Lens::KannalaBrandt(_)) => true,
+        (Format::Basalt, Lens::RadTan { k1, k2, p1, p2, k3 }) => [k1, k2, p1, p2, k3].iter().all(|v| **v == 0.0),
+        (Format::Mrcal, l) => !matches!(l, Lens::KannalaBrandt(_)),
+        _ => false,
+    }
+}
+
+/// The rig with each camera that has no exact counterpart in `format` replaced by its refit
+/// (within `tolerance` px), and a note per refitted camera.
+fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(StereoRig, Vec<String>)> {
+    let mut out = rig.clone();
+    let mut notes = Vec::new();
+    for side in Side::BOTH {
+        let cam = *rig.camera(side);
+        if ToolCamera::from_camera(&cam, side, format.name(), |l| format_accepts(format, l)).is_ok() {
+            continue;
+        }
+        // the format's models, nearest first
+        let candidates: Vec<(&str, Option<refit::Refit>)> = match format {
+            Format::OpenCv => vec![
+                ("Kannala–Brandt (cv::fisheye)", refit::kannala_brandt_of(&cam)),
+                ("pinhole k1 k2 p1 p2 k3", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 6, 8, 9])),
+            ],
+            Format::Kalibr => vec![
+                ("pinhole-equi", refit::kannala_brandt_of(&cam)),
+                ("pinhole-radtan", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 8, 9])),
+            ],
+            Format::Basalt => vec![("kb4", refit::kannala_brandt_of(&cam))],
+            Format::Mrcal => vec![("LENSMODEL_OPENCV5", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 6, 8, 9]))],
+            Format::Calibration => unreachable!("calibration@1 holds every camera"),
+        };
+        let (name, best) = candidates
+            .into_iter()
+            .min_by(|a, b| {
+                let e = |r: &Option<refit::Refit>| r.map_or(f64::INFINITY, |r| r.max_px);
+                e(&a.1).total_cmp(&e(&b.1))
+            })
+            .expect("at least one candidate");
+        let what = format!("the {} camera ({}) refitted as {} {name}", side.name(), cam.model, format.name());
+        let r = refit::accept(best, tolerance, &what)?;
+        notes.push(format!(
+            "note: {what}: RMS {:.2e} px, max {:.2e} px over {} directions (--max-refit-error {tolerance})",
+            r.rms_px, r.max_px, r.samples
+        ));
+        let trusted = r.camera.trusted();
+        match side {
+            Side::Left => out.left = trusted,
+            Side::Right => out.right = trusted,
+        }
+    }
+    Ok((out, notes))
+}
+
 /// Write `rig` in `format` to `path` (for mrcal: a folder with left.cameramodel and
-/// right.cameramodel); lengths in `units` where the format has no fixed unit (OpenCV).
-/// Nothing is written when the rig has no exact counterpart in the format.
-pub fn write(rig: &StereoRig, format: Format, path: &Path, units: Units, overwrite: bool) -> Result<Vec<PathBuf>> {
-    match format {
+/// right.cameramodel); cameras without an exact counterpart in the format are refitted within
+/// `options.max_refit_error`, else nothing is written. Returns the files and the notes.
+pub fn write(
+    rig: &StereoRig,
+    format: Format,
+    path: &Path,
+    options: &WriteOptions,
+) -> Result<(Vec<PathBuf>, Vec<String>)> {
+    let (rig, notes) = exact_or_refit(rig, format, options.max_refit_error)?;
+    let (rig, units, overwrite) = (&rig, options.units, options.overwrite);
+    let files = match format {
         Format::Calibration => {
             rig.save(path, overwrite)?;
-            Ok(vec![path.to_path_buf()])
+            vec![path.to_path_buf()]
         }
         Format::OpenCv => {
             let text = opencv::write(rig, units)?;
             crate::io::write_file(path, text.as_bytes(), overwrite)?;
-            Ok(vec![path.to_path_buf()])
+            vec![path.to_path_buf()]
         }
         Format::Kalibr => {
             let text = kalibr::write(rig)?;
             crate::io::write_file(path, text.as_bytes(), overwrite)?;
-            Ok(vec![path.to_path_buf()])
+            vec![path.to_path_buf()]
         }
         Format::Basalt => {
             let text = basalt::write(rig)?;
             crate::io::write_file(path, text.as_bytes(), overwrite)?;
-            Ok(vec![path.to_path_buf()])
+            vec![path.to_path_buf()]
         }
         Format::Mrcal => {
             let [l, r] = mrcal::write_pair(rig)?;
@@ -208,9 +296,10 @@ pub fn write(rig: &StereoRig, format: Format, path: &Path, units: Units, overwri
             std::fs::create_dir_all(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
             crate::io::write_file(&files[0], l.as_bytes(), overwrite)?;
             crate::io::write_file(&files[1], r.as_bytes(), overwrite)?;
-            Ok(files.to_vec())
+            files.to_vec()
         }
-    }
+    };
+    Ok((files, notes))
 }
 
 /// A lens model of another tool that has an exact counterpart here.

@@ -188,11 +188,12 @@ fn camera(text: &str, label: &str) -> Result<(crate::Camera, DMat3, DVec3)> {
         "LENSMODEL_PINHOLE" | "LENSMODEL_STEREOGRAPHIC" => 0,
         "LENSMODEL_OPENCV4" => 4,
         "LENSMODEL_OPENCV5" => 5,
+        "LENSMODEL_OPENCV8" => 8,
         m if m.starts_with("LENSMODEL_OPENCV") || m.starts_with("LENSMODEL_SPLINED") || m.starts_with("LENSMODEL_CAHVOR") => {
             return Err(Error::field(
                 label,
                 "lensmodel",
-                format!("`{m}` has no exact counterpart here (PINHOLE, OPENCV4, OPENCV5 and STEREOGRAPHIC do); refitting is not implemented yet"),
+                format!("`{m}` has no counterpart here (PINHOLE, OPENCV4, OPENCV5 and STEREOGRAPHIC are exact, OPENCV8 is refitted; splined and CAHVOR models cannot be evaluated here)"),
             ))
         }
         m => return Err(Error::field(label, "lensmodel", format!("unknown lens model `{m}`"))),
@@ -202,6 +203,21 @@ fn camera(text: &str, label: &str) -> Result<(crate::Camera, DMat3, DVec3)> {
     if size.iter().any(|&v| !(1.0..=65536.0).contains(&v) || v.fract() != 0.0) {
         return Err(Error::field(label, "imagersize", format!("{size:?} is not an image size")));
     }
+    let rt = match d.get("extrinsics") {
+        None => vec![0.0; 6],
+        Some(_) => numbers(&d, "extrinsics", label, Some(6))?,
+    };
+    if n_terms == 8 {
+        // the rational model: its nearest pinhole + k1..k4 p1 p2, within the default tolerance
+        let d = [i[4], i[5], i[6], i[7], i[8], i[9], i[10], i[11]];
+        let what = format!("{label}: LENSMODEL_OPENCV8 refitted as perspective with k1..k4 p1 p2");
+        let r = super::refit::accept(
+            super::refit::pinhole_of_rational([i[0], i[1]], [i[2], i[3]], d, [size[0] as u32, size[1] as u32]),
+            super::refit::DEFAULT_MAX_REFIT_ERROR_PX,
+            &what,
+        )?;
+        return Ok((r.camera, exp_so3(DVec3::new(rt[0], rt[1], rt[2])), DVec3::new(rt[3], rt[4], rt[5])));
+    }
     let lens = match (model.as_str(), n_terms) {
         ("LENSMODEL_STEREOGRAPHIC", _) => Lens::Stereographic,
         (_, 0) => Lens::RadTan { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
@@ -210,10 +226,6 @@ fn camera(text: &str, label: &str) -> Result<(crate::Camera, DMat3, DVec3)> {
     };
     let cam = ToolCamera { f: [i[0], i[1]], c: [i[2], i[3]], size: [size[0] as u32, size[1] as u32], lens }
         .to_camera(label, "intrinsics")?;
-    let rt = match d.get("extrinsics") {
-        None => vec![0.0; 6],
-        Some(_) => numbers(&d, "extrinsics", label, Some(6))?,
-    };
     Ok((cam, exp_so3(DVec3::new(rt[0], rt[1], rt[2])), DVec3::new(rt[3], rt[4], rt[5])))
 }
 

@@ -193,6 +193,7 @@ pub fn read(text: &str, label: &str, options: &ReadOptions, notes: &mut Vec<Stri
         _ => None,
     };
     let units = options.units.or(file_units).unwrap_or(Units::Mm);
+    let notes_out = std::cell::RefCell::new(Vec::new());
     let camera = |k_key: &str, d_key: &str| -> Result<crate::Camera> {
         let k = numbers(k_key, &[9])?;
         if k[1] != 0.0 {
@@ -209,11 +210,28 @@ pub fn read(text: &str, label: &str, options: &ReadOptions, notes: &mut Vec<Stri
         let lens = match d.len() {
             4 => Lens::KannalaBrandt([d[0], d[1], d[2], d[3]]),
             5 => Lens::RadTan { k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d[4] },
+            8 => {
+                // the rational model has no exact counterpart: refit the pinhole model with k1..k4
+                let tolerance = options.max_refit_error.unwrap_or(super::refit::DEFAULT_MAX_REFIT_ERROR_PX);
+                let dd = [d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]];
+                let what =
+                    format!("{label}: {d_key}, OpenCV's rational model, refitted as perspective with k1..k4 p1 p2");
+                let r = super::refit::accept(
+                    super::refit::pinhole_of_rational([k[0], k[4]], [k[2], k[5]], dd, size),
+                    tolerance,
+                    &what,
+                )?;
+                notes_out.borrow_mut().push(format!(
+                    "note: {what}: RMS {:.2e} px, max {:.2e} px over {} directions",
+                    r.rms_px, r.max_px, r.samples
+                ));
+                return Ok(r.camera);
+            }
             n => {
                 return Err(Error::field(
                     label,
                     d_key,
-                    format!("{n} coefficients (OpenCV's rational/thin-prism model) have no exact counterpart here; refitting is not implemented yet"),
+                    format!("{n} coefficients (OpenCV's thin-prism/tilted model) have no counterpart here"),
                 ))
             }
         };
@@ -221,6 +239,7 @@ pub fn read(text: &str, label: &str, options: &ReadOptions, notes: &mut Vec<Stri
     };
     let left = camera(&keys[0], &keys[1])?;
     let right = camera(&keys[2], &keys[3])?;
+    notes.extend(notes_out.into_inner());
     let r = numbers(&keys[4], &[9, 3])?;
     let rotation = if r.len() == 3 {
         crate::calib::linalg::exp_so3(DVec3::new(r[0], r[1], r[2])) // a Rodrigues vector
