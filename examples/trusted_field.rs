@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cam(636.0),
         RelativeOrientation { rotation, translation: DVec3::new(120.0, 1.0, -1.5) },
     );
-    let open = |c: &Camera| Camera { max_angle: c.model.max_angle(), ..*c };
+    let open = |c: &Camera| Camera { max_angle: c.domain_angle(), ..*c };
     let trusting = StereoRig { left: open(&rig.left), right: open(&rig.right), ..rig.clone() };
     println!(
         "fold of the polynomial: {:.1}° (left), {:.1}° (right)",

@@ -17,6 +17,8 @@ struct RealCamera {
     // z < |ray| cos_max_angle have no image; -2 where the model's domain is the limit
     cos_max_angle: f32,
     _pad2: f32,
+    shape: vec2<f32>,  // ucm (xi, -), eucm (alpha, beta), ds (xi, alpha)
+    _pad3: vec2<f32>,
 }
 
 // The camera model, a pipeline-overridable constant so each pipeline is specialised and
@@ -25,7 +27,7 @@ struct RealCamera {
 override CAMERA_MODEL: u32;
 
 // r*(phi) / rho of the ray; negative where the model has no image of it.
-fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
+fn radial_scale(model: u32, ray: vec3<f32>, shape: vec2<f32>) -> f32 {
     let n = length(ray);
     let rho = length(ray.xy);
     let z = ray.z;
@@ -47,6 +49,31 @@ fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
             if (z < 0.0) { return -1.0; }
             return 1.0 / n;
         }
+        case 5u: { // ucm: x* = X / (Z + xi n), domain Z > -xi n (xi <= 1), Z > -n/xi beyond
+            let xi = shape.x;
+            let inside = select(z > -n / xi, z > -xi * n, xi <= 1.0);
+            let den = z + xi * n;
+            if (!inside || !(den > 0.0)) { return -1.0; }
+            return 1.0 / den;
+        }
+        case 6u: { // eucm: n = alpha sqrt(beta rho^2 + z^2) + (1 - alpha) z, domain z > -w sqrt(..)
+            let alpha = shape.x;
+            let re = sqrt(shape.y * rho * rho + z * z);
+            let w = select((1.0 - alpha) / alpha, alpha / (1.0 - alpha), alpha <= 0.5);
+            let den = alpha * re + (1.0 - alpha) * z;
+            if (!(z > -w * re) || !(den > 0.0)) { return -1.0; }
+            return 1.0 / den;
+        }
+        case 7u: { // ds: k = xi n + z, n = alpha sqrt(rho^2 + k^2) + (1 - alpha) k, domain z > -w2 n
+            let xi = shape.x;
+            let alpha = shape.y;
+            let w1 = select((1.0 - alpha) / alpha, alpha / (1.0 - alpha), alpha <= 0.5);
+            let w2 = (w1 + xi) / sqrt(2.0 * w1 * xi + xi * xi + 1.0);
+            let k = xi * n + z;
+            let den = alpha * sqrt(rho * rho + k * k) + (1.0 - alpha) * k;
+            if (!(z > -w2 * n) || !(den > 0.0)) { return -1.0; }
+            return 1.0 / den;
+        }
         default: { // equisolid: sin(phi/2) = rho / sqrt(2n(n + z)) = sqrt((n - z) / 2n)
             if (z >= 0.0) { return 1.0 / sqrt(2.0 * n * (n + z)); }
             if (rho == 0.0) { return -1.0; }
@@ -58,7 +85,7 @@ fn radial_scale(model: u32, ray: vec3<f32>) -> f32 {
 // Real pixel of a camera ray (eq 3); vec3(u, v, 1) inside [0, w-1] x [0, h-1], else (-1, -1, 0).
 fn project_real(cam: RealCamera, ray: vec3<f32>) -> vec3<f32> {
     let none = vec3<f32>(-1.0, -1.0, 0.0);
-    let s = radial_scale(CAMERA_MODEL, ray);
+    let s = radial_scale(CAMERA_MODEL, ray, cam.shape);
     if (!(s >= 0.0) || ray.z < cam.cos_max_angle * length(ray)) { return none; }
     let x = s * ray.x;
     let y = s * ray.y;

@@ -33,6 +33,12 @@ struct RenderParams {
 @group(0) @binding(2) var<storage, read_write> colour_out: array<u32>;
 @group(0) @binding(3) var<storage, read_write> depth_out: array<f32>;
 
+// the ray with w = 1 inside the model's domain (the forward model images it), else w = 0
+fn in_domain(ray: vec3<f32>) -> vec4<f32> {
+    if (radial_scale(CAMERA_MODEL, ray, rp.cam.shape) < 0.0) { return vec4<f32>(0.0); }
+    return vec4<f32>(ray, 1.0);
+}
+
 // unit ray of an ideal normalised point; w = 0 where the model has none
 fn ray_of_ideal(p: vec2<f32>) -> vec4<f32> {
     let r2 = dot(p, p);
@@ -54,6 +60,32 @@ fn ray_of_ideal(p: vec2<f32>) -> vec4<f32> {
         case 3u: { // orthogonal: r = sin(phi) <= 1
             if (r2 > 1.0) { return vec4<f32>(0.0); }
             return vec4<f32>(p, sqrt(1.0 - r2), 1.0);
+        }
+        case 5u: { // ucm: eta = (xi + sqrt(1 + (1 - xi^2) r^2)) / (1 + r^2), ray (eta p, eta - xi)
+            let xi = rp.cam.shape.x;
+            let disc = 1.0 + (1.0 - xi * xi) * r2;
+            if (disc < 0.0) { return vec4<f32>(0.0); }
+            let eta = (xi + sqrt(disc)) / (1.0 + r2);
+            return in_domain(vec3<f32>(eta * p, eta - xi));
+        }
+        case 6u: { // eucm: ray ~ (p, m_z)
+            let alpha = rp.cam.shape.x;
+            let beta = rp.cam.shape.y;
+            let disc = 1.0 - (2.0 * alpha - 1.0) * beta * r2;
+            if (disc < 0.0) { return vec4<f32>(0.0); }
+            let mz = (1.0 - beta * alpha * alpha * r2) / (alpha * sqrt(disc) + 1.0 - alpha);
+            return in_domain(normalize(vec3<f32>(p, mz)));
+        }
+        case 7u: { // ds: ray (s p, s m_z - xi)
+            let xi = rp.cam.shape.x;
+            let alpha = rp.cam.shape.y;
+            let disc = 1.0 - (2.0 * alpha - 1.0) * r2;
+            if (disc < 0.0) { return vec4<f32>(0.0); }
+            let mz = (1.0 - alpha * alpha * r2) / (alpha * sqrt(disc) + 1.0 - alpha);
+            let inner = mz * mz + (1.0 - xi * xi) * r2;
+            if (inner < 0.0) { return vec4<f32>(0.0); }
+            let sc = (mz * xi + sqrt(inner)) / (mz * mz + r2);
+            return in_domain(vec3<f32>(sc * p, sc * mz - xi));
         }
         default: { // equisolid: r = sin(phi/2) < 1
             if (r2 >= 1.0) { return vec4<f32>(0.0); }

@@ -98,10 +98,10 @@ impl StereoRig {
             .iter()
             .filter_map(|&side| {
                 let cam = self.camera(side);
-                if cam.max_angle >= cam.model.max_angle() {
+                if cam.max_angle >= cam.domain_angle() {
                     return None;
                 }
-                let open = Camera { max_angle: cam.model.max_angle(), ..*cam };
+                let open = Camera { max_angle: cam.domain_angle(), ..*cam };
                 let centre = glam::DVec2::new(cam.xh, cam.yh);
                 let (phi, [w, h]) = (cam.max_angle, cam.image_size.map(|n| n as f64));
                 // the fold's image: its nearest point to the principal point, over the azimuths
@@ -227,7 +227,7 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
     let model = ProjectionModel::from_name(model_name).ok_or_else(|| {
         o.err(
             "model",
-            format!("unknown model `{model_name}` (one of: {})", ProjectionModel::ALL.map(|m| m.name()).join(", ")),
+            format!("unknown model `{model_name}` (one of: {})", ProjectionModel::EVERY.map(|m| m.name()).join(", ")),
         )
     })?;
     let image_size = o.size("image_size")?;
@@ -258,7 +258,18 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
             return Err(o.err(k, format!("the principal point {v} lies far outside the image (0 … {n} px)")));
         }
     }
-    let camera = Camera::new(model, image_size, cx, cy, xh, yh, distortion);
+    // the shape parameters of ucm (xi), eucm (alpha, beta), ds (xi, alpha)
+    let mut shape = model.default_shape();
+    for (i, key) in model.shape_names().iter().enumerate() {
+        shape[i] = o.f64(key)?;
+    }
+    if let Err((key, why)) = model.check_shape(shape) {
+        return Err(o.err(
+            key,
+            format!("{why}, got {}", shape[model.shape_names().iter().position(|k| *k == key).unwrap_or(0)]),
+        ));
+    }
+    let camera = Camera::new(model, image_size, cx, cy, xh, yh, distortion).with_shape(shape);
     // a distortion that folds right at the centre leaves no usable field
     let fold = camera.fold_angle();
     if fold < MIN_TRUSTED_FIELD_DEG.to_radians() {
@@ -283,11 +294,15 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
 
 fn camera_json(c: &Camera) -> Value {
     let d = &c.distortion;
-    json!({
+    let mut v = json!({
         "model": c.model.name(),
         "image_size": c.image_size,
         "cx": c.cx, "cy": c.cy, "xh": c.xh, "yh": c.yh,
         "distortion": { "k1": d.k1, "k2": d.k2, "k3": d.k3, "k4": d.k4, "p1": d.p1, "p2": d.p2 },
         "max_angle_deg": c.max_angle.to_degrees(),
-    })
+    });
+    for (i, key) in c.model.shape_names().iter().enumerate() {
+        v[*key] = json!(c.shape[i]);
+    }
+    v
 }

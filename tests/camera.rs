@@ -20,7 +20,7 @@ fn test_max_angle(model: ProjectionModel) -> f64 {
 }
 
 fn all_cameras() -> Vec<Camera> {
-    ProjectionModel::ALL.iter().flat_map(|m| m.sample_cameras()).collect()
+    ProjectionModel::EVERY.iter().flat_map(|m| m.sample_cameras()).collect()
 }
 
 #[test]
@@ -85,6 +85,13 @@ fn rays_outside_the_domain_have_no_image() {
             ProjectionModel::Orthogonal => {
                 assert!(cam.project(ray(90.0, 10.0)).is_some(), "orthogonal images Z = 0");
                 assert!(cam.project(ray(91.0, 10.0)).is_none());
+            }
+            ProjectionModel::Ucm | ProjectionModel::Eucm | ProjectionModel::Ds => {
+                // the domain's edge depends on the shape (INTEROP.md)
+                let edge = cam.domain_angle().to_degrees();
+                assert!(edge > 90.0 && edge <= 180.0, "{} edge {edge}°", cam.model);
+                assert!(cam.project(ray(edge - 0.5, 10.0)).is_some(), "{} {edge}°", cam.model);
+                assert!(cam.project(ray((edge + 0.5).min(180.0), 10.0)).is_none(), "{} {edge}°", cam.model);
             }
             _ => {
                 assert!(cam.project(ray(179.0, 10.0)).is_some());
@@ -167,24 +174,28 @@ fn closed_forms_of_table_1() {
 
 #[test]
 fn closed_form_radial_scale_equals_the_angle_form() {
-    for model in ProjectionModel::ALL {
+    for cam in ProjectionModel::EVERY.iter().flat_map(|m| m.sample_cameras()) {
+        let (model, shape) = (cam.model, cam.shape);
         for i in 1..=179 {
             let phi = (i as f64).to_radians();
-            if !model.in_domain(phi) {
-                assert!(model.radial_scale(phi.sin(), phi.cos(), 1.0).is_none(), "{model} {i}°");
+            if !model.in_domain(phi, shape) {
+                assert!(model.radial_scale(phi.sin(), phi.cos(), 1.0, shape).is_none(), "{model} {i}°");
                 continue;
             }
             let (rho, z) = (phi.sin() * 2.5, phi.cos() * 2.5);
-            let s = model.radial_scale(rho, z, 2.5).unwrap();
-            let expect = model.radius(phi) / rho;
+            let s = model.radial_scale(rho, z, 2.5, shape).unwrap();
+            let expect = model.radius(phi, shape) / rho;
             assert!((s - expect).abs() <= 1e-13 * expect.abs().max(1.0), "{model} {i}°: {s} vs {expect}");
+            // and the inverse
+            let back = model.angle(model.radius(phi, shape), shape).unwrap();
+            assert!((back - phi).abs() < 1e-12, "{model} {i}°: angle(radius) = {back}");
         }
     }
 }
 
 #[test]
 fn a_binned_camera_sees_each_ray_at_the_binned_pixel() {
-    for model in ProjectionModel::ALL {
+    for model in ProjectionModel::EVERY {
         for cam in model.sample_cameras() {
             let small = cam.binned(4);
             assert_eq!(small.image_size, cam.image_size.map(|n| n / 4));

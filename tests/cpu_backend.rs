@@ -14,7 +14,7 @@ use fisheye_stereo::{
 #[test]
 fn lut_builder_equals_the_per_pixel_reference() {
     let mut behind = 0;
-    for cam_model in ProjectionModel::ALL {
+    for cam_model in ProjectionModel::EVERY {
         let rig = common::sample_rig(cam_model);
         for rect_model in RectificationModel::ALL {
             let rect = VirtualStereo::for_rig(&rig, rect_model, &VirtualOptions::default()).unwrap().scaled(0.25);

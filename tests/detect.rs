@@ -385,7 +385,7 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
         cal.max_observed_angle[0].to_degrees(),
         cal.max_observed_angle[1].to_degrees()
     );
-    let open_cam = |c: &fisheye_stereo::Camera| fisheye_stereo::Camera { max_angle: c.model.max_angle(), ..*c };
+    let open_cam = |c: &fisheye_stereo::Camera| fisheye_stereo::Camera { max_angle: c.domain_angle(), ..*c };
     let open_rig =
         fisheye_stereo::StereoRig { left: open_cam(&cal.rig.left), right: open_cam(&cal.rig.right), ..cal.rig.clone() };
     let model = fisheye_stereo::RectificationModel::EpipolarEquidistant;

@@ -30,7 +30,7 @@ fn points() -> Vec<DVec3> {
 fn points_project_into_the_same_row_of_both_virtual_images() {
     let rotations = [rot_deg(0.0, 0.0, 0.0), rot_deg(2.0, -3.0, 1.0), rot_deg(-4.0, 1.5, -2.5)];
     let mut checked = 0;
-    for cam_model in ProjectionModel::ALL {
+    for cam_model in ProjectionModel::EVERY {
         let cams = cam_model.sample_cameras();
         for (k, rot) in rotations.iter().enumerate() {
             let rig = StereoRig::new(

@@ -94,7 +94,7 @@ fn compare_maps(
 #[test]
 fn gpu_map_matches_cpu_twin_within_0_01_px_for_all_models() {
     let ctx = gpu();
-    for cam_model in ProjectionModel::ALL {
+    for cam_model in ProjectionModel::EVERY {
         let rig = sample_rig(cam_model);
         for rect_model in RectificationModel::ALL {
             let rect = VirtualStereo::for_rig(&rig, rect_model, &VirtualOptions::default()).unwrap();

@@ -53,6 +53,18 @@ fn rigs() -> Vec<(&'static str, StereoRig)> {
             ),
         ),
         ("stereographic", rig_of(stereo(600.0), stereo(603.0))),
+        ("ucm", {
+            let u = ProjectionModel::Ucm.sample_cameras();
+            rig_of(u[1], Camera { cx: u[1].cx * 1.01, ..u[1] }.with_shape([1.55, 0.0]))
+        }),
+        ("eucm", {
+            let e = ProjectionModel::Eucm.sample_cameras()[0];
+            rig_of(e, e.with_shape([0.62, 1.05]))
+        }),
+        ("ds", {
+            let d = ProjectionModel::Ds.sample_cameras()[0];
+            rig_of(d, Camera { xh: d.xh + 4.0, ..d }.with_shape([-0.21, 0.58]))
+        }),
     ]
 }
 
@@ -76,6 +88,8 @@ fn formats_for(name: &str) -> Vec<Format> {
     match name {
         "kannala-brandt" => vec![Format::OpenCv, Format::Kalibr, Format::Basalt],
         "pinhole radtan" => vec![Format::OpenCv, Format::Kalibr, Format::Mrcal],
+        "ucm" => vec![Format::Kalibr],
+        "eucm" | "ds" => vec![Format::Kalibr, Format::Basalt],
         _ => vec![Format::Mrcal],
     }
 }
@@ -256,8 +270,21 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
         ),
         (
             "Kalibr unknown camera_model",
-            vec![write(&dir, "omni.yaml", &kalibr.replacen("camera_model: pinhole", "camera_model: omni", 1))],
-            vec!["omni.yaml", "cam0.camera_model", "omni"],
+            vec![write(&dir, "fov.yaml", &kalibr.replacen("camera_model: pinhole", "camera_model: fov", 1))],
+            vec!["fov.yaml", "cam0.camera_model", "fov"],
+        ),
+        (
+            "Kalibr omni with equidistant distortion",
+            vec![write(
+                &dir,
+                "omni.yaml",
+                &first_line_replaced(
+                    &kalibr.replacen("camera_model: pinhole", "camera_model: omni", 1),
+                    "  intrinsics:",
+                    "  intrinsics: [1.0, 300.0, 300.0, 640.0, 480.0]",
+                ),
+            )],
+            vec!["omni.yaml", "cam0.distortion_model"],
         ),
         (
             "Kalibr chain of one camera",
@@ -284,9 +311,9 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
             vec!["type.json", "value0.intrinsics[0].camera_type"],
         ),
         (
-            "basalt ds not supported yet",
+            "basalt ds without xi",
             vec![write(&dir, "ds.json", &basalt.replacen("\"kb4\"", "\"ds\"", 1))],
-            vec!["ds.json", "camera_type", "not supported yet"],
+            vec!["ds.json", "value0.intrinsics[0].intrinsics.xi", "missing"],
         ),
         (
             "basalt without k3",
@@ -363,8 +390,16 @@ fn bad_files_of_each_tool_name_file_and_key_and_write_nothing() {
 
 #[test]
 fn rectify_takes_a_kalibr_file_directly() {
-    let dir = scratch("rectify");
-    let (_, rig) = rigs().remove(0);
+    // Kannala–Brandt (pinhole-equi) and the double sphere (ds), on the GPU kernels' backend
+    // too where there is an adapter
+    for (index, backend) in [(0, "cpu"), (5, "gpu")] {
+        rectify_through_kalibr(index, backend);
+    }
+}
+
+fn rectify_through_kalibr(index: usize, backend: &str) {
+    let dir = scratch(&format!("rectify-{index}"));
+    let (_, rig) = rigs().remove(index);
     let files = interop::write(
         &rig,
         Format::Kalibr,
@@ -389,7 +424,7 @@ fn rectify_takes_a_kalibr_file_directly() {
     let o = bin()
         .args(["rectify", "--calibration"])
         .arg(&files_small[0])
-        .args(["--backend", "cpu", "--left"])
+        .args(["--backend", backend, "--left"])
         .arg(dir.join("l.png"))
         .arg("--right")
         .arg(dir.join("r.png"))
@@ -605,4 +640,39 @@ fn mrcal_opencv8_is_refitted_within_the_tolerance() {
     }
     eprintln!("mrcal OPENCV8 refitted: max |ours − mrcal.project| = {worst:.2e} px");
     assert!(worst <= 0.05, "{worst} px");
+}
+
+/// The double sphere projection written from INTEROP.md, independent of the library's.
+fn ds_pixel(f: [f64; 2], c: [f64; 2], xi: f64, alpha: f64, p: DVec3) -> DVec2 {
+    let d = p.length();
+    let k = xi * d + p.z;
+    let d2 = (p.x * p.x + p.y * p.y + k * k).sqrt();
+    let n = alpha * d2 + (1.0 - alpha) * k;
+    DVec2::new(f[0] * p.x / n + c[0], f[1] * p.y / n + c[1])
+}
+
+#[test]
+fn basalts_real_double_sphere_file_reads() {
+    // tests/fixtures/basalt/euroc_ds_calib.json: the numbers of basalt's own EuRoC calibration
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/basalt/euroc_ds_calib.json");
+    let imported = interop::read(&[path], &ReadOptions::default()).unwrap();
+    assert_eq!(imported.format, Format::Basalt);
+    let rig = imported.rig;
+    assert_eq!((rig.left.model, rig.left.shape), (ProjectionModel::Ds, [-0.2409573942178872, 0.566996899163044]));
+    // the EuRoC stereo baseline is about 11 cm
+    assert!((rig.baseline() - 110.0).abs() < 2.0, "baseline {} mm", rig.baseline());
+    let (f, c) = ([349.7560023050409, 348.72454229977037], [365.89440762590149, 249.32995565708704]);
+    let mut worst = 0f64;
+    for ray in
+        [DVec3::new(0.0, 0.0, 1.0), DVec3::new(0.4, -0.3, 1.0), DVec3::new(-1.2, 0.5, 0.4), DVec3::new(0.9, 0.8, -0.1)]
+    {
+        let want = ds_pixel(f, c, rig.left.shape[0], rig.left.shape[1], ray);
+        let got = rig.left.project(ray).unwrap();
+        worst = worst.max((got - want).length());
+        // and back
+        let back = rig.left.unproject(got).unwrap();
+        assert!((back - ray.normalize()).length() < 1e-9, "{ray}: {back}");
+    }
+    eprintln!("basalt's EuRoC double sphere: max |ours − INTEROP.md's formula| = {worst:.2e} px");
+    assert!(worst < 1e-9);
 }

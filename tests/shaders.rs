@@ -75,6 +75,7 @@ fn uniform_layouts_match_naga_reflection() {
             ("p2", offset_of!(RealCameraParams, p2)),
             ("k4", offset_of!(RealCameraParams, k4)),
             ("cos_max_angle", offset_of!(RealCameraParams, cos_max_angle)),
+            ("shape", offset_of!(RealCameraParams, shape)),
         ],
         size_of::<RealCameraParams>(),
     );

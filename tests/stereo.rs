@@ -150,7 +150,7 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
         (half(rig.left), DMat3::IDENTITY, DVec3::ZERO),
         (half(rig.right), rig.relative.rotation.transpose(), rig.relative.translation),
     ];
-    for model in fisheye_stereo::ProjectionModel::ALL {
+    for model in fisheye_stereo::ProjectionModel::EVERY {
         let cam = half(model.sample_cameras().last().copied().unwrap());
         cameras.push((cam, DMat3::from_rotation_y(0.3), DVec3::new(100.0, -50.0, 200.0)));
     }

@@ -19,8 +19,8 @@ use glam::{DVec2, DVec3};
 /// The fold by brute force, independent of the library's derivatives: the distorted radius
 /// along each azimuth (signed: x_d · u) sampled every 0.002°, the first sample where it stops
 /// growing.
-fn dense_scan_fold(model: ProjectionModel, d: &Distortion) -> f64 {
-    let domain = model.max_angle();
+fn dense_scan_fold(model: ProjectionModel, shape: fisheye_stereo::camera::Shape, d: &Distortion) -> f64 {
+    let domain = model.max_angle(shape);
     let n = (domain.to_degrees() / 0.002) as usize;
     let azimuths = if d.p1 == 0.0 && d.p2 == 0.0 { 1 } else { 72 };
     let mut fold = domain;
@@ -31,7 +31,7 @@ fn dense_scan_fold(model: ProjectionModel, d: &Distortion) -> f64 {
         for i in 1..n {
             let phi = domain * i as f64 / n as f64;
             // the signed distorted radius along the azimuth (negative: flipped through the centre)
-            let r = d.apply(u * model.radius(phi)).dot(u);
+            let r = d.apply(u * model.radius(phi, shape)).dot(u);
             if r.is_nan() || r <= last {
                 fold = fold.min(domain * (i - 1) as f64 / n as f64);
                 break;
@@ -91,7 +91,7 @@ fn folding_rig_with(k2: f64) -> StereoRig {
 /// The same rig with the fold ignored (the cameras image their whole model domain): what a
 /// rectification that trusts the polynomial everywhere does.
 fn untrusted(rig: &StereoRig) -> StereoRig {
-    let open = |c: &Camera| Camera { max_angle: c.model.max_angle(), ..*c };
+    let open = |c: &Camera| Camera { max_angle: c.domain_angle(), ..*c };
     StereoRig { left: open(&rig.left), right: open(&rig.right), ..rig.clone() }
 }
 
@@ -101,21 +101,22 @@ fn ray_angle(ray: DVec3) -> f64 {
 
 #[test]
 fn folds_are_found_for_every_sample_and_folding_set() {
-    let mut sets: Vec<(ProjectionModel, Distortion, Option<f64>)> = ProjectionModel::ALL
-        .iter()
-        .flat_map(|m| m.sample_cameras().into_iter().map(|c| (c.model, c.distortion, None)))
-        .collect();
-    sets.extend(folding_sets());
+    let mut sets: Vec<(ProjectionModel, fisheye_stereo::camera::Shape, Distortion, Option<f64>)> =
+        ProjectionModel::EVERY
+            .iter()
+            .flat_map(|m| m.sample_cameras().into_iter().map(|c| (c.model, c.shape, c.distortion, None)))
+            .collect();
+    sets.extend(folding_sets().into_iter().map(|(m, d, e)| (m, m.default_shape(), d, e)));
     let mut folding = 0;
-    for (model, d, exact) in sets {
-        let found = fold_angle(model, &d);
-        let scan = dense_scan_fold(model, &d);
+    for (model, shape, d, exact) in sets {
+        let found = fold_angle(model, shape, &d);
+        let scan = dense_scan_fold(model, shape, &d);
         eprintln!("{model:>13} {d:?}: fold {:.4}° (dense scan {:.4}°)", found.to_degrees(), scan.to_degrees());
         assert!((found - scan).abs() < 0.005f64.to_radians(), "{model} {d:?}: {found} vs scan {scan}");
         if let Some(e) = exact {
             assert!((found - e).abs() < 1e-9, "{model}: {found} vs closed form {e}");
         }
-        folding += (found < model.max_angle()) as usize;
+        folding += (found < model.max_angle(shape)) as usize;
     }
     assert_eq!(folding, 6, "the six folding sets fold; the samples do not");
 }
@@ -132,7 +133,7 @@ fn no_image_beyond_the_fold_and_calibration_files_record_it() {
         assert!(cam.project(ray(fold + 1e-6, a)).is_none(), "beyond the fold");
         assert!(cam.project_with_jacobians(ray(fold + 1e-6, a)).is_none());
         // the untrimmed camera images that ray inside the frame: the folded ring
-        let open = Camera { max_angle: cam.model.max_angle(), ..cam };
+        let open = Camera { max_angle: cam.domain_angle(), ..cam };
         let p = open.project(ray(fold + 0.2, a)).unwrap();
         assert!(open.contains(p), "beyond-fold ray lands in the frame at {p}");
         // that pixel unprojects to a ray inside the trusted field (the unfolded branch)

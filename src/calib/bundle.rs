@@ -404,4 +404,4 @@ pub fn predict(state: &State, o: &Obs) -> Option<DVec2> {
 }
 
 /// All intrinsics free.
-pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
+pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11];

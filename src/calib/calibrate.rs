@@ -74,11 +74,20 @@ impl DistortionTerms {
         self == DistortionTerms::None
     }
 
+    /// The intrinsics estimated for a camera of `model`: these terms and the model's shape
+    /// parameters (ucm ξ; eucm α, β; ds ξ, α).
+    pub fn free_for(self, model: ProjectionModel) -> Vec<usize> {
+        let mut free = self.free_intrinsics();
+        free.extend((0..model.shape_names().len()).map(|k| crate::camera::SHAPE_START + k));
+        free
+    }
+
     /// The camera with the coefficients outside this set set to zero.
     pub fn restrict(self, camera: &Camera) -> Camera {
         let free = self.free_intrinsics();
         let mut p = camera.intrinsics();
-        for (i, v) in p.iter_mut().enumerate().skip(4) {
+        // the distortion coefficients only: the model's shape stays
+        for (i, v) in p.iter_mut().enumerate().take(crate::camera::SHAPE_START).skip(4) {
             if !free.contains(&i) {
                 *v = 0.0;
             }
@@ -577,7 +586,7 @@ fn adjust_terms(
     terms: DistortionTerms,
     ctx: &FitContext,
 ) -> std::result::Result<Fit, String> {
-    let free = terms.free_intrinsics();
+    let free = terms.free_for(state.cameras[0].model);
     let settings = Settings {
         free_intrinsics: vec![free.clone(), free],
         free_target: ctx.free_target.clone(),
@@ -614,7 +623,7 @@ fn fit_model(
     let mut state = start.clone();
     for c in state.cameras.iter_mut() {
         // fit the full model's domain; the trusted field is cut once the fit is done
-        *c = Camera { max_angle: c.model.max_angle(), ..base.restrict(c) };
+        *c = Camera { max_angle: c.domain_angle(), ..base.restrict(c) };
     }
     let mut kept = obs.to_vec();
     let mut outliers = Vec::new();
@@ -808,12 +817,18 @@ fn quality_json(
     outliers: &[Outlier],
 ) -> Value {
     let sd = |i: usize| fit.covariance.at(i, i).max(0.0).sqrt();
-    let free = terms.free_intrinsics();
+    let model = state.cameras[0].model;
+    let free = terms.free_for(model);
     let mut std = serde_json::Map::new();
     for (c, side) in ["left", "right"].iter().enumerate() {
         let mut m = serde_json::Map::new();
         for (k, &p) in free.iter().enumerate() {
-            m.insert(INTRINSIC_NAMES[p].to_string(), json!(sd(fit.layout.camera_start[c] + k)));
+            // the shape parameters under their calibration@1 names (xi, alpha, beta)
+            let name = match p.checked_sub(crate::camera::SHAPE_START) {
+                Some(s) => model.shape_names()[s],
+                None => INTRINSIC_NAMES[p],
+            };
+            m.insert(name.to_string(), json!(sd(fit.layout.camera_start[c] + k)));
         }
         std.insert(side.to_string(), Value::Object(m));
     }

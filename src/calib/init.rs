@@ -124,12 +124,14 @@ pub fn init_camera(
     let half_width = 0.5 * image_size[0] as f64;
     let centre = DVec2::new(0.5 * (image_size[0] as f64 - 1.0), 0.5 * (image_size[1] as f64 - 1.0));
     let mut best: Option<CameraStart> = None;
+    // the models of other tools start from their default shape (all of them stereographic)
+    let shape = model.default_shape();
     for half_fov_deg in [30.0, 50.0, 70.0, 85.0, 105.0, 135.0] {
         let phi = f64::to_radians(half_fov_deg);
-        if phi >= 0.97 * model.max_angle() {
+        if phi >= 0.97 * model.max_angle(shape) {
             continue;
         }
-        let c = half_width / model.radius(phi);
+        let c = half_width / model.radius(phi, shape);
         let cam = Camera::new(model, image_size, c, c, centre.x, centre.y, Distortion::NONE);
         let poses: Vec<Option<Pose>> = views
             .iter()

@@ -3,7 +3,7 @@
 //! missing points and outliers. Used by the tests and by `fisheye-stereo synth`.
 
 use super::observations::{Observation, Observations, View};
-use crate::camera::{Camera, Distortion, ProjectionModel};
+use crate::camera::{Camera, Distortion, ProjectionModel, Shape};
 use crate::rig::{RelativeOrientation, StereoRig};
 use glam::{DMat3, DVec2, DVec3};
 
@@ -87,6 +87,8 @@ pub struct SynthConfig {
     /// Number of observations displaced by 8–30 px.
     pub outliers: usize,
     pub seed: u64,
+    /// The projection model's shape (ucm, eucm, ds); `None`: the model's default.
+    pub shape: Option<Shape>,
 }
 
 impl Default for SynthConfig {
@@ -103,6 +105,7 @@ impl Default for SynthConfig {
             missing: 0.0,
             outliers: 0,
             seed: 1,
+            shape: None,
         }
     }
 }
@@ -119,15 +122,16 @@ pub struct SynthData {
 }
 
 /// The principal distance that puts `half_fov` at the left/right edge of the image.
-fn principal_distance(model: ProjectionModel, half_fov: f64, width: u32) -> f64 {
-    let phi = half_fov.min(model.max_angle() - 1e-3);
-    (0.5 * width as f64 - 4.0) / model.radius(phi)
+fn principal_distance(model: ProjectionModel, shape: Shape, half_fov: f64, width: u32) -> f64 {
+    let phi = half_fov.min(model.max_angle(shape) - 1e-3);
+    (0.5 * width as f64 - 4.0) / model.radius(phi, shape)
 }
 
 pub fn generate(cfg: &SynthConfig) -> SynthData {
     let mut rng = Rng::new(cfg.seed);
     let half_fov = cfg.half_fov_deg.to_radians();
-    let c = principal_distance(cfg.model, half_fov, cfg.image_size[0]);
+    let shape = cfg.shape.unwrap_or(cfg.model.default_shape());
+    let c = principal_distance(cfg.model, shape, half_fov, cfg.image_size[0]);
     let [w, h] = cfg.image_size;
     let mut cam = |k: f64| {
         let mut d = cfg.distortion;
@@ -142,6 +146,7 @@ pub fn generate(cfg: &SynthConfig) -> SynthData {
             0.5 * (h as f64 - 1.0) + rng.range(-8.0, 8.0),
             d,
         )
+        .with_shape(shape)
     };
     let left = cam(1.0);
     let right = cam(0.9);
@@ -159,7 +164,7 @@ pub fn generate(cfg: &SynthConfig) -> SynthData {
     while views.len() < cfg.views && attempts < cfg.views * 200 {
         attempts += 1;
         // A direction within the field, biased towards the edge so the periphery is covered.
-        let phi = half_fov.min(cfg.model.max_angle() * 0.98) * rng.uniform().sqrt() * 0.92;
+        let phi = half_fov.min(cfg.model.max_angle(shape) * 0.98) * rng.uniform().sqrt() * 0.92;
         let alpha = rng.range(0.0, std::f64::consts::TAU);
         let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
         let distance = extent * rng.range(2.0, 5.0);

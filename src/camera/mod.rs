@@ -6,19 +6,27 @@
 //! distorts them (ERRATA.md) and scales to pixels: x' = c_x x_d + x'_H (eq 3).
 
 pub mod distortion;
+pub mod ds;
 pub mod equidistant;
 pub mod equisolid;
+pub mod eucm;
 pub mod orthogonal;
 pub mod perspective;
 pub mod stereographic;
 pub mod trusted;
+pub mod ucm;
 
 pub use distortion::{Distortion, N_DISTORTION};
 
 use glam::{DVec2, DVec3};
 use std::fmt;
 
-/// A projection model of Table 1.
+/// The parameters of a projection model beyond Table 1's: ucm [ξ, –], eucm [α, β], ds [ξ, α];
+/// unused (zero) for Table 1's five models.
+pub type Shape = [f64; 2];
+
+/// A projection model: Table 1's five, and the unified, enhanced unified and double sphere
+/// models of other tools (INTEROP.md), whose [`Shape`] parameters live in the [`Camera`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ProjectionModel {
     Perspective,
@@ -26,15 +34,34 @@ pub enum ProjectionModel {
     Equidistant,
     Orthogonal,
     Equisolid,
+    /// Unified camera model (Kalibr omni, OpenCV omnidir): ξ.
+    Ucm,
+    /// Enhanced unified camera model (basalt, Kalibr eucm): α, β.
+    Eucm,
+    /// Double sphere (basalt, Kalibr ds): ξ, α.
+    Ds,
 }
 
 impl ProjectionModel {
+    /// Table 1's models: what `--model auto` tries.
     pub const ALL: [ProjectionModel; 5] = [
         ProjectionModel::Perspective,
         ProjectionModel::Stereographic,
         ProjectionModel::Equidistant,
         ProjectionModel::Orthogonal,
         ProjectionModel::Equisolid,
+    ];
+
+    /// Every model, Table 1's and the three of other tools.
+    pub const EVERY: [ProjectionModel; 8] = [
+        ProjectionModel::Perspective,
+        ProjectionModel::Stereographic,
+        ProjectionModel::Equidistant,
+        ProjectionModel::Orthogonal,
+        ProjectionModel::Equisolid,
+        ProjectionModel::Ucm,
+        ProjectionModel::Eucm,
+        ProjectionModel::Ds,
     ];
 
     /// The name used in calibration@1 files and on the command line.
@@ -45,11 +72,14 @@ impl ProjectionModel {
             ProjectionModel::Equidistant => "equidistant",
             ProjectionModel::Orthogonal => "orthogonal",
             ProjectionModel::Equisolid => "equisolid",
+            ProjectionModel::Ucm => "ucm",
+            ProjectionModel::Eucm => "eucm",
+            ProjectionModel::Ds => "ds",
         }
     }
 
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == name)
+        Self::EVERY.into_iter().find(|m| m.name() == name)
     }
 
     /// The id the WGSL camera code switches on (`shaders/camera.wgsl`).
@@ -57,19 +87,62 @@ impl ProjectionModel {
         self as u32
     }
 
+    /// The calibration@1 keys of the shape parameters, in [`Shape`] order.
+    pub fn shape_names(self) -> &'static [&'static str] {
+        match self {
+            ProjectionModel::Ucm => &["xi"],
+            ProjectionModel::Eucm => &["alpha", "beta"],
+            ProjectionModel::Ds => &["xi", "alpha"],
+            _ => &[],
+        }
+    }
+
+    /// The shape a camera of this model gets unless given one: ucm ξ = 1 and eucm α = ½,
+    /// β = 1 and ds ξ = 0, α = ½ are all the stereographic model (a start that needs no guess).
+    pub fn default_shape(self) -> Shape {
+        match self {
+            ProjectionModel::Ucm => [1.0, 0.0],
+            ProjectionModel::Eucm => [0.5, 1.0],
+            ProjectionModel::Ds => [0.0, 0.5],
+            _ => [0.0, 0.0],
+        }
+    }
+
+    /// Whether `shape` is inside the model's parameter domain (INTEROP.md); `Err` names the
+    /// parameter and the range.
+    pub fn check_shape(self, shape: Shape) -> Result<(), (&'static str, String)> {
+        let finite = shape.iter().all(|v| v.is_finite());
+        let bad = |k: &'static str, m: &str| Err((k, m.to_string()));
+        match self {
+            ProjectionModel::Ucm if !(finite && shape[0] >= 0.0) => bad("xi", "ξ must be ≥ 0"),
+            ProjectionModel::Eucm if !(finite && (0.0..=1.0).contains(&shape[0])) => {
+                bad("alpha", "α must lie in [0, 1]")
+            }
+            ProjectionModel::Eucm if shape[1].is_nan() || shape[1] <= 0.0 => bad("beta", "β must be > 0"),
+            ProjectionModel::Ds if !(finite && shape[0] > -1.0 && shape[0] <= 1.0) => {
+                bad("xi", "ξ must lie in (−1, 1]")
+            }
+            ProjectionModel::Ds if !(0.0..1.0).contains(&shape[1]) => bad("alpha", "α must lie in [0, 1)"),
+            _ => Ok(()),
+        }
+    }
+
     /// Largest angle φ off the optical axis the model can image (at or past it: none).
-    pub fn max_angle(self) -> f64 {
+    pub fn max_angle(self, s: Shape) -> f64 {
         match self {
             ProjectionModel::Perspective => perspective::MAX_ANGLE,
             ProjectionModel::Stereographic => stereographic::MAX_ANGLE,
             ProjectionModel::Equidistant => equidistant::MAX_ANGLE,
             ProjectionModel::Orthogonal => orthogonal::MAX_ANGLE,
             ProjectionModel::Equisolid => equisolid::MAX_ANGLE,
+            ProjectionModel::Ucm => ucm::max_angle(s),
+            ProjectionModel::Eucm => eucm::max_angle(s),
+            ProjectionModel::Ds => ds::max_angle(s),
         }
     }
 
     /// Whether a ray at angle φ off the axis has an image.
-    pub fn in_domain(self, phi: f64) -> bool {
+    pub fn in_domain(self, phi: f64, s: Shape) -> bool {
         phi >= 0.0
             && match self {
                 ProjectionModel::Perspective => perspective::in_domain(phi),
@@ -77,52 +150,75 @@ impl ProjectionModel {
                 ProjectionModel::Equidistant => equidistant::in_domain(phi),
                 ProjectionModel::Orthogonal => orthogonal::in_domain(phi),
                 ProjectionModel::Equisolid => equisolid::in_domain(phi),
+                ProjectionModel::Ucm | ProjectionModel::Eucm | ProjectionModel::Ds => phi < self.max_angle(s),
             }
     }
 
-    /// r*(φ) of Table 1 (no domain check).
-    pub fn radius(self, phi: f64) -> f64 {
+    /// r*(φ) (no domain check).
+    pub fn radius(self, phi: f64, s: Shape) -> f64 {
         match self {
             ProjectionModel::Perspective => perspective::radius(phi),
             ProjectionModel::Stereographic => stereographic::radius(phi),
             ProjectionModel::Equidistant => equidistant::radius(phi),
             ProjectionModel::Orthogonal => orthogonal::radius(phi),
             ProjectionModel::Equisolid => equisolid::radius(phi),
+            ProjectionModel::Ucm => ucm::radius(phi, s),
+            ProjectionModel::Eucm => eucm::radius(phi, s),
+            ProjectionModel::Ds => ds::radius(phi, s),
         }
     }
 
     /// dr*/dφ.
-    pub fn radius_derivative(self, phi: f64) -> f64 {
+    pub fn radius_derivative(self, phi: f64, s: Shape) -> f64 {
         match self {
             ProjectionModel::Perspective => perspective::radius_derivative(phi),
             ProjectionModel::Stereographic => stereographic::radius_derivative(phi),
             ProjectionModel::Equidistant => equidistant::radius_derivative(phi),
             ProjectionModel::Orthogonal => orthogonal::radius_derivative(phi),
             ProjectionModel::Equisolid => equisolid::radius_derivative(phi),
+            ProjectionModel::Ucm => ucm::radius_derivative(phi, s),
+            ProjectionModel::Eucm => eucm::radius_derivative(phi, s),
+            ProjectionModel::Ds => ds::radius_derivative(phi, s),
+        }
+    }
+
+    /// ∂r*/∂shape at fixed φ (zero for Table 1's models).
+    pub fn radius_shape_derivative(self, phi: f64, s: Shape) -> [f64; 2] {
+        match self {
+            ProjectionModel::Ucm => ucm::radius_shape_derivative(phi, s),
+            ProjectionModel::Eucm => eucm::radius_shape_derivative(phi, s),
+            ProjectionModel::Ds => ds::radius_shape_derivative(phi, s),
+            _ => [0.0, 0.0],
         }
     }
 
     /// r*(φ)/ρ of a ray given by ρ = sqrt(X² + Y²), Z and |X|, in closed forms without
     /// trigonometry where they exist (all but equidistant); `None` outside the domain.
     /// Equal to `radius(atan2(ρ, Z)) / ρ` (tests/camera.rs checks it).
-    pub fn radial_scale(self, rho: f64, z: f64, n: f64) -> Option<f64> {
+    pub fn radial_scale(self, rho: f64, z: f64, n: f64, s: Shape) -> Option<f64> {
         match self {
             ProjectionModel::Perspective => perspective::radial_scale(rho, z, n),
             ProjectionModel::Stereographic => stereographic::radial_scale(rho, z, n),
             ProjectionModel::Equidistant => equidistant::radial_scale(rho, z, n),
             ProjectionModel::Orthogonal => orthogonal::radial_scale(rho, z, n),
             ProjectionModel::Equisolid => equisolid::radial_scale(rho, z, n),
+            ProjectionModel::Ucm => ucm::radial_scale(rho, z, n, s),
+            ProjectionModel::Eucm => eucm::radial_scale(rho, z, n, s),
+            ProjectionModel::Ds => ds::radial_scale(rho, z, n, s),
         }
     }
 
-    /// φ(r*), the inverse of Table 1; `None` for a radius the model never reaches.
-    pub fn angle(self, r: f64) -> Option<f64> {
+    /// φ(r*), the inverse; `None` for a radius the model never reaches.
+    pub fn angle(self, r: f64, s: Shape) -> Option<f64> {
         match self {
             ProjectionModel::Perspective => perspective::angle(r),
             ProjectionModel::Stereographic => stereographic::angle(r),
             ProjectionModel::Equidistant => equidistant::angle(r),
             ProjectionModel::Orthogonal => orthogonal::angle(r),
             ProjectionModel::Equisolid => equisolid::angle(r),
+            ProjectionModel::Ucm => ucm::angle(r, s),
+            ProjectionModel::Eucm => eucm::angle(r, s),
+            ProjectionModel::Ds => ds::angle(r, s),
         }
     }
 
@@ -134,6 +230,9 @@ impl ProjectionModel {
             ProjectionModel::Equidistant => equidistant::sample_cameras(),
             ProjectionModel::Orthogonal => orthogonal::sample_cameras(),
             ProjectionModel::Equisolid => equisolid::sample_cameras(),
+            ProjectionModel::Ucm => ucm::sample_cameras(),
+            ProjectionModel::Eucm => eucm::sample_cameras(),
+            ProjectionModel::Ds => ds::sample_cameras(),
         }
     }
 }
@@ -145,9 +244,13 @@ impl fmt::Display for ProjectionModel {
 }
 
 /// Number of intrinsic parameters in [`Camera::intrinsics`] order.
-pub const N_INTRINSICS: usize = 4 + N_DISTORTION;
-/// Names of the intrinsics, in the order of [`Camera::intrinsics`].
-pub const INTRINSIC_NAMES: [&str; N_INTRINSICS] = ["cx", "cy", "xh", "yh", "k1", "k2", "k3", "k4", "p1", "p2"];
+pub const N_INTRINSICS: usize = 4 + N_DISTORTION + 2;
+/// Names of the intrinsics, in the order of [`Camera::intrinsics`]; `s1`, `s2` are the
+/// model's [`Shape`] (named by [`ProjectionModel::shape_names`] in files).
+pub const INTRINSIC_NAMES: [&str; N_INTRINSICS] =
+    ["cx", "cy", "xh", "yh", "k1", "k2", "k3", "k4", "p1", "p2", "s1", "s2"];
+/// Index of the first shape parameter in [`Camera::intrinsics`].
+pub const SHAPE_START: usize = 4 + N_DISTORTION;
 
 /// A real camera: projection model, principal distances, principal point and
 /// distortion (eq 3), and its image size in pixels.
@@ -166,6 +269,8 @@ pub struct Camera {
     /// no image: `project` gives `None`, `unproject` gives `None` for pixels whose ray lies
     /// beyond it.
     pub max_angle: f64,
+    /// The projection model's own parameters ([`Shape`]; zero for Table 1's models).
+    pub shape: Shape,
 }
 
 /// Jacobians of [`Camera::project`]: rows are (u, v).
@@ -187,25 +292,37 @@ impl Camera {
         yh: f64,
         distortion: Distortion,
     ) -> Self {
-        Camera { model, image_size, cx, cy, xh, yh, distortion, max_angle: model.max_angle() }
+        let shape = model.default_shape();
+        Camera { model, image_size, cx, cy, xh, yh, distortion, max_angle: model.max_angle(shape), shape }
+    }
+
+    /// The same camera with the model's shape parameters replaced (its field follows the new
+    /// domain: call [`trusted`](Self::trusted) again where the distortion may fold).
+    pub fn with_shape(&self, shape: Shape) -> Self {
+        Camera { shape, max_angle: self.model.max_angle(shape), ..*self }
+    }
+
+    /// The model's domain: the largest angle off the axis it images with this shape.
+    pub fn domain_angle(&self) -> f64 {
+        self.model.max_angle(self.shape)
     }
 
     /// cos of [`max_angle`](Self::max_angle) where it cuts into the model's domain; `None`
     /// where the model's domain is the limit.
     pub fn cos_max_angle(&self) -> Option<f64> {
-        (self.max_angle < self.model.max_angle()).then(|| self.max_angle.cos())
+        (self.max_angle < self.domain_angle()).then(|| self.max_angle.cos())
     }
 
     /// Whether a ray (any length) lies beyond the trusted field.
     #[inline]
     fn beyond_field(&self, ray: DVec3, n: f64) -> bool {
-        self.max_angle < self.model.max_angle() && ray.z < n * self.max_angle.cos()
+        self.max_angle < self.domain_angle() && ray.z < n * self.max_angle.cos()
     }
 
     /// Intrinsics as a vector in [`INTRINSIC_NAMES`] order.
     pub fn intrinsics(&self) -> [f64; N_INTRINSICS] {
         let d = self.distortion.to_array();
-        [self.cx, self.cy, self.xh, self.yh, d[0], d[1], d[2], d[3], d[4], d[5]]
+        [self.cx, self.cy, self.xh, self.yh, d[0], d[1], d[2], d[3], d[4], d[5], self.shape[0], self.shape[1]]
     }
 
     /// The same lens on a sensor binned `factor`×: the image size divided, pixel centres kept at
@@ -231,6 +348,7 @@ impl Camera {
             xh: p[2],
             yh: p[3],
             distortion: Distortion::from_array([p[4], p[5], p[6], p[7], p[8], p[9]]),
+            shape: [p[10], p[11]],
             ..*self
         }
     }
@@ -248,7 +366,7 @@ impl Camera {
         if self.beyond_field(ray, n) {
             return None;
         }
-        let s = self.model.radial_scale(rho, ray.z, n)?;
+        let s = self.model.radial_scale(rho, ray.z, n, self.shape)?;
         Some(ray.truncate() * s)
     }
 
@@ -266,7 +384,7 @@ impl Camera {
         if self.beyond_field(ray, ray.length()) {
             return None;
         }
-        let (ideal, j_ideal) = ideal_with_jacobian(self.model, ray)?;
+        let (ideal, j_ideal, d_shape) = ideal_with_jacobian(self.model, self.shape, ray)?;
         let (d, j_dist, j_coeff) = self.distortion.apply_with_jacobians(ideal);
         let px = DVec2::new(self.cx * d.x + self.xh, self.cy * d.y + self.yh);
         if !px.is_finite() {
@@ -290,6 +408,12 @@ impl Camera {
             j_int[0][4 + k] = self.cx * j_coeff[0][k];
             j_int[1][4 + k] = self.cy * j_coeff[1][k];
         }
+        // ∂pixel/∂shape = c · J_dist · ∂x*/∂shape
+        for (k, dx) in d_shape.iter().enumerate() {
+            let dd = j_dist * *dx;
+            j_int[0][SHAPE_START + k] = self.cx * dd.x;
+            j_int[1][SHAPE_START + k] = self.cy * dd.y;
+        }
         Some((px, ProjectionJacobians { ray: j_ray, intrinsics: j_int }))
     }
 
@@ -302,7 +426,7 @@ impl Camera {
         }
         let distorted = DVec2::new((px.x - self.xh) / self.cx, (px.y - self.yh) / self.cy);
         let ideal = self.distortion.remove(distorted)?;
-        let ray = ray_of_ideal(self.model, ideal)?;
+        let ray = ray_of_ideal(self.model, self.shape, ideal)?;
         (!self.beyond_field(ray, 1.0)).then_some(ray)
     }
 
@@ -318,45 +442,46 @@ impl Camera {
     /// Pixels per radian at the image centre, the mean over both axes: the angular
     /// resolution of the optical axis, r*'(0)·c.
     pub fn central_resolution(&self) -> f64 {
-        self.model.radius_derivative(0.0) * 0.5 * (self.cx.abs() + self.cy.abs())
+        self.model.radius_derivative(0.0, self.shape) * 0.5 * (self.cx.abs() + self.cy.abs())
     }
 }
 
 /// (ρ, φ, |X|²) of a ray inside the model's domain.
-fn polar(model: ProjectionModel, ray: DVec3) -> Option<(f64, f64, f64)> {
+fn polar(model: ProjectionModel, shape: Shape, ray: DVec3) -> Option<(f64, f64, f64)> {
     let n2 = ray.length_squared();
     if !n2.is_finite() || n2 == 0.0 {
         return None;
     }
     let rho = (ray.x * ray.x + ray.y * ray.y).sqrt();
     let phi = rho.atan2(ray.z);
-    model.in_domain(phi).then_some((rho, phi, n2))
+    model.in_domain(phi, shape).then_some((rho, phi, n2))
 }
 
-/// Ray → (x*, y*) with its 2×3 Jacobian.
-fn ideal_with_jacobian(model: ProjectionModel, ray: DVec3) -> Option<(DVec2, [[f64; 3]; 2])> {
-    let (rho, phi, n2) = polar(model, ray)?;
+/// Ray → (x*, y*) with its 2×3 Jacobian and ∂(x*, y*)/∂shape.
+fn ideal_with_jacobian(model: ProjectionModel, shape: Shape, ray: DVec3) -> Option<(DVec2, [[f64; 3]; 2], [DVec2; 2])> {
+    let (rho, phi, n2) = polar(model, shape, ray)?;
     let (x, y, z) = (ray.x, ray.y, ray.z);
-    let r = model.radius(phi);
-    let dr = model.radius_derivative(phi);
+    let r = model.radius(phi, shape);
+    let dr = model.radius_derivative(phi, shape);
     if rho <= 1e-12 * n2.sqrt() {
         // On the axis (z > 0 here: φ = π is outside every domain): x* → r*'(0) X / Z.
         let s = dr / z;
-        return Some((DVec2::new(s * x, s * y), [[s, 0.0, 0.0], [0.0, s, 0.0]]));
+        return Some((DVec2::new(s * x, s * y), [[s, 0.0, 0.0], [0.0, s, 0.0]], [DVec2::ZERO; 2]));
     }
     let s = r / rho;
     // ∂s/∂X = X q, ∂s/∂Y = Y q, ∂s/∂Z = −r*'/|X|² with q = (r*' Z/|X|² − s)/ρ².
     let q = (dr * z / n2 - s) / (rho * rho);
     let ds_dz = -dr / n2;
     let j = [[s + x * x * q, x * y * q, x * ds_dz], [x * y * q, s + y * y * q, y * ds_dz]];
-    Some((DVec2::new(s * x, s * y), j))
+    let dshape = model.radius_shape_derivative(phi, shape).map(|d| DVec2::new(x, y) * (d / rho));
+    Some((DVec2::new(s * x, s * y), j, dshape))
 }
 
-/// (x*, y*) → unit ray (inverse column of Table 1).
-pub(crate) fn ray_of_ideal(model: ProjectionModel, ideal: DVec2) -> Option<DVec3> {
+/// (x*, y*) → unit ray (the inverse of the model).
+pub(crate) fn ray_of_ideal(model: ProjectionModel, shape: Shape, ideal: DVec2) -> Option<DVec3> {
     let r = ideal.length();
-    let phi = model.angle(r)?;
-    if !model.in_domain(phi) {
+    let phi = model.angle(r, shape)?;
+    if !model.in_domain(phi, shape) {
         return None;
     }
     if r == 0.0 {

@@ -4,7 +4,7 @@
 //! two directions to one pixel and a map that follows it samples a mirrored copy of the
 //! scene. Such rays are given no image ([`Camera::max_angle`]).
 
-use super::{Camera, Distortion, ProjectionModel};
+use super::{Camera, Distortion, ProjectionModel, Shape};
 use glam::DVec2;
 
 /// Steps of the scan over [0, domain): 0.125° for a 180° model.
@@ -17,9 +17,9 @@ const BISECT_AZIMUTHS: usize = 360;
 /// Whether the image of the ray at (φ, α) still moves outwards and the map is locally
 /// one-to-one there: d|x_d|/dφ > 0 along the azimuth, det ∂x_d/∂x* > 0, and x_d on the
 /// ray's side of the centre.
-fn unfolded(model: ProjectionModel, d: &Distortion, phi: f64, azimuth: (f64, f64)) -> bool {
+fn unfolded(model: ProjectionModel, shape: Shape, d: &Distortion, phi: f64, azimuth: (f64, f64)) -> bool {
     let u = DVec2::new(azimuth.1, azimuth.0);
-    let (xd, j, _) = d.apply_with_jacobians(u * model.radius(phi));
+    let (xd, j, _) = d.apply_with_jacobians(u * model.radius(phi, shape));
     let outwards = xd.dot(j * u); // ∝ d|x_d|/dφ (r*'(φ) > 0 inside the domain)
     let det = j.determinant();
     // and the image still lies on the ray's side of the centre (a radial factor that has
@@ -33,8 +33,8 @@ fn unfolded(model: ProjectionModel, d: &Distortion, phi: f64, azimuth: (f64, f64
 /// [`max_angle`](ProjectionModel::max_angle) where the distortion never folds inside it.
 /// Found by a scan every 0.125° (for a 180° model; with tangential terms every 5° of azimuth,
 /// every 1° at each 1°), then bisection to 1e-12 rad on 1° azimuths.
-pub fn fold_angle(model: ProjectionModel, d: &Distortion) -> f64 {
-    let domain = model.max_angle();
+pub fn fold_angle(model: ProjectionModel, shape: Shape, d: &Distortion) -> f64 {
+    let domain = model.max_angle(shape);
     if d.is_none() {
         return domain; // Table 1's r*(φ) increases strictly on its domain
     }
@@ -47,7 +47,7 @@ pub fn fold_angle(model: ProjectionModel, d: &Distortion) -> f64 {
     } else {
         (circle(SCAN_AZIMUTHS), circle(BISECT_AZIMUTHS))
     };
-    let unfolded_on = |azimuths: &[(f64, f64)], phi: f64| azimuths.iter().all(|&a| unfolded(model, d, phi, a));
+    let unfolded_on = |azimuths: &[(f64, f64)], phi: f64| azimuths.iter().all(|&a| unfolded(model, shape, d, phi, a));
     let step = domain / SCAN_STEPS as f64;
     for i in 1..SCAN_STEPS {
         let phi = i as f64 * step;
@@ -75,7 +75,7 @@ pub fn fold_angle(model: ProjectionModel, d: &Distortion) -> f64 {
 impl Camera {
     /// [`fold_angle`] of this camera's model and distortion.
     pub fn fold_angle(&self) -> f64 {
-        fold_angle(self.model, &self.distortion)
+        fold_angle(self.model, self.shape, &self.distortion)
     }
 
     /// The same camera limited to its trusted field: `max_angle` lowered to the fold of the

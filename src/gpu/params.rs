@@ -30,6 +30,9 @@ pub struct RealCameraParams {
     /// Z < |X| · cos_max_angle have no image; −2 where the model's own domain is the limit.
     pub cos_max_angle: f32,
     pub _pad1: f32,
+    /// The model's shape (ucm ξ; eucm α, β; ds ξ, α).
+    pub shape: [f32; 2],
+    pub _pad2: [f32; 2],
 }
 
 /// `struct VirtualCamera` of `shaders/virtual.wgsl`.
@@ -78,6 +81,8 @@ impl RealCameraParams {
             k4: d.k4 as f32,
             cos_max_angle: cam.cos_max_angle().map_or(-2.0, |c| c as f32),
             _pad1: 0.0,
+            shape: [cam.shape[0] as f32, cam.shape[1] as f32],
+            _pad2: [0.0; 2],
         }
     }
 }

@@ -17,10 +17,9 @@ fn camera(intr: &Obj<'_>, size: [u32; 2], key: &str, label: &str) -> Result<crat
     let lens = match kind {
         "kb4" => Lens::KannalaBrandt([p.f64("k1")?, p.f64("k2")?, p.f64("k3")?, p.f64("k4")?]),
         "pinhole" => Lens::RadTan { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
-        "ds" | "eucm" | "ucm" => {
-            return Err(intr.err("camera_type", format!("`{kind}` is not supported yet (kb4 and pinhole are)")))
-        }
-        other => return Err(intr.err("camera_type", format!("unknown camera_type `{other}` (kb4, pinhole, ds, eucm)"))),
+        "eucm" => Lens::Eucm { alpha: p.f64("alpha")?, beta: p.f64("beta")? },
+        "ds" => Lens::Ds { xi: p.f64("xi")?, alpha: p.f64("alpha")? },
+        other => return Err(intr.err("camera_type", format!("unknown camera_type `{other}` (kb4, ds, eucm, pinhole)"))),
     };
     ToolCamera { f, c, size, lens }.to_camera(label, key)
 }
@@ -76,9 +75,9 @@ pub fn read(text: &str, label: &str) -> Result<StereoRig> {
 /// The rig as a basalt calibration.json (kb4 or pinhole cameras, the left at the IMU origin).
 pub fn write(rig: &StereoRig) -> Result<String> {
     let accepts = |l: &Lens| match l {
-        Lens::KannalaBrandt(_) => true,
+        Lens::KannalaBrandt(_) | Lens::Eucm { .. } | Lens::Ds { .. } => true,
         Lens::RadTan { k1, k2, p1, p2, k3 } => [k1, k2, p1, p2, k3].iter().all(|v| **v == 0.0),
-        Lens::Stereographic => false,
+        _ => false,
     };
     let cams = [
         ToolCamera::from_camera(&rig.left, Side::Left, "basalt", accepts)?,
@@ -89,6 +88,10 @@ pub fn write(rig: &StereoRig) -> Result<String> {
         .map(|c| match c.lens {
             Lens::KannalaBrandt(k) => json!({ "camera_type": "kb4", "intrinsics": {
                 "fx": c.f[0], "fy": c.f[1], "cx": c.c[0], "cy": c.c[1], "k1": k[0], "k2": k[1], "k3": k[2], "k4": k[3] } }),
+            Lens::Eucm { alpha, beta } => json!({ "camera_type": "eucm", "intrinsics": {
+                "fx": c.f[0], "fy": c.f[1], "cx": c.c[0], "cy": c.c[1], "alpha": alpha, "beta": beta } }),
+            Lens::Ds { xi, alpha } => json!({ "camera_type": "ds", "intrinsics": {
+                "fx": c.f[0], "fy": c.f[1], "cx": c.c[0], "cy": c.c[1], "xi": xi, "alpha": alpha } }),
             _ => json!({ "camera_type": "pinhole", "intrinsics": { "fx": c.f[0], "fy": c.f[1], "cx": c.c[0], "cy": c.c[1] } }),
         })
         .collect();

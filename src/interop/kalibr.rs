@@ -37,30 +37,53 @@ fn camera(doc: &Yaml, cam: &str, label: &str) -> Result<crate::Camera> {
         node[k].as_str().map(str::to_string).ok_or_else(|| Error::field(label, &key(k), "missing or not a string"))
     };
     let model = text("camera_model")?;
-    if model != "pinhole" {
-        return Err(Error::field(
-            label,
-            &key("camera_model"),
-            format!("`{model}` is not supported yet (pinhole is; omni, eucm and ds need the ucm/eucm/ds models)"),
-        ));
-    }
-    let i = numbers(&node["intrinsics"], label, &key("intrinsics"), 4)?;
+    let n_intrinsics = match model.as_str() {
+        "pinhole" => 4,
+        "omni" => 5,
+        "eucm" | "ds" => 6,
+        other => {
+            return Err(Error::field(
+                label,
+                &key("camera_model"),
+                format!("unknown camera model `{other}` (pinhole, omni, eucm, ds)"),
+            ))
+        }
+    };
+    let all = numbers(&node["intrinsics"], label, &key("intrinsics"), n_intrinsics)?;
+    // [ξ] [α β] [ξ α] come first, then fu fv pu pv
+    let (shape, i) = all.split_at(n_intrinsics - 4);
     let res = numbers(&node["resolution"], label, &key("resolution"), 2)?;
     if res.iter().any(|&v| !(1.0..=65536.0).contains(&v) || v.fract() != 0.0) {
         return Err(Error::field(label, &key("resolution"), format!("{res:?} is not an image size")));
     }
     let dm = if node["distortion_model"].is_badvalue() { "none".to_string() } else { text("distortion_model")? };
-    let lens = match dm.as_str() {
-        "equidistant" => {
+    let lens = match (model.as_str(), dm.as_str()) {
+        ("omni", "radtan") => {
+            let d = numbers(&node["distortion_coeffs"], label, &key("distortion_coeffs"), 4)?;
+            Lens::Ucm { xi: shape[0], k1: d[0], k2: d[1], p1: d[2], p2: d[3] }
+        }
+        ("omni", "none") => Lens::Ucm { xi: shape[0], k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0 },
+        ("eucm", "none") => Lens::Eucm { alpha: shape[0], beta: shape[1] },
+        ("ds", "none") => Lens::Ds { xi: shape[0], alpha: shape[1] },
+        ("omni" | "eucm" | "ds", other) => {
+            return Err(Error::field(
+                label,
+                &key("distortion_model"),
+                format!(
+                "`{other}` with camera model `{model}` has no counterpart here (omni: radtan or none; eucm, ds: none)"
+            ),
+            ))
+        }
+        (_, "equidistant") => {
             let d = numbers(&node["distortion_coeffs"], label, &key("distortion_coeffs"), 4)?;
             Lens::KannalaBrandt([d[0], d[1], d[2], d[3]])
         }
-        "radtan" => {
+        (_, "radtan") => {
             let d = numbers(&node["distortion_coeffs"], label, &key("distortion_coeffs"), 4)?;
             Lens::RadTan { k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: 0.0 }
         }
-        "none" => Lens::RadTan { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
-        other => {
+        (_, "none") => Lens::RadTan { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
+        (_, other) => {
             return Err(Error::field(
                 label,
                 &key("distortion_model"),
@@ -106,9 +129,9 @@ fn list(v: &[f64]) -> String {
 /// The rig as a Kalibr camchain.yaml (pinhole cameras, equidistant or radtan distortion).
 pub fn write(rig: &StereoRig) -> Result<String> {
     let accepts = |l: &Lens| match l {
-        Lens::KannalaBrandt(_) => true,
         Lens::RadTan { k3, .. } => *k3 == 0.0,
         Lens::Stereographic => false,
+        _ => true,
     };
     let cams = [
         ToolCamera::from_camera(&rig.left, Side::Left, "Kalibr", accepts)?,
@@ -127,13 +150,18 @@ pub fn write(rig: &StereoRig) -> Result<String> {
             }
             out.push_str("  - [0.0, 0.0, 0.0, 1.0]\n");
         }
-        let (model, coeffs) = match c.lens {
-            Lens::KannalaBrandt(k) => ("equidistant", k.to_vec()),
-            Lens::RadTan { k1, k2, p1, p2, .. } => ("radtan", vec![k1, k2, p1, p2]),
+        let (camera_model, shape, model, coeffs) = match c.lens {
+            Lens::KannalaBrandt(k) => ("pinhole", vec![], "equidistant", k.to_vec()),
+            Lens::RadTan { k1, k2, p1, p2, .. } => ("pinhole", vec![], "radtan", vec![k1, k2, p1, p2]),
+            Lens::Ucm { xi, k1, k2, p1, p2 } => ("omni", vec![xi], "radtan", vec![k1, k2, p1, p2]),
+            Lens::Eucm { alpha, beta } => ("eucm", vec![alpha, beta], "none", vec![]),
+            Lens::Ds { xi, alpha } => ("ds", vec![xi, alpha], "none", vec![]),
             Lens::Stereographic => unreachable!("refused above"),
         };
-        out.push_str("  camera_model: pinhole\n");
-        out.push_str(&format!("  intrinsics: {}\n", list(&[c.f[0], c.f[1], c.c[0], c.c[1]])));
+        let mut intrinsics = shape;
+        intrinsics.extend([c.f[0], c.f[1], c.c[0], c.c[1]]);
+        out.push_str(&format!("  camera_model: {camera_model}\n"));
+        out.push_str(&format!("  intrinsics: {}\n", list(&intrinsics)));
         out.push_str(&format!("  distortion_model: {model}\n"));
         out.push_str(&format!("  distortion_coeffs: {}\n", list(&coeffs)));
         out.push_str(&format!("  resolution: [{}, {}]\n", c.size[0], c.size[1]));

@@ -198,12 +198,14 @@ impl Default for WriteOptions {
 fn format_accepts(format: Format, lens: &Lens) -> bool {
     match (format, lens) {
         (Format::Calibration, _) => true,
-        (Format::OpenCv, l) => !matches!(l, Lens::Stereographic),
+        (Format::OpenCv, l) => matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. }),
         (Format::Kalibr, Lens::KannalaBrandt(_)) => true,
         (Format::Kalibr, Lens::RadTan { k3, .. }) => *k3 == 0.0,
+        (Format::Kalibr, Lens::Ucm { .. } | Lens::Eucm { .. } | Lens::Ds { .. }) => true,
+        (Format::Basalt, Lens::Eucm { .. } | Lens::Ds { .. }) => true,
         (Format::Basalt, Lens::KannalaBrandt(_)) => true,
         (Format::Basalt, Lens::RadTan { k1, k2, p1, p2, k3 }) => [k1, k2, p1, p2, k3].iter().all(|v| **v == 0.0),
-        (Format::Mrcal, l) => !matches!(l, Lens::KannalaBrandt(_)),
+        (Format::Mrcal, l) => matches!(l, Lens::RadTan { .. } | Lens::Stereographic),
         _ => false,
     }
 }
@@ -311,6 +313,12 @@ pub enum Lens {
     RadTan { k1: f64, k2: f64, p1: f64, p2: f64, k3: f64 },
     /// u = f · 2 tan(θ/2) cos α + c (mrcal): stereographic with c = 2f.
     Stereographic,
+    /// The unified model with radial-tangential distortion (Kalibr omni + radtan).
+    Ucm { xi: f64, k1: f64, k2: f64, p1: f64, p2: f64 },
+    /// The enhanced unified model (basalt, Kalibr eucm), no distortion.
+    Eucm { alpha: f64, beta: f64 },
+    /// The double sphere model (basalt, Kalibr ds), no distortion.
+    Ds { xi: f64, alpha: f64 },
 }
 
 /// A camera as the tools write it: focal lengths, principal point, size and lens.
@@ -356,7 +364,21 @@ impl ToolCamera {
                 (ProjectionModel::Perspective, 1.0, Distortion { k1, k2, k3, k4: 0.0, p1, p2 })
             }
             Lens::Stereographic => (ProjectionModel::Stereographic, 2.0, Distortion::NONE),
+            Lens::Ucm { k1, k2, p1, p2, .. } => {
+                (ProjectionModel::Ucm, 1.0, Distortion { k1, k2, k3: 0.0, k4: 0.0, p1, p2 })
+            }
+            Lens::Eucm { .. } => (ProjectionModel::Eucm, 1.0, Distortion::NONE),
+            Lens::Ds { .. } => (ProjectionModel::Ds, 1.0, Distortion::NONE),
         };
+        let shape = match self.lens {
+            Lens::Ucm { xi, .. } => [xi, 0.0],
+            Lens::Eucm { alpha, beta } => [alpha, beta],
+            Lens::Ds { xi, alpha } => [xi, alpha],
+            _ => model.default_shape(),
+        };
+        if let Err((k, why)) = model.check_shape(shape) {
+            return Err(Error::field(label, &format!("{key}.{k}"), format!("{why}, got {shape:?}")));
+        }
         if let Some(bad) = d.to_array().iter().find(|v| !v.is_finite()) {
             return Err(Error::field(
                 label,
@@ -364,7 +386,8 @@ impl ToolCamera {
                 format!("expected finite coefficients, got {bad}"),
             ));
         }
-        let cam = Camera::new(model, self.size, scale * self.f[0], scale * self.f[1], self.c[0], self.c[1], d);
+        let cam = Camera::new(model, self.size, scale * self.f[0], scale * self.f[1], self.c[0], self.c[1], d)
+            .with_shape(shape);
         if cam.fold_angle() < crate::rig::MIN_TRUSTED_FIELD_DEG.to_radians() {
             return Err(Error::field(
                 label,
@@ -385,6 +408,11 @@ impl ToolCamera {
                 Some(Lens::RadTan { k1: d.k1, k2: d.k2, p1: d.p1, p2: d.p2, k3: d.k3 })
             }
             ProjectionModel::Stereographic if d.is_none() => Some(Lens::Stereographic),
+            ProjectionModel::Ucm if d.k3 == 0.0 && d.k4 == 0.0 => {
+                Some(Lens::Ucm { xi: cam.shape[0], k1: d.k1, k2: d.k2, p1: d.p1, p2: d.p2 })
+            }
+            ProjectionModel::Eucm if d.is_none() => Some(Lens::Eucm { alpha: cam.shape[0], beta: cam.shape[1] }),
+            ProjectionModel::Ds if d.is_none() => Some(Lens::Ds { xi: cam.shape[0], alpha: cam.shape[1] }),
             _ => None,
         };
         let scale = if matches!(lens, Some(Lens::Stereographic)) { 0.5 } else { 1.0 };

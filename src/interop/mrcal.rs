@@ -256,7 +256,7 @@ fn model_text(c: &ToolCamera, rt: [f64; 6]) -> String {
             ("LENSMODEL_PINHOLE", vec![])
         }
         Lens::RadTan { k1, k2, p1, p2, k3 } => ("LENSMODEL_OPENCV5", vec![k1, k2, p1, p2, k3]),
-        Lens::KannalaBrandt(_) => unreachable!("refused by write_pair"),
+        _ => unreachable!("refused by write_pair"),
     };
     let list = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", ");
     let mut intrinsics = vec![c.f[0], c.f[1], c.c[0], c.c[1]];
@@ -272,7 +272,7 @@ fn model_text(c: &ToolCamera, rt: [f64; 6]) -> String {
 
 /// The rig as two .cameramodel texts (left, right), the left camera the reference.
 pub fn write_pair(rig: &StereoRig) -> Result<[String; 2]> {
-    let accepts = |l: &Lens| !matches!(l, Lens::KannalaBrandt(_));
+    let accepts = |l: &Lens| matches!(l, Lens::RadTan { .. } | Lens::Stereographic);
     let l = ToolCamera::from_camera(&rig.left, Side::Left, "mrcal", accepts)?;
     let r = ToolCamera::from_camera(&rig.right, Side::Right, "mrcal", accepts)?;
     let rot = rig.relative.rotation;

@@ -273,7 +273,7 @@ fn matrix(out: &mut String, key: &str, rows: usize, cols: usize, data: &[f64]) {
 /// The rig as an OpenCV FileStorage YAML (K1 D1 K2 D2 R T, image_width, image_height), T in
 /// `units`; a camera without an exact cv::fisheye or pinhole counterpart is an error.
 pub fn write(rig: &StereoRig, units: Units) -> Result<String> {
-    let accepts = |l: &Lens| !matches!(l, Lens::Stereographic);
+    let accepts = |l: &Lens| matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. });
     let cams = [
         ToolCamera::from_camera(&rig.left, Side::Left, "OpenCV", accepts)?,
         ToolCamera::from_camera(&rig.right, Side::Right, "OpenCV", accepts)?,
@@ -299,7 +299,7 @@ pub fn write(rig: &StereoRig, units: Units) -> Result<String> {
             Lens::RadTan { k1, k2, p1, p2, k3 } => {
                 matrix(&mut out, &format!("D{}", i + 1), 1, 5, &[k1, k2, p1, p2, k3])
             }
-            Lens::Stereographic => unreachable!("refused above"),
+            _ => unreachable!("refused above"),
         }
     }
     let (r, t) = rt_of(rig);

@@ -109,39 +109,25 @@ pub fn fit(start: Camera, free: &[usize], samples: &[(DVec3, DVec2)]) -> Option<
     Some(Refit { camera: cam, rms_px, max_px, samples: samples.len() })
 }
 
+/// `model` with the intrinsics `free` fitted to `source` over the directions up to `limit`,
+/// started with the same pixels per radian at the centre and no distortion.
+fn refit_as(source: &Camera, model: ProjectionModel, free: &[usize], limit: f64) -> Option<Refit> {
+    let pts = samples(&|r| source.project(r), source.image_size, limit);
+    let scale = source.model.radius_derivative(0.0, source.shape) / model.radius_derivative(0.0, model.default_shape());
+    let (cx, cy) = (scale * source.cx, scale * source.cy);
+    let start = Camera::new(model, source.image_size, cx, cy, source.xh, source.yh, Distortion::NONE);
+    fit(start, free, &pts)
+}
+
 /// Kannala–Brandt (equidistant + k1..k4, no tangential terms) fitted to `source`.
 pub fn kannala_brandt_of(source: &Camera) -> Option<Refit> {
-    let pts = samples(&|r| source.project(r), source.image_size, source.max_angle);
-    // the same pixels per radian at the centre
-    let c = |v: f64| v * source.model.radius_derivative(0.0);
-    let start = Camera::new(
-        ProjectionModel::Equidistant,
-        source.image_size,
-        c(source.cx),
-        c(source.cy),
-        source.xh,
-        source.yh,
-        Distortion::NONE,
-    );
-    fit(start, &[0, 1, 2, 3, 4, 5, 6, 7], &pts)
+    refit_as(source, ProjectionModel::Equidistant, &[0, 1, 2, 3, 4, 5, 6, 7], source.max_angle)
 }
 
 /// The pinhole model with the intrinsics `free` (indices into [`Camera::intrinsics`]) fitted to
 /// `source` over the directions in front of it.
 pub fn pinhole_of(source: &Camera, free: &[usize]) -> Option<Refit> {
-    let limit = source.max_angle.min(89f64.to_radians());
-    let pts = samples(&|r| source.project(r), source.image_size, limit);
-    let c = |v: f64| v * source.model.radius_derivative(0.0);
-    let start = Camera::new(
-        ProjectionModel::Perspective,
-        source.image_size,
-        c(source.cx),
-        c(source.cy),
-        source.xh,
-        source.yh,
-        Distortion::NONE,
-    );
-    fit(start, free, &pts)
+    refit_as(source, ProjectionModel::Perspective, free, source.max_angle.min(89f64.to_radians()))
 }
 
 /// OpenCV's rational model (D = k1 k2 p1 p2 k3 k4 k5 k6, also mrcal OPENCV8): the pixel of a

@@ -63,6 +63,14 @@ fn map_row(camera: &Camera, cols: &Columns, e: DVec3, u: DVec3, normalise: bool,
         ProjectionModel::Orthogonal => map_row_with(camera, cols, e, u, normalise, row, |_| 1.0),
         // z ≤ 1e-12 gives a pixel at infinity (or NaN), outside the image like the reference's None
         ProjectionModel::Perspective => map_row_with(camera, cols, e, u, normalise, row, |r| 1.0 / r.z),
+        // the models of other tools: their closed forms, through the model's function
+        ProjectionModel::Ucm | ProjectionModel::Eucm | ProjectionModel::Ds => {
+            let (model, shape) = (camera.model, camera.shape);
+            map_row_with(camera, cols, e, u, normalise, row, |r| {
+                let rho = (r.x * r.x + r.y * r.y).sqrt();
+                model.radial_scale(rho, r.z, 1.0, shape).unwrap_or(f64::NAN)
+            })
+        }
         ProjectionModel::Equidistant => map_row_with(camera, cols, e, u, normalise, row, |r| {
             let rho = (r.x * r.x + r.y * r.y).sqrt();
             // φ = atan2(ρ, z) for z ≥ 0 from the ratio of the smaller to the larger
