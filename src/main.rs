@@ -76,6 +76,12 @@ enum CameraModelArg {
     Equidistant,
     Orthogonal,
     Equisolid,
+    /// Unified camera model (Kalibr omni): ξ estimated
+    Ucm,
+    /// Enhanced unified camera model (basalt, Kalibr eucm): α, β estimated
+    Eucm,
+    /// Double sphere (basalt, Kalibr ds): ξ, α estimated
+    Ds,
 }
 
 impl CameraModelArg {
@@ -88,6 +94,9 @@ impl CameraModelArg {
             CameraModelArg::Equidistant => Some(P::Equidistant),
             CameraModelArg::Orthogonal => Some(P::Orthogonal),
             CameraModelArg::Equisolid => Some(P::Equisolid),
+            CameraModelArg::Ucm => Some(P::Ucm),
+            CameraModelArg::Eucm => Some(P::Eucm),
+            CameraModelArg::Ds => Some(P::Ds),
         }
     }
 }

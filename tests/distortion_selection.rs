@@ -129,3 +129,59 @@ fn k4_is_selected_when_the_lens_has_it() {
     assert_eq!(ms[0]["candidates"].as_array().unwrap().len(), 5);
     assert!(ms[0]["candidates"][1]["p_value"].as_f64().unwrap() < 0.01);
 }
+
+#[test]
+fn the_models_of_other_tools_calibrate() {
+    use fisheye_stereo::calib::linalg::log_so3;
+    // ucm with radtan (Kalibr omni-radtan), eucm and ds without distortion (as basalt uses them)
+    let cases = [
+        (
+            ProjectionModel::Ucm,
+            [0.9, 0.0],
+            Distortion { k1: -0.02, k2: 0.003, p1: 2e-4, p2: -1e-4, ..Distortion::NONE },
+        ),
+        (ProjectionModel::Eucm, [0.62, 1.1], Distortion::NONE),
+        (ProjectionModel::Ds, [-0.2, 0.58], Distortion::NONE),
+    ];
+    for (k, (model, shape, distortion)) in cases.into_iter().enumerate() {
+        let data = generate(&SynthConfig {
+            model,
+            shape: Some(shape),
+            half_fov_deg: 100.0,
+            distortion,
+            seed: 8100 + k as u64,
+            ..Default::default()
+        });
+        let t = std::time::Instant::now();
+        let cal =
+            calibrate(&data.observations, &CalibrationOptions { model: Some(model), ..Default::default() }).unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        let rot = log_so3(cal.rig.relative.rotation * data.rig.relative.rotation.transpose()).length().to_degrees();
+        let dt = (cal.rig.relative.translation - data.rig.relative.translation).length();
+        let q = cal.rig.quality.as_ref().unwrap();
+        let names = model.shape_names();
+        let mut report = Vec::new();
+        for (i, name) in names.iter().enumerate() {
+            let sd = q["std"]["left"][*name].as_f64().unwrap();
+            let err = cal.rig.left.shape[i] - shape[i];
+            report.push(format!("{name} {:.5} (truth {}, σ {sd:.1e})", cal.rig.left.shape[i], shape[i]));
+            assert!(
+                err.abs() <= 4.0 * sd.max(1e-6),
+                "{model} {name}: {} vs {} (σ {sd})",
+                cal.rig.left.shape[i],
+                shape[i]
+            );
+        }
+        eprintln!(
+            "{model}: terms {}, σ̂0 {:.4}, {}, rotation error {rot:.4}°, translation error {dt:.3} mm, {secs:.2} s",
+            cal.distortion_terms,
+            cal.fit.sigma0,
+            report.join(", ")
+        );
+        assert!((cal.fit.sigma0 - 0.1).abs() < 0.01, "{model}: σ̂0 {}", cal.fit.sigma0);
+        assert!(rot < 0.02 && dt < 0.2, "{model}: {rot}° {dt} mm");
+        if distortion.is_none() {
+            assert_eq!(cal.distortion_terms, DistortionTerms::None, "{model}: {:?}", cal.selection[0].candidates);
+        }
+    }
+}

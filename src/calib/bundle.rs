@@ -359,7 +359,9 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let n_params = layout.n_global + 6 * state.poses.len();
     let redundancy = 2 * obs.len() as i64 - n_params as i64;
     let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
-    let (_, _, s) = solve(&n, 0.0)?;
+    // the covariance; a nearly degenerate system (a model's shape against its distortion)
+    // gets the smallest damping that makes it positive definite, and large σ for it
+    let (_, _, s) = solve(&n, 0.0).or_else(|| solve(&n, 1e-9))?;
     let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
     let residuals: Vec<Option<DVec2>> =

@@ -272,7 +272,7 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     let models: Vec<ProjectionModel> = match options.model {
         Some(m) => vec![m],
         // Every model gets its own start and fit; one that cannot image the field fails there.
-        None => ProjectionModel::ALL.to_vec(),
+        None => ProjectionModel::EVERY.to_vec(),
     };
     let starts: Vec<(ProjectionModel, std::result::Result<Start, String>)> =
         models.par_iter().map(|&m| (m, start_for_model(m, obs, &lists))).collect();
@@ -337,10 +337,15 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     // Tie-break: the model that needs the least distortion to fit, measured as the RMS
     // displacement (px) its distortion applies to the observed points.
     let bend: Vec<f64> = fits.iter().map(|(_, f)| distortion_rms_px(&f.state, &f.kept)).collect();
-    let chosen = if close.len() == 1 || options.distortion == Some(DistortionTerms::None) {
+    // Among those, the model with fewer shape parameters first (ucm's ξ, eucm's and ds' two
+    // can imitate Table 1's models and their distortion), then the least distortion.
+    let n_shape = |i: usize| fits[i].0.shape_names().len();
+    let chosen = if close.len() == 1 {
         close[0]
+    } else if options.distortion == Some(DistortionTerms::None) {
+        *close.iter().min_by_key(|&&i| n_shape(i)).unwrap()
     } else {
-        *close.iter().min_by(|&&a, &&b| bend[a].total_cmp(&bend[b])).unwrap()
+        *close.iter().min_by(|&&a, &&b| n_shape(a).cmp(&n_shape(b)).then(bend[a].total_cmp(&bend[b]))).unwrap()
     };
     let (chosen_model, m) = fits.swap_remove(chosen);
     let ModelFit { state, fit, kept, outliers: raw_outliers, terms, .. } = m;
@@ -614,7 +619,10 @@ fn fit_model(
     terms: Option<DistortionTerms>,
     options: &CalibrationOptions,
 ) -> std::result::Result<ModelFit, String> {
-    let base = terms.unwrap_or(DistortionTerms::Radial);
+    // the models of other tools start without distortion terms (as their tools use them):
+    // their shape would be nearly degenerate with the radial terms in a first fit
+    let shaped = !start.cameras[0].model.shape_names().is_empty();
+    let base = terms.unwrap_or(if shaped { DistortionTerms::None } else { DistortionTerms::Radial });
     let ctx = FitContext {
         options,
         free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
@@ -719,7 +727,14 @@ fn select_terms(
     ctx: &FitContext,
 ) -> (DistortionTerms, Vec<TermsCandidate>, Option<(State, Fit)>) {
     type Fitted = std::result::Result<(State, Fit), String>;
-    let mut fits: Vec<(DistortionTerms, Fitted)> = DistortionTerms::ALL
+    // the models of other tools: none or radtan (Kalibr omni + radtan; eucm and ds are used
+    // without distortion); Table 1's: every set
+    let candidates: &[DistortionTerms] = if state.cameras[0].model.shape_names().is_empty() {
+        &DistortionTerms::ALL
+    } else {
+        &[DistortionTerms::None, DistortionTerms::RadTan]
+    };
+    let mut fits: Vec<(DistortionTerms, Fitted)> = candidates
         .par_iter()
         .map(|&t| {
             if t == base {
