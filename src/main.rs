@@ -259,9 +259,9 @@ enum FormatArg {
     Calibration,
     /// OpenCV FileStorage YAML with K1 D1 K2 D2 R T (cv::fisheye or pinhole), cv2.FileStorage reads it
     Opencv,
-    /// Kalibr camchain.yaml (pinhole cameras, equidistant or radtan distortion, metres)
+    /// Kalibr camchain.yaml (pinhole-equi, pinhole-radtan, omni, eucm, ds; metres)
     Kalibr,
-    /// basalt calibration.json (kb4 or pinhole cameras, the left at the IMU origin, metres)
+    /// basalt calibration.json (kb4, ds, eucm, pinhole; the left camera at the IMU origin, metres)
     Basalt,
     /// A folder with left.cameramodel and right.cameramodel for mrcal (PINHOLE, OPENCV5, STEREOGRAPHIC)
     Mrcal,
@@ -476,7 +476,8 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Also write the detected observations@1 here (with image folders)
         #[arg(long)]
         observations_out: Option<PathBuf>,
-        /// Projection model of Table 1, or auto: every model that can image the observed field, smallest σ̂0 wins
+        /// Projection model (Table 1's five, ucm, eucm, ds), or auto: every model that can image the observed
+        /// field, smallest σ̂0 wins (ties: fewer shape parameters, then less distortion)
         #[arg(long, value_enum, default_value = "auto")]
         model: CameraModelArg,
         /// Distortion terms to estimate (auto: chosen from the data, see --significance)
