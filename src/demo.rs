@@ -111,3 +111,32 @@ pub fn run_demo(dir: &Path, backend: Backend, overwrite: bool) -> Result<DemoRep
     }
     Ok(report)
 }
+
+/// The demo's dense-stereo stage: rectify `images` (of `scene` through `rig`) with `model`,
+/// match, triangulate, and compare with the scene within 3 m. Writes
+/// `stereo-<model>-disparity.png` and `stereo-<model>-points.ply` into `dir`.
+pub fn run_stereo_demo(
+    dir: &Path,
+    scene: &crate::stereo::scene::Scene,
+    rig: &crate::StereoRig,
+    images: &[Image8; 2],
+    model: crate::RectificationModel,
+    backend: Backend,
+    overwrite: bool,
+) -> Result<(crate::stereo::eval::Accuracy, f64, Vec<PathBuf>)> {
+    let rect = VirtualStereo::for_rig(rig, model, &crate::VirtualOptions::default())?;
+    let pair =
+        crate::pipeline::rectify_pair(rig, &rect, &images[0], &images[1], backend, crate::gpu::SamplingMode::Lut)?;
+    let params = crate::stereo::SgmParams::default();
+    let t = std::time::Instant::now();
+    let result = crate::stereo::match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
+    let secs = t.elapsed().as_secs_f64();
+    let acc =
+        crate::stereo::eval::evaluate(scene, rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
+    let png = dir.join(format!("stereo-{}-disparity.png", model.name()));
+    let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
+    side_by_side(&pair.images[0], &crate::stereo::false_colour(&result.disparity, params.max_disparity as f32))
+        .save_png(&png, overwrite)?;
+    crate::io::write_file(&ply, &crate::stereo::encode_ply(&result.points), overwrite)?;
+    Ok((acc, secs, vec![png, ply]))
+}

@@ -18,6 +18,7 @@ pub use error::{Error, Result};
 pub use io::image_io::Image8;
 pub use rectify::{RectificationMap, RectificationModel, VirtualOptions, VirtualStereo};
 pub use rig::{RelativeOrientation, Side, StereoRig};
+pub mod backend;
 pub mod bench;
 pub mod calib;
 pub mod demo;

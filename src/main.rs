@@ -501,6 +501,34 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         #[arg(long)]
         force: bool,
     },
+    /// Match a pair that is already rectified (epipolar lines are rows; rectified here or elsewhere):
+    /// census + semi-global matching with a left-right check; writes DIR/disparity.pfm (x_L − x_R in
+    /// pixels, inf where unknown) and DIR/disparity.png (false colour)
+    #[command(
+        after_help = "Example:\n  fisheye-stereo match --left rect/left.png --right rect/right.png --max-disparity 64 --out depth\n\n\
+Every pixel counts as having a source; `stereo` rectifies and matches in one go and also knows which\n\
+pixels of the rectified pair have none."
+    )]
+    Match {
+        /// Left rectified image (PNG/JPEG/TIFF, gray or colour)
+        #[arg(long)]
+        left: PathBuf,
+        /// Right rectified image, the same size
+        #[arg(long)]
+        right: PathBuf,
+        /// Largest disparity searched, pixels (2 to 1024)
+        #[arg(long, default_value_t = 64)]
+        max_disparity: usize,
+        /// Output folder (created if needed)
+        #[arg(long)]
+        out: PathBuf,
+        /// Where matching runs (auto: the GPU unless the adapter is a software rasterizer)
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: BackendArg,
+        /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
     /// Convert a calibration between this project's calibration@1 and OpenCV, Kalibr, basalt and
     /// mrcal files (input format detected from the content), exactly where the camera models match
     #[command(after_help = "Examples:\n  \
@@ -674,6 +702,41 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
+        Command::Match { left, right, max_disparity, out, backend, force } => {
+            if !(2..=1024).contains(&max_disparity) {
+                return Err(Error::InvalidArgument {
+                    name: "--max-disparity".into(),
+                    message: format!("{max_disparity} pixels: use 2 to 1024"),
+                });
+            }
+            let files = [out.join("disparity.pfm"), out.join("disparity.png")];
+            if !force {
+                if let Some(p) = files.iter().find(|p| p.exists()) {
+                    return Err(Error::WouldOverwrite { path: p.clone() });
+                }
+            }
+            let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+            let params = fisheye_stereo::stereo::SgmParams { max_disparity, ..Default::default() };
+            let t = std::time::Instant::now();
+            let disparity =
+                with_fallback(backend_of(backend), |b| fisheye_stereo::stereo::match_images(&l, &r, &params, b))?;
+            let secs = t.elapsed().as_secs_f64();
+            let known = disparity.data.iter().filter(|d| d.is_finite()).count();
+            println!(
+                "{}×{}, {max_disparity} disparities: {:.1} % of the pixels matched in {:.0} ms",
+                l.width,
+                l.height,
+                100.0 * known as f64 / disparity.data.len().max(1) as f64,
+                secs * 1e3
+            );
+            std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
+            let label = files[0].display().to_string();
+            fisheye_stereo::io::write_file(&files[0], &fisheye_stereo::io::pfm::encode(&disparity, &label)?, true)?;
+            fisheye_stereo::stereo::false_colour(&disparity, max_disparity as f32).save_png(&files[1], true)?;
+            for f in &files {
+                println!("wrote {}", f.display());
+            }
+        }
         Command::Convert { input, input2, to, out, units, image_size, opencv_keys, max_refit_error, force } => {
             if !(max_refit_error.is_finite() && max_refit_error > 0.0) {
                 return Err(Error::InvalidArgument {
@@ -788,7 +851,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             let mut files = Vec::new();
             for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
                 let (acc, secs, f) = with_fallback(match_backend, |b| {
-                    fisheye_stereo::stereo::run_demo(&out, &scene, &rig, &images, model, b, force)
+                    fisheye_stereo::demo::run_stereo_demo(&out, &scene, &rig, &images, model, b, force)
                 })?;
                 println!(
                     "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",

@@ -375,3 +375,54 @@ fn stereo_writes_disparity_depth_and_points() {
     assert!(!ok && err.contains("--force"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn match_finds_a_known_shift_and_names_bad_pairs() {
+    let dir = scratch("match");
+    // a textured image and the same shifted by 7 px: x_R = x_L − 7, disparity 7
+    let (w, h) = (160u32, 96u32);
+    let mut left = Image8::new(w, h, 1);
+    let mut rng = fisheye_stereo::calib::synth::Rng::new(3);
+    for v in left.data.iter_mut() {
+        *v = (rng.uniform() * 255.0) as u8;
+    }
+    let mut right = Image8::new(w, h, 1);
+    for y in 0..h {
+        for x in 0..w {
+            right.data[(y * w + x) as usize] = left.data[(y * w + (x + 7).min(w - 1)) as usize];
+        }
+    }
+    left.save_png(&dir.join("l.png"), false).unwrap();
+    right.save_png(&dir.join("r.png"), false).unwrap();
+    let out = dir.join("out");
+    let args = |extra: &[&str]| {
+        let mut c = bin();
+        c.args(["match", "--left"]).arg(dir.join("l.png")).arg("--right").arg(dir.join("r.png"));
+        c.args(["--max-disparity", "16", "--backend", "cpu", "--out"]).arg(&out).args(extra);
+        c
+    };
+    let (ok, stdout, stderr) = run(&mut args(&[]));
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("matched"), "{stdout}");
+    let d = pfm::decode(&std::fs::read(out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
+    let mut inside: Vec<f32> = (8..h - 8)
+        .flat_map(|y| (24..w - 8).map(move |x| (x, y)))
+        .map(|(x, y)| d.get(x, y))
+        .filter(|v| v.is_finite())
+        .collect();
+    assert!(inside.len() > 8000, "{} matched", inside.len());
+    inside.sort_by(f32::total_cmp);
+    let median = inside[inside.len() / 2];
+    let good = inside.iter().filter(|v| (**v - 7.0).abs() < 0.5).count();
+    assert!((median - 7.0).abs() < 0.25 && good * 10 >= inside.len() * 9, "median {median}, {good}/{}", inside.len());
+    // no overwrite without --force; a pair of two sizes names the flags
+    let (ok, _, stderr) = run(&mut args(&[]));
+    assert!(!ok && stderr.contains("exists already"), "{stderr}");
+    Image8::new(80, 96, 1).save_png(&dir.join("small.png"), false).unwrap();
+    let mut c = bin();
+    c.args(["match", "--left"]).arg(dir.join("l.png")).arg("--right").arg(dir.join("small.png"));
+    c.args(["--backend", "cpu", "--out"]).arg(dir.join("out2"));
+    let (ok, _, stderr) = run(&mut c);
+    assert!(!ok && stderr.contains("--left/--right") && !dir.join("out2").exists(), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

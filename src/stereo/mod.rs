@@ -56,10 +56,10 @@ pub fn match_pair(
     maps: &[RectificationMap; 2],
     params: &SgmParams,
 ) -> Result<StereoResult> {
-    match_pair_on(rect, left, right, maps, params, crate::pipeline::Backend::Cpu)
+    match_pair_on(rect, left, right, maps, params, crate::backend::Backend::Cpu)
 }
 
-/// [`match_pair`] on either backend: [`Backend::Gpu`](crate::pipeline::Backend::Gpu) opens a
+/// [`match_pair`] on either backend: [`Backend::Gpu`](crate::backend::Backend::Gpu) opens a
 /// headless device and runs `shaders/sgm.wgsl` (a real-time app keeps a
 /// [`crate::gpu::StereoMatcher`] on its own device instead).
 pub fn match_pair_on(
@@ -68,25 +68,61 @@ pub fn match_pair_on(
     right: &Image8,
     maps: &[RectificationMap; 2],
     params: &SgmParams,
-    backend: crate::pipeline::Backend,
+    backend: crate::backend::Backend,
 ) -> Result<StereoResult> {
     let [w, h] = rect.size;
-    let (w, h) = (w as usize, h as usize);
     let (gl, gr) = (luma(left), luma(right));
     let (vl, vr) = (maps[0].source_mask(), maps[1].source_mask());
-    let disp = match backend {
-        crate::pipeline::Backend::Cpu => {
-            let cl = cpu::census::census(&gl, &vl, w, h);
-            let cr = cpu::census::census(&gr, &vr, w, h);
-            let s = cpu::sgm::aggregate(&cl, &cr, &gl, w, h, params);
+    let disp = disparities_on((&gl, &vl), (&gr, &vr), w as usize, h as usize, params, backend)?;
+    Ok(triangulate_all(rect, &disp, left))
+}
+
+/// Disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks, on `backend`.
+fn disparities_on(
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    w: usize,
+    h: usize,
+    params: &SgmParams,
+    backend: crate::backend::Backend,
+) -> Result<Vec<f32>> {
+    Ok(match backend {
+        crate::backend::Backend::Cpu => {
+            let cl = cpu::census::census(left.0, left.1, w, h);
+            let cr = cpu::census::census(right.0, right.1, w, h);
+            let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, params);
             cpu::sgm::disparities(&s, &cl, w, h, params).0
         }
-        crate::pipeline::Backend::Gpu => {
+        crate::backend::Backend::Gpu => {
             let (matcher, _ctx) = crate::gpu::StereoMatcher::headless(w as u32, h as u32, params)?;
-            matcher.match_gray((&gl, &vl), (&gr, &vr))?
+            matcher.match_gray((left.0, left.1), (right.0, right.1))?
         }
-    };
-    Ok(triangulate_all(rect, &disp, left))
+    })
+}
+
+/// Match a pair rectified elsewhere (e.g. by a [`crate::gpu::StereoRectifier`] in the
+/// user's app), given as images only: every pixel counts as having a source. The disparity
+/// (x_L − x_R in pixels, ∞ where unknown); an error naming `--left`/`--right` where the
+/// sizes differ.
+pub fn match_images(
+    left: &Image8,
+    right: &Image8,
+    params: &SgmParams,
+    backend: crate::backend::Backend,
+) -> Result<FloatImage> {
+    if (left.width, left.height) != (right.width, right.height) {
+        return Err(crate::Error::InvalidArgument {
+            name: "--left/--right".into(),
+            message: format!(
+                "a rectified pair has one size; the left is {}×{}, the right {}×{}",
+                left.width, left.height, right.width, right.height
+            ),
+        });
+    }
+    let (w, h) = (left.width as usize, left.height as usize);
+    let all = vec![true; w * h];
+    let disp = disparities_on((&luma(left), &all), (&luma(right), &all), w, h, params, backend)?;
+    Ok(FloatImage::new(left.width, left.height, disp))
 }
 
 /// Depth and coloured points of every finite disparity (∞ where the rays do not meet).
@@ -173,32 +209,4 @@ pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overw
     crate::io::write_file(&paths[2], &encode_ply(&result.points), overwrite)?;
     false_colour(&result.disparity, max_disparity).save_png(&paths[3], overwrite)?;
     Ok(paths)
-}
-
-/// The demo's dense-stereo stage: rectify `images` (of `scene` through `rig`) with `model`,
-/// match, triangulate, and compare with the scene within 3 m. Writes
-/// `stereo-<model>-disparity.png` and `stereo-<model>-points.ply` into `dir`.
-pub fn run_demo(
-    dir: &Path,
-    scene: &scene::Scene,
-    rig: &crate::StereoRig,
-    images: &[Image8; 2],
-    model: crate::RectificationModel,
-    backend: crate::pipeline::Backend,
-    overwrite: bool,
-) -> Result<(eval::Accuracy, f64, Vec<PathBuf>)> {
-    let rect = VirtualStereo::for_rig(rig, model, &crate::VirtualOptions::default())?;
-    let pair =
-        crate::pipeline::rectify_pair(rig, &rect, &images[0], &images[1], backend, crate::gpu::SamplingMode::Lut)?;
-    let params = SgmParams::default();
-    let t = std::time::Instant::now();
-    let result = match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
-    let secs = t.elapsed().as_secs_f64();
-    let acc = eval::evaluate(scene, rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
-    let png = dir.join(format!("stereo-{}-disparity.png", model.name()));
-    let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
-    crate::demo::side_by_side(&pair.images[0], &false_colour(&result.disparity, params.max_disparity as f32))
-        .save_png(&png, overwrite)?;
-    crate::io::write_file(&ply, &encode_ply(&result.points), overwrite)?;
-    Ok((acc, secs, vec![png, ply]))
 }
