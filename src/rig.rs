@@ -286,7 +286,8 @@ fn camera_from(o: &Obj<'_>) -> Result<Camera> {
     if given.is_nan() || given <= 0.0 {
         return Err(o.err("max_angle_deg", format!("must be a positive angle in degrees, got {given}")));
     }
-    let trusted = camera.trusted();
+    // the fold found above, not scanned again (Camera::trusted would)
+    let trusted = camera.with_max_angle(fold);
     // a value written from this angle (in degrees) reads back as the same angle
     let given = given.to_radians();
     Ok(if given >= trusted.max_angle - 1e-9 { trusted } else { trusted.with_max_angle(given) })
