@@ -285,7 +285,7 @@ fn parse_size(flag: &str, text: &str) -> Result<[u32; 2], Error> {
 
 /// The rig of a calibration file of any supported single-file format (calibration@1, OpenCV,
 /// Kalibr, basalt), limited to the observed field where asked; `image_size` stands in where an
-/// OpenCV file gives none.
+/// OpenCV file gives none. The reader's notes go to stderr.
 fn load_rig_from(
     path: &std::path::Path,
     limit_to_observed: bool,
@@ -293,20 +293,12 @@ fn load_rig_from(
     image_size: Option<[u32; 2]>,
 ) -> Result<StereoRig, Error> {
     let options =
-        fisheye_stereo::interop::ReadOptions { units: units.map(UnitsArg::units), image_size, ..Default::default() };
-    let imported = fisheye_stereo::interop::read(&[path.to_path_buf()], &options)?;
-    for note in &imported.notes {
+        fisheye_stereo::pipeline::LoadOptions { units: units.map(UnitsArg::units), image_size, limit_to_observed };
+    let (rig, notes) = fisheye_stereo::pipeline::load_calibration(&[path.to_path_buf()], &options)?;
+    for note in &notes {
         eprintln!("{note}");
     }
-    let rig = imported.rig;
-    for note in rig.fold_notes(&path.display().to_string()) {
-        eprintln!("{note}");
-    }
-    if limit_to_observed {
-        rig.limited_to_observed()
-    } else {
-        Ok(rig)
-    }
+    Ok(rig)
 }
 
 impl VirtualArgs {
@@ -961,7 +953,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             report,
             force,
         } => {
-            use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
+            use fisheye_stereo::calib::calibrate::{CalibrationOptions, DistortionTerms};
             for p in [Some(&out), observations_out.as_ref()].into_iter().flatten() {
                 if !force && p.exists() {
                     return Err(Error::WouldOverwrite { path: p.clone() });
@@ -994,12 +986,6 @@ fn run(cli: Cli) -> Result<(), Error> {
                 DistortionArg::Radtan => Some(DistortionTerms::RadTan),
                 DistortionArg::RadtanK4 => Some(DistortionTerms::RadTanK4),
             };
-            if !(significance > 0.0 && significance < 1.0) {
-                return Err(Error::InvalidArgument {
-                    name: "--significance".into(),
-                    message: format!("must lie strictly between 0 and 1, got {significance}"),
-                });
-            }
             let options = CalibrationOptions {
                 model: model.model(),
                 distortion,
@@ -1014,15 +1000,11 @@ fn run(cli: Cli) -> Result<(), Error> {
                 (None, Some(l)) => format!("the images of {}", l.display()),
                 (None, None) => String::new(),
             };
-            let mut cal = calibrate(&obs, &options).map_err(|e| match e {
-                Error::Calibration(m) => Error::Calibration(format!("{source}: {m}")),
-                e => e,
-            })?;
-            for (name, why) in &cal.views_skipped {
+            let skipped_before = detection.as_ref().map(|(d, _)| d.skipped.clone()).unwrap_or_default();
+            let cal = fisheye_stereo::pipeline::calibrate_observations(&obs, &options, &source, &skipped_before)?;
+            // the detection's own were reported as it ran
+            for (name, why) in &cal.views_skipped[skipped_before.len()..] {
                 eprintln!("warning: view `{name}` left out: {why}");
-            }
-            if let Some((d, _)) = &detection {
-                cal.add_skipped_views(&d.skipped);
             }
             for w in &cal.warnings {
                 eprintln!("warning: {w}");

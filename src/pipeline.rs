@@ -117,3 +117,52 @@ pub fn write_rectification(
     }
     Ok(paths)
 }
+
+/// How [`load_calibration`] reads a calibration file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Length units of an OpenCV file, which carries none (mm when not given).
+    pub units: Option<crate::interop::Units>,
+    /// The image size where the file gives none (OpenCV stereo files often do not).
+    pub image_size: Option<[u32; 2]>,
+    /// Image no ray beyond the angle at which the calibration saw target points
+    /// (`quality.max_observed_angle_deg`): the lens model is not extrapolated.
+    pub limit_to_observed: bool,
+}
+
+/// A calibration in any format `--calibration` and `convert` read: calibration@1, OpenCV,
+/// Kalibr or basalt (one file, the format from its content) or an mrcal pair (two
+/// `.cameramodel` files, left first). Returns the rig and the notes for the user (values
+/// converted, a lens polynomial that folds inside the image).
+pub fn load_calibration(paths: &[PathBuf], options: &LoadOptions) -> Result<(StereoRig, Vec<String>)> {
+    let read =
+        crate::interop::ReadOptions { units: options.units, image_size: options.image_size, ..Default::default() };
+    let imported = crate::interop::read(paths, &read)?;
+    let mut notes = imported.notes;
+    let label = paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" + ");
+    notes.extend(imported.rig.fold_notes(&label));
+    let rig = if options.limit_to_observed { imported.rig.limited_to_observed()? } else { imported.rig };
+    Ok((rig, notes))
+}
+
+/// Calibrate from observations as the `calibrate` command does: checks the options, names
+/// `source` (the observations file, or the image folders) in a calibration error, and lists
+/// `skipped_before` (views the detection gave up on) ahead of the calibration's own
+/// `views_skipped`.
+pub fn calibrate_observations(
+    obs: &crate::calib::Observations,
+    options: &crate::calib::calibrate::CalibrationOptions,
+    source: &str,
+    skipped_before: &[(String, String)],
+) -> Result<crate::calib::calibrate::Calibration> {
+    let alpha = options.significance;
+    if !(alpha > 0.0 && alpha < 1.0) {
+        return Err(Error::arg("--significance", format!("must lie strictly between 0 and 1, got {alpha}")));
+    }
+    let mut cal = crate::calib::calibrate::calibrate(obs, options).map_err(|e| match e {
+        Error::Calibration(m) if !source.is_empty() => Error::Calibration(format!("{source}: {m}")),
+        e => e,
+    })?;
+    cal.add_skipped_views(skipped_before);
+    Ok(cal)
+}

@@ -248,3 +248,78 @@ fn rectify_into_matcher_on_the_device_equals_download_then_match() {
     let e = gray.encode_into_matcher(&mut encoder, &t, &t, &small).unwrap_err().to_string();
     assert!(e.contains("matcher") && e.contains(&format!("{}", w - 1)), "{e}");
 }
+
+#[test]
+fn depth_sigma_is_the_exact_propagation_of_the_measured_disparity_sigma() {
+    use fisheye_stereo::stereo::triangulate::{triangulate, triangulate_with_sigma, DISPARITY_SIGMA_PX};
+    let rig = fisheye_stereo::demo::demo_rig();
+    let scene = Scene::default();
+    let ([l, r], _) = scene.render_pair(&rig);
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
+    let params = SgmParams::default();
+    let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+    let truth =
+        fisheye_stereo::stereo::eval::truth(&scene, &rig, &rect, &pair.maps, params.max_disparity as f64, 3000.0);
+    // disparity errors of the matched pixels both cameras see within 3 m
+    let mut errors: Vec<f64> = truth
+        .iter()
+        .filter(|t| t.seen)
+        .filter_map(|t| {
+            let d = result.disparity.get(t.x, t.y);
+            d.is_finite().then_some(d as f64 - t.disparity)
+        })
+        .collect();
+    assert!(errors.len() > 50_000, "{} matched pixels", errors.len());
+    errors.sort_by(|a, b| a.total_cmp(b));
+    let median = errors[errors.len() / 2];
+    let mut dev: Vec<f64> = errors.iter().map(|e| (e - median).abs()).collect();
+    dev.sort_by(|a, b| a.total_cmp(b));
+    let robust_sigma = 1.4826 * dev[dev.len() / 2];
+    eprintln!(
+        "disparity error within 3 m: median {median:.3} px, 1.4826·MAD {robust_sigma:.3} px over {} pixels (DISPARITY_SIGMA_PX = {DISPARITY_SIGMA_PX})",
+        errors.len()
+    );
+    assert!(
+        (0.67..=1.5).contains(&(DISPARITY_SIGMA_PX / robust_sigma)),
+        "the documented disparity σ {DISPARITY_SIGMA_PX} px is not the measured {robust_sigma:.3} px"
+    );
+    // σ_λ is |∂λ/∂d| σ_d: against a central difference of the triangulation itself
+    let mut checked = 0;
+    for t in truth.iter().step_by(997) {
+        let (x, y, d) = (t.x as f64, t.y as f64, t.disparity);
+        let (Some((p, sigma)), Some(a), Some(b)) = (
+            triangulate_with_sigma(&rect, x, y, d, 1.0),
+            triangulate(&rect, x, y, d + 1e-4),
+            triangulate(&rect, x, y, d - 1e-4),
+        ) else {
+            continue;
+        };
+        let numeric = (a.length() - b.length()).abs() / 2e-4;
+        assert!((sigma - numeric).abs() <= 1e-4 * numeric + 1e-6, "at ({x}, {y}) d {d}: σ {sigma} vs {numeric}");
+        assert!((p - triangulate(&rect, x, y, d).unwrap()).length() < 1e-9);
+        checked += 1;
+    }
+    assert!(checked > 50, "{checked} pixels checked");
+    // the ill-conditioned zones flag themselves: at the same range (2 m), the relative σ
+    // near the baseline direction (|ψ| → 90°) is many times that straight ahead
+    let [w, h] = rect.size;
+    let rel_at_2m = |x: f64| {
+        let y = h as f64 / 2.0;
+        let (mut lo, mut hi) = (1e-3, 200.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            match triangulate(&rect, x, y, mid) {
+                Some(p) if p.length() < 2000.0 => hi = mid,
+                _ => lo = mid,
+            }
+        }
+        let (p, s) = triangulate_with_sigma(&rect, x, y, hi, 1.0).unwrap();
+        assert!((p.length() - 2000.0).abs() < 1.0, "bisection at x = {x}: {}", p.length());
+        s / p.length()
+    };
+    let (centre, rim) = (rel_at_2m(w as f64 / 2.0), rel_at_2m(w as f64 - 3.0));
+    eprintln!("relative depth σ per pixel of disparity at 2 m: {centre:.4} straight ahead, {rim:.4} at the rim");
+    assert!(rim > 3.0 * centre, "relative σ at the rim {rim:.4} vs the centre {centre:.4}");
+}

@@ -22,20 +22,34 @@ pub struct Accuracy {
     pub occluded_kept: f64,
 }
 
-/// Compare `result` (of `rect` over `rig`) with the truth of `scene`.
-pub fn evaluate(
+/// The truth at one left virtual pixel whose scene point lies within range, inside the
+/// right virtual image and the disparity range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PixelTruth {
+    pub x: u32,
+    pub y: u32,
+    /// Distance from the left centre.
+    pub range: f64,
+    /// x_L − x_R of the scene point (virtual pixels).
+    pub disparity: f64,
+    /// Whether the right camera sees the point (false: occluded).
+    pub seen: bool,
+}
+
+/// The truth of `scene` at every left virtual pixel with a source whose point lies within
+/// `max_range`, projects into the right virtual image with a source, and has a disparity in
+/// 0..max_disparity − 1.
+pub fn truth(
     scene: &Scene,
     rig: &StereoRig,
     rect: &VirtualStereo,
     maps: &[RectificationMap; 2],
-    result: &StereoResult,
     max_disparity: f64,
     max_range: f64,
-) -> Accuracy {
+) -> Vec<PixelTruth> {
     let [w, h] = rect.size;
-    let (mut visible, mut occluded, mut occluded_kept) = (0usize, 0usize, 0usize);
-    let mut rel = Vec::new();
     let t = rig.relative.translation;
+    let mut out = Vec::new();
     for y in 0..h {
         for x in 0..w {
             if maps[0].get(x, y).is_none() {
@@ -59,15 +73,33 @@ pub fn evaluate(
             }
             let to_point = p - t;
             let seen = scene.trace(t, to_point.normalize()).is_some_and(|(tr, _)| (tr - to_point.length()).abs() < 5.0);
-            let z = result.depth.get(x, y);
-            if !seen {
-                occluded += 1;
-                occluded_kept += z.is_finite() as usize;
-                continue;
-            }
-            visible += 1;
-            rel.push(if z.is_finite() { ((z as f64 - range) / range).abs() } else { f64::INFINITY });
+            out.push(PixelTruth { x, y, range, disparity, seen });
         }
+    }
+    out
+}
+
+/// Compare `result` (of `rect` over `rig`) with the truth of `scene`.
+pub fn evaluate(
+    scene: &Scene,
+    rig: &StereoRig,
+    rect: &VirtualStereo,
+    maps: &[RectificationMap; 2],
+    result: &StereoResult,
+    max_disparity: f64,
+    max_range: f64,
+) -> Accuracy {
+    let (mut visible, mut occluded, mut occluded_kept) = (0usize, 0usize, 0usize);
+    let mut rel = Vec::new();
+    for t in truth(scene, rig, rect, maps, max_disparity, max_range) {
+        let z = result.depth.get(t.x, t.y);
+        if !t.seen {
+            occluded += 1;
+            occluded_kept += z.is_finite() as usize;
+            continue;
+        }
+        visible += 1;
+        rel.push(if z.is_finite() { ((z as f64 - t.range) / t.range).abs() } else { f64::INFINITY });
     }
     let matched: Vec<f64> = {
         let mut m: Vec<f64> = rel.iter().copied().filter(|e| e.is_finite()).collect();

@@ -153,6 +153,63 @@ pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8) -> Ste
     }
 }
 
+/// The points of a disparity map with their uncertainty: what [`point_cloud`] gives.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    /// Left-camera coordinates (target units).
+    pub points: Vec<[f32; 3]>,
+    /// Standard deviation of each point's distance from the left centre (target units).
+    pub sigma: Vec<f32>,
+    /// The left virtual pixel (column, row) each point was matched at.
+    pub pixel: Vec<[u32; 2]>,
+}
+
+/// Triangulate every finite disparity of `disparity` (a map of `rect`'s size: x_L − x_R per
+/// left virtual pixel, ∞ or NaN where unknown) with a depth σ for a disparity σ of
+/// `sigma_d` pixels ([`triangulate::DISPARITY_SIGMA_PX`] is the measured default). Pixels
+/// whose rays do not meet in front of the cameras give no point.
+pub fn point_cloud(rect: &VirtualStereo, disparity: &FloatImage, sigma_d: f64) -> Result<PointCloud> {
+    let [w, h] = rect.size;
+    if [disparity.width, disparity.height] != rect.size {
+        return Err(crate::Error::InvalidArgument {
+            name: "disparity".into(),
+            message: format!("the map is {}×{}, the virtual camera {w}×{h}", disparity.width, disparity.height),
+        });
+    }
+    if !(sigma_d.is_finite() && sigma_d > 0.0) {
+        return Err(crate::Error::InvalidArgument {
+            name: "disparity_sigma".into(),
+            message: format!("must be a positive number of pixels, got {sigma_d}"),
+        });
+    }
+    use rayon::prelude::*;
+    let rows: Vec<PointCloud> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut row = PointCloud::default();
+            for x in 0..w {
+                let d = disparity.data[(y * w + x) as usize];
+                if !d.is_finite() {
+                    continue;
+                }
+                if let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sigma_d) {
+                    row.points.push(p.as_vec3().to_array());
+                    row.sigma.push(s as f32);
+                    row.pixel.push([x, y]);
+                }
+            }
+            row
+        })
+        .collect();
+    let mut cloud = PointCloud::default();
+    for mut row in rows {
+        cloud.points.append(&mut row.points);
+        cloud.sigma.append(&mut row.sigma);
+        cloud.pixel.append(&mut row.pixel);
+    }
+    Ok(cloud)
+}
+
 /// Binary little-endian PLY with `x y z` float and `red green blue` uchar.
 pub fn encode_ply(points: &[(Vec3, [u8; 3])]) -> Vec<u8> {
     let header = format!(
