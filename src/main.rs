@@ -303,39 +303,7 @@ fn load_rig_from(
 
 impl VirtualArgs {
     fn build(&self, rig: &StereoRig) -> Result<VirtualStereo, Error> {
-        let max = fisheye_stereo::rectify::MAX_VIRTUAL_SIDE;
-        for (flag, v) in [("--width", self.width), ("--height", self.height)] {
-            if let Some(v) = v.filter(|&v| v == 0 || v > max) {
-                return Err(Error::InvalidArgument {
-                    name: flag.into(),
-                    message: format!("{v} pixels: use 1 to {max}"),
-                });
-            }
-        }
-        for (flag, v) in [("--cx", self.cx), ("--cy", self.cy)] {
-            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(Error::InvalidArgument {
-                    name: flag.into(),
-                    message: format!("the virtual principal distance must be a positive number, got {v}"),
-                });
-            }
-        }
-        for (flag, v) in [("--xh", self.xh), ("--yh", self.yh)] {
-            if let Some(v) = v.filter(|v| !v.is_finite()) {
-                return Err(Error::InvalidArgument { name: flag.into(), message: format!("must be finite, got {v}") });
-            }
-        }
-        let size = match (self.width, self.height) {
-            (Some(w), Some(h)) => Some([w, h]),
-            (None, None) => None,
-            _ => {
-                return Err(Error::InvalidArgument {
-                    name: "--width/--height".into(),
-                    message: "give both or neither".into(),
-                })
-            }
-        };
-        let opts = VirtualOptions { size, cx: self.cx, cy: self.cy, xh: self.xh, yh: self.yh };
+        let opts = VirtualOptions::from_values(self.width, self.height, self.cx, self.cy, self.xh, self.yh)?;
         VirtualStereo::for_rig(rig, self.model.into(), &opts)
     }
 }
@@ -695,12 +663,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Command::Match { left, right, max_disparity, out, backend, force } => {
-            if !(2..=1024).contains(&max_disparity) {
-                return Err(Error::InvalidArgument {
-                    name: "--max-disparity".into(),
-                    message: format!("{max_disparity} pixels: use 2 to 1024"),
-                });
-            }
+            fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
             let files = [out.join("disparity.pfm"), out.join("disparity.png")];
             if !force {
                 if let Some(p) = files.iter().find(|p| p.exists()) {

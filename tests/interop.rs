@@ -676,3 +676,23 @@ fn basalts_real_double_sphere_file_reads() {
     eprintln!("basalt's EuRoC double sphere: max |ours − INTEROP.md's formula| = {worst:.2e} px");
     assert!(worst < 1e-9);
 }
+
+#[test]
+fn calibration_at_1_is_written_for_every_camera_even_one_no_other_tool_has() {
+    // equisolid with decentering has no counterpart in any other tool: `convert --to
+    // calibration` must write it as it is (it reached an unreachable!() before)
+    let d = Distortion { k1: 0.01, k2: -0.002, p1: 3e-4, p2: -1e-4, ..Distortion::NONE };
+    let odd = Camera::new(ProjectionModel::Equisolid, [1280, 960], 402.0, 401.0, 640.5, 479.0, d);
+    let mut all = rigs();
+    all.push(("equisolid radtan", rig_of(odd, odd)));
+    let dir = scratch("calibration-at-1");
+    for (name, rig) in all {
+        let path = dir.join(format!("{}.json", name.replace(' ', "-")));
+        let (files, notes) =
+            interop::write(&rig, Format::Calibration, &path, &interop::WriteOptions::default()).unwrap();
+        assert_eq!(files, vec![path.clone()], "{name}");
+        assert!(notes.is_empty(), "{name}: {notes:?}");
+        let back = interop::read(&[path], &ReadOptions::default()).unwrap().rig;
+        assert_same(&rig, &back, name);
+    }
+}

@@ -215,6 +215,10 @@ fn format_accepts(format: Format, lens: &Lens) -> bool {
 fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(StereoRig, Vec<String>)> {
     let mut out = rig.clone();
     let mut notes = Vec::new();
+    if format == Format::Calibration {
+        // calibration@1 holds every camera as it is
+        return Ok((out, notes));
+    }
     for side in Side::BOTH {
         let cam = *rig.camera(side);
         if ToolCamera::from_camera(&cam, side, format.name(), |l| format_accepts(format, l)).is_ok() {
@@ -232,7 +236,7 @@ fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(St
             ],
             Format::Basalt => vec![("kb4", refit::kannala_brandt_of(&cam))],
             Format::Mrcal => vec![("LENSMODEL_OPENCV5", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 6, 8, 9]))],
-            Format::Calibration => unreachable!("calibration@1 holds every camera"),
+            Format::Calibration => unreachable!("returned above"),
         };
         let (name, best) = candidates
             .into_iter()

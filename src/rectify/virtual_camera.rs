@@ -43,6 +43,46 @@ pub struct VirtualOptions {
     pub yh: Option<f64>,
 }
 
+impl VirtualOptions {
+    /// Options from the values a user gives one by one (the CLI's `--width --height --cx
+    /// --cy --xh --yh`, Python's keywords), checked: sizes 1..=[`MAX_VIRTUAL_SIDE`], both or
+    /// neither; positive principal distances; a finite principal point. Errors name the flag.
+    pub fn from_values(
+        width: Option<u32>,
+        height: Option<u32>,
+        cx: Option<f64>,
+        cy: Option<f64>,
+        xh: Option<f64>,
+        yh: Option<f64>,
+    ) -> Result<Self> {
+        let max = MAX_VIRTUAL_SIDE;
+        for (flag, v) in [("--width", width), ("--height", height)] {
+            if let Some(v) = v.filter(|&v| v == 0 || v > max) {
+                return Err(Error::arg(flag, format!("{v} pixels: use 1 to {max}")));
+            }
+        }
+        for (flag, v) in [("--cx", cx), ("--cy", cy)] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(Error::arg(
+                    flag,
+                    format!("the virtual principal distance must be a positive number, got {v}"),
+                ));
+            }
+        }
+        for (flag, v) in [("--xh", xh), ("--yh", yh)] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(Error::arg(flag, format!("must be finite, got {v}")));
+            }
+        }
+        let size = match (width, height) {
+            (Some(w), Some(h)) => Some([w, h]),
+            (None, None) => None,
+            _ => return Err(Error::arg("--width/--height", "give both or neither")),
+        };
+        Ok(VirtualOptions { size, cx, cy, xh, yh })
+    }
+}
+
 impl VirtualStereo {
     /// The default virtual camera of a rig.
     ///

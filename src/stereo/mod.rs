@@ -100,6 +100,17 @@ fn disparities_on(
     })
 }
 
+/// The disparity range the matchers take: 2 to 1024 pixels (`--max-disparity`).
+pub fn check_max_disparity(max_disparity: usize) -> Result<()> {
+    if !(2..=1024).contains(&max_disparity) {
+        return Err(crate::Error::InvalidArgument {
+            name: "--max-disparity".into(),
+            message: format!("{max_disparity} pixels: use 2 to 1024"),
+        });
+    }
+    Ok(())
+}
+
 /// Match a pair rectified elsewhere (e.g. by a [`crate::gpu::StereoRectifier`] in the
 /// user's app), given as images only: every pixel counts as having a source. The disparity
 /// (x_L − x_R in pixels, ∞ where unknown); an error naming `--left`/`--right` where the
@@ -119,6 +130,7 @@ pub fn match_images(
             ),
         });
     }
+    check_max_disparity(params.max_disparity)?;
     let (w, h) = (left.width as usize, left.height as usize);
     let all = vec![true; w * h];
     let disp = disparities_on((&luma(left), &all), (&luma(right), &all), w, h, params, backend)?;
