@@ -112,10 +112,7 @@ fn float_image_to_py(py: Python<'_>, img: FloatImage) -> PyResult<Py<PyAny>> {
 }
 
 /// A (N, k) float64 array's rows (`name` names the argument in errors).
-fn rows_of<const K: usize>(
-    array: &PyArrayLike2<'_, f64, AllowTypeChange>,
-    name: &str,
-) -> PyResult<Vec<[f64; K]>> {
+fn rows_of<const K: usize>(array: &PyArrayLike2<'_, f64, AllowTypeChange>, name: &str) -> PyResult<Vec<[f64; K]>> {
     let shape = array.shape();
     if shape.len() != 2 || shape[1] != K {
         return Err(value_err(name, format!("expected an (N, {K}) array, got shape {shape:?}")));
