@@ -13,6 +13,12 @@ struct SgmUniform {
     p1: u32,
     p2: u32,
     lr_tolerance: f32,
+    // percent; 0 off (SgmParams::uniqueness)
+    uniqueness: u32,
+    // 0 off (SgmParams::texture_threshold)
+    texture_threshold: u32,
+    pad0: u32,
+    pad1: u32,
 }
 
 const INVALID_CENSUS: u32 = 0xffffffffu;
@@ -252,7 +258,21 @@ fn disparity_right_image(@builtin(global_invocation_id) id: vec3<u32>) {
     disparity_right[id.x] = f32(bd);
 }
 
-// winner takes all, parabola sub-pixel, left-right check
+// sum of |I(x+1, y) − I(x, y)| over the 7×7 window (sgm::textured); x, y at least 3 from
+// the border (the census is valid)
+fn texture_of(x: u32, y: u32) -> u32 {
+    var sum = 0u;
+    for (var yy = y - 3u; yy <= y + 3u; yy++) {
+        for (var xx = x - 3u; xx < x + 3u; xx++) {
+            let a = i32(gray_left[yy * prm.width + xx] & 0xffu);
+            let b = i32(gray_left[yy * prm.width + xx + 1u] & 0xffu);
+            sum += u32(abs(a - b));
+        }
+    }
+    return sum;
+}
+
+// winner takes all, texture and uniqueness tests, parabola sub-pixel, left-right check
 @compute @workgroup_size(64, 1, 1)
 fn disparity_left_image(@builtin(global_invocation_id) id: vec3<u32>) {
     let n = prm.width * prm.height;
@@ -265,6 +285,9 @@ fn disparity_left_image(@builtin(global_invocation_id) id: vec3<u32>) {
     if (is_invalid(census_left[id.x])) {
         return;
     }
+    if (prm.texture_threshold > 0u && texture_of(x, y) < prm.texture_threshold) {
+        return;
+    }
     let dmax = min(prm.nd, x + 1u);
     var best = 0xffffffffu;
     var bd = 0u;
@@ -273,6 +296,18 @@ fn disparity_left_image(@builtin(global_invocation_id) id: vec3<u32>) {
         if (v < best) {
             best = v;
             bd = d;
+        }
+    }
+    if (prm.uniqueness > 0u) {
+        // the best cost more than 1 px away must exceed the minimum by uniqueness %
+        var second = 0xffffffffu;
+        for (var d = 0u; d < dmax; d++) {
+            if (d + 1u < bd || d > bd + 1u) {
+                second = min(second, s_get(x, y, d));
+            }
+        }
+        if (second != 0xffffffffu && 100u * second < (100u + prm.uniqueness) * best) {
+            return;
         }
     }
     var disparity = f32(bd);

@@ -350,16 +350,38 @@ pub fn run_stereo(
             mpx_per_s: Some(mpx / (t * 1e-3)),
         });
     }
-    progress("CPU matcher");
+    progress("fast CPU matcher, reused");
+    let mut fast = scpu::fast::FastMatcher::new(wu, hu, &params).ok_or_else(|| crate::Error::InvalidArgument {
+        name: "params".into(),
+        message: "not for the fast matcher".into(),
+    })?;
+    let t = median_ms(runs, || fast.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+    rows.push(BenchRow {
+        what: label("CPU fast per frame (a FastMatcher kept across frames)"),
+        median_ms: t,
+        mpx_per_s: Some(mpx / (t * 1e-3)),
+    });
+    progress("fast CPU matcher");
+    let t = median_ms(runs, || {
+        scpu::fast::disparities((&gl, &valid[0]), (&gr, &valid[1]), wu, hu, &params).map(|_| ()).ok_or_else(|| {
+            crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
+        })
+    })?;
+    rows.push(BenchRow {
+        what: label("CPU fast (bytes, SIMD, 4 paths + LR check; what `match --backend cpu` runs)"),
+        median_ms: t,
+        mpx_per_s: Some(mpx / (t * 1e-3)),
+    });
+    progress("CPU reference twin");
     let t = median_ms(runs.min(5), || {
         let cl = scpu::census::census(&gl, &valid[0], wu, hu);
         let cr = scpu::census::census(&gr, &valid[1], wu, hu);
         let s = scpu::sgm::aggregate(&cl, &cr, &gl, wu, hu, &params);
-        let _ = scpu::sgm::disparities(&s, &cl, wu, hu, &params);
+        let _ = scpu::sgm::disparities(&s, &cl, &gl, wu, hu, &params);
         Ok(())
     })?;
     rows.push(BenchRow {
-        what: label("CPU census + SGM 4 paths + LR check"),
+        what: label("CPU reference twin census + SGM 4 paths + LR check"),
         median_ms: t,
         mpx_per_s: Some(mpx / (t * 1e-3)),
     });

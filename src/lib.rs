@@ -4,7 +4,8 @@
 //! Förstner, *Fish-Eye-Stereo Calibration and Epipolar Rectification*, with the
 //! rectification maps evaluated by WGSL compute shaders on any wgpu device (lavapipe
 //! included) and a CPU twin in f64 for every kernel.
-#![forbid(unsafe_code)]
+// unsafe only in stereo::cpu::fast: calling its AVX2 build after the CPU check
+#![deny(unsafe_code)]
 
 pub mod camera;
 pub mod error;

@@ -132,6 +132,8 @@ fn uniform_layouts_match_naga_reflection() {
             ("p1", offset_of!(SgmUniform, p1)),
             ("p2", offset_of!(SgmUniform, p2)),
             ("lr_tolerance", offset_of!(SgmUniform, lr_tolerance)),
+            ("uniqueness", offset_of!(SgmUniform, uniqueness)),
+            ("texture_threshold", offset_of!(SgmUniform, texture_threshold)),
         ],
         size_of::<SgmUniform>(),
     );

@@ -117,7 +117,7 @@ fn gpu_matcher_equals_its_cpu_twin() {
         let cl = census(&gray[0], &valid[0], w, h);
         let cr = census(&gray[1], &valid[1], w, h);
         let s = sgm::aggregate(&cl, &cr, &gray[0], w, h, &params);
-        let (cpu, cpu_right) = sgm::disparities(&s, &cl, w, h, &params);
+        let (cpu, cpu_right) = sgm::disparities(&s, &cl, &gray[0], w, h, &params);
         let matcher =
             fisheye_stereo::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w as u32, h as u32, &params).unwrap();
         let gpu = matcher.match_gray((&gray[0], &valid[0]), (&gray[1], &valid[1])).unwrap();
@@ -322,4 +322,71 @@ fn depth_sigma_is_the_exact_propagation_of_the_measured_disparity_sigma() {
     let (centre, rim) = (rel_at_2m(w as f64 / 2.0), rel_at_2m(w as f64 - 3.0));
     eprintln!("relative depth σ per pixel of disparity at 2 m: {centre:.4} straight ahead, {rim:.4} at the rim");
     assert!(rim > 3.0 * centre, "relative σ at the rim {rim:.4} vs the centre {centre:.4}");
+}
+
+/// The reference twin's left disparities (census.rs + sgm.rs).
+fn reference_disparities(
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    w: usize,
+    h: usize,
+    p: &SgmParams,
+) -> Vec<f32> {
+    use fisheye_stereo::stereo::cpu::{census::census, sgm};
+    let (cl, cr) = (census(left.0, left.1, w, h), census(right.0, right.1, w, h));
+    sgm::disparities(&sgm::aggregate(&cl, &cr, left.0, w, h, p), &cl, left.0, w, h, p).0
+}
+
+fn same_bits(a: &[f32], b: &[f32]) -> usize {
+    a.iter().zip(b).filter(|(x, y)| x.to_bits() != y.to_bits()).count()
+}
+
+#[test]
+fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
+    use fisheye_stereo::stereo::cpu::fast;
+    // the rendered room, rectified (masks with holes at the rim)
+    let rig = fisheye_stereo::demo::demo_rig();
+    let ([l, r], _) = Scene::default().render_pair(&rig);
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
+    let (gl, gr) = (fisheye_stereo::stereo::luma(&pair.images[0]), fisheye_stereo::stereo::luma(&pair.images[1]));
+    let (vl, vr) = (pair.maps[0].source_mask(), pair.maps[1].source_mask());
+    let [w, h] = rect.size.map(|v| v as usize);
+    let p = SgmParams::default();
+    let t = std::time::Instant::now();
+    let fast = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
+    let t_fast = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let reference = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
+    let t_ref = t.elapsed().as_secs_f64();
+    eprintln!("rendered room {w}×{h}: fast {t_fast:.2} s, reference {t_ref:.2} s (test build; see bench --stereo)");
+    assert_eq!(same_bits(&fast, &reference), 0);
+    assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
+
+    // random pairs: odd sizes, a width below the disparity range, other penalties, masks
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for (w, h, nd, p1, p2) in
+        [(61, 40, 16, 6, 60), (23, 17, 32, 1, 200), (90, 12, 7, 10, 11), (8, 8, 3, 0, 0), (40, 30, 1, 6, 60)]
+    {
+        let base: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
+        let gl: Vec<u8> = base.iter().enumerate().map(|(i, &v)| if i % 7 == 0 { v } else { v / 2 + 60 }).collect();
+        let gr: Vec<u8> = (0..w * h).map(|i| gl[(i + 3) % (w * h)].wrapping_add((next() % 5) as u8)).collect();
+        let vl: Vec<bool> = (0..w * h).map(|_| next() % 23 != 0).collect();
+        let vr: Vec<bool> = (0..w * h).map(|_| next() % 29 != 0).collect();
+        let p = SgmParams { max_disparity: nd, p1, p2, ..SgmParams::default() };
+        assert!(fast::supports(&p));
+        let a = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
+        let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
+        assert_eq!(same_bits(&a, &b), 0, "{w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
+    }
+    // penalties beyond a byte: refused, the caller runs the reference
+    assert!(fast::disparities((&[0; 64], &[true; 64]), (&[0; 64], &[true; 64]), 8, 8, &SgmParams { p2: 300, ..p })
+        .is_none());
 }

@@ -24,6 +24,8 @@ pub struct StereoMatcher {
     disparity_right: wgpu::Buffer,
     costs: [wgpu::Buffer; 2],
     nd: usize,
+    /// Speckle filter (size, range), applied on the CPU to the downloaded map.
+    speckle: (usize, f32),
     bind_group: wgpu::BindGroup,
     pipelines: Vec<(wgpu::ComputePipeline, u32)>,
 }
@@ -83,6 +85,9 @@ impl StereoMatcher {
             p1: params.p1 as u32,
             p2: params.p2 as u32,
             lr_tolerance: params.lr_tolerance,
+            uniqueness: params.uniqueness as u32,
+            texture_threshold: params.texture_threshold,
+            _pad: [0; 2],
         };
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("sgm uniform"),
@@ -126,6 +131,7 @@ impl StereoMatcher {
         .map(|(entry, g)| (pipeline(device, Kernel::Sgm, entry, &layout, &[]), g))
         .collect();
         Ok(StereoMatcher {
+            speckle: (params.speckle_size, params.speckle_range),
             device: device.clone(),
             queue: queue.clone(),
             width,
@@ -186,12 +192,18 @@ impl StereoMatcher {
         }
     }
 
-    /// The left disparity map of the last match (x_L − x_R, ∞ where unknown); waits for the queue.
+    /// The left disparity map of the last match (x_L − x_R, ∞ where unknown) after the
+    /// speckle filter, which runs on the CPU (a connected-component pass); waits for the queue.
     pub fn disparity(&self) -> Result<Vec<f32>> {
-        self.read(&self.disparity_left)
+        let mut d = self.read(&self.disparity_left)?;
+        let (w, h) = (self.width as usize, self.height as usize);
+        crate::stereo::cpu::sgm::filter_speckles(&mut d, w, h, self.speckle.0, self.speckle.1);
+        Ok(d)
     }
 
-    /// The left disparities on the device: `width × height` f32, row-major, ∞ where unknown.
+    /// The left disparities on the device: `width × height` f32, row-major, ∞ where unknown;
+    /// uniqueness and texture tests applied, the speckle filter not (it is a CPU pass:
+    /// [`crate::stereo::cpu::sgm::filter_speckles`]).
     pub fn disparity_buffer(&self) -> &wgpu::Buffer {
         &self.disparity_left
     }

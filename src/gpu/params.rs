@@ -124,6 +124,11 @@ pub struct SgmUniform {
     pub p1: u32,
     pub p2: u32,
     pub lr_tolerance: f32,
+    /// Percent; 0 off (SgmParams::uniqueness).
+    pub uniqueness: u32,
+    /// 0 off (SgmParams::texture_threshold).
+    pub texture_threshold: u32,
+    pub _pad: [u32; 2],
 }
 
 /// `RenderParams` of `shaders/render_scene.wgsl`.

@@ -7,6 +7,7 @@
 
 pub mod cpu {
     pub mod census;
+    pub mod fast;
     pub mod sgm;
 }
 pub mod eval;
@@ -88,10 +89,14 @@ fn disparities_on(
 ) -> Result<Vec<f32>> {
     Ok(match backend {
         crate::backend::Backend::Cpu => {
+            if let Some(d) = cpu::fast::disparities(left, right, w, h, params) {
+                return Ok(d);
+            }
+            // penalties beyond the fast path's bytes: the reference twin
             let cl = cpu::census::census(left.0, left.1, w, h);
             let cr = cpu::census::census(right.0, right.1, w, h);
             let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, params);
-            cpu::sgm::disparities(&s, &cl, w, h, params).0
+            cpu::sgm::disparities(&s, &cl, left.0, w, h, params).0
         }
         crate::backend::Backend::Gpu => {
             let (matcher, _ctx) = crate::gpu::StereoMatcher::headless(w as u32, h as u32, params)?;

@@ -20,18 +20,135 @@ pub struct SgmParams {
     pub p2: u16,
     /// Largest |d_L − d_R| (pixels) the left-right check accepts.
     pub lr_tolerance: f32,
+    /// Uniqueness in percent (OpenCV's uniquenessRatio): a pixel keeps its disparity only
+    /// where every aggregated cost more than 1 px from the minimum exceeds the minimum by
+    /// this much. 0 turns the test off.
+    pub uniqueness: u16,
+    /// Texture threshold: a pixel whose 7×7 census window has a sum of horizontal
+    /// intensity differences |I(x+1, y) − I(x, y)| (42 of them) below this gets no
+    /// disparity: on a uniform surface census costs are flat and SGM propagates anything.
+    /// 0 turns the test off.
+    pub texture_threshold: u32,
+    /// Speckle filter (OpenCV's filterSpeckles): connected regions of disparities (4
+    /// neighbours, steps ≤ `speckle_range` px) of fewer than this many pixels are removed.
+    /// 0 turns the filter off.
+    pub speckle_size: usize,
+    pub speckle_range: f32,
 }
 
 impl Default for SgmParams {
     fn default() -> Self {
-        SgmParams { max_disparity: 64, p1: 6, p2: 60, lr_tolerance: 1.0 }
+        SgmParams {
+            max_disparity: 64,
+            p1: 6,
+            p2: 60,
+            lr_tolerance: 1.0,
+            uniqueness: DEFAULT_UNIQUENESS,
+            texture_threshold: DEFAULT_TEXTURE_THRESHOLD,
+            speckle_size: DEFAULT_SPECKLE_SIZE,
+            speckle_range: 1.0,
+        }
+    }
+}
+
+/// The invalidation defaults, measured on the rendered rooms (README, Dense stereo).
+pub const DEFAULT_UNIQUENESS: u16 = 10;
+pub const DEFAULT_TEXTURE_THRESHOLD: u32 = 42;
+pub const DEFAULT_SPECKLE_SIZE: usize = 100;
+
+impl SgmParams {
+    /// The same matcher without uniqueness, texture and speckle invalidation.
+    pub fn without_invalidation(self) -> Self {
+        SgmParams { uniqueness: 0, texture_threshold: 0, speckle_size: 0, ..self }
+    }
+}
+
+/// Which pixels have texture enough to be matched ([`SgmParams::texture_threshold`]): the
+/// sum of |I(x+1, y) − I(x, y)| over the 7×7 window around the pixel (x + dx for dx in
+/// −3..=2, rows y − 3..=y + 3). Pixels whose window leaves the image are not (their census
+/// is invalid anyway).
+pub fn textured(gray: &[u8], width: usize, height: usize, threshold: u32) -> Vec<bool> {
+    let mut out = vec![false; width * height];
+    textured_into(gray, width, height, threshold, &mut out);
+    out
+}
+
+/// [`textured`] into a buffer of the image's size.
+pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, out: &mut [bool]) {
+    out.fill(threshold == 0);
+    if threshold == 0 || width < 7 || height < 7 {
+        return;
+    }
+    // per row, the horizontal differences; then window sums
+    let diff: Vec<u32> = (0..width * height)
+        .map(|i| if i % width + 1 < width { (gray[i] as i32 - gray[i + 1] as i32).unsigned_abs() } else { 0 })
+        .collect();
+    out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each(|(y, row)| {
+        for x in 3..width - 3 {
+            let mut sum = 0u32;
+            for yy in y - 3..=y + 3 {
+                for xx in x - 3..x + 3 {
+                    sum += diff[yy * width + xx];
+                }
+            }
+            row[x] = sum >= threshold;
+        }
+    });
+}
+
+/// Remove speckles from a disparity map in place ([`SgmParams::speckle_size`]): regions of
+/// finite disparities connected through 4-neighbours whose disparities differ by at most
+/// `range` that have fewer than `size` pixels become ∞.
+pub fn filter_speckles(disparity: &mut [f32], width: usize, height: usize, size: usize, range: f32) {
+    if size == 0 {
+        return;
+    }
+    let n = width * height;
+    let mut seen = vec![false; n];
+    let mut region = Vec::new();
+    let mut stack = Vec::new();
+    for start in 0..n {
+        if seen[start] || !disparity[start].is_finite() {
+            continue;
+        }
+        region.clear();
+        seen[start] = true;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            region.push(i);
+            let (x, y) = (i % width, i / width);
+            let d = disparity[i];
+            let mut visit = |j: usize| {
+                if !seen[j] && disparity[j].is_finite() && (disparity[j] - d).abs() <= range {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if x > 0 {
+                visit(i - 1);
+            }
+            if x + 1 < width {
+                visit(i + 1);
+            }
+            if y > 0 {
+                visit(i - width);
+            }
+            if y + 1 < height {
+                visit(i + width);
+            }
+        }
+        if region.len() < size {
+            for &i in &region {
+                disparity[i] = f32::INFINITY;
+            }
+        }
     }
 }
 
 /// Cost of matching census signatures: Hamming distance; 48 where the right pixel is
 /// invalid or left of the image, 24 where the left one is (paths cross it neutrally).
 #[inline]
-fn cost(cl: u64, cr: Option<u64>) -> u16 {
+pub(crate) fn cost(cl: u64, cr: Option<u64>) -> u16 {
     if cl == INVALID {
         return 24;
     }
@@ -59,7 +176,7 @@ fn step(prev: &[u16], costs: &[u16], p1: u16, p2: u16, out: &mut [u16]) {
     }
 }
 
-fn p2_for(gray: &[u8], a: usize, b: usize, p1: u16, p2: u16) -> u16 {
+pub(crate) fn p2_for(gray: &[u8], a: usize, b: usize, p1: u16, p2: u16) -> u16 {
     let g = (gray[a] as i32 - gray[b] as i32).unsigned_abs();
     if g > 16 {
         (p2 / 3).max(p1 + 1)
@@ -132,7 +249,7 @@ pub fn aggregate(cl: &[u64], cr: &[u64], gray: &[u8], width: usize, height: usiz
 }
 
 /// Disparity of the minimum of `costs` with a parabola through its neighbours.
-fn subpixel(costs: &[u16], d: usize) -> f32 {
+pub(crate) fn subpixel(costs: &[u16], d: usize) -> f32 {
     if d == 0 || d + 1 >= costs.len() {
         return d as f32;
     }
@@ -146,45 +263,84 @@ fn subpixel(costs: &[u16], d: usize) -> f32 {
 }
 
 /// Left and right disparity maps from the aggregated volume; the left map after the
-/// left-right check (∞ where it fails or the pixel cannot be matched).
-pub fn disparities(s: &[u16], cl: &[u64], width: usize, height: usize, p: &SgmParams) -> (Vec<f32>, Vec<f32>) {
+/// left-right check, the texture and uniqueness tests and the speckle filter (∞ where a
+/// pixel is refused or cannot be matched). `gray` is the left image.
+pub fn disparities(
+    s: &[u16],
+    cl: &[u64],
+    gray: &[u8],
+    width: usize,
+    height: usize,
+    p: &SgmParams,
+) -> (Vec<f32>, Vec<f32>) {
     let nd = p.max_disparity;
+    let tex = textured(gray, width, height, p.texture_threshold);
     let mut left = vec![f32::INFINITY; width * height];
     let mut right = vec![f32::INFINITY; width * height];
     left.par_chunks_mut(width).zip(right.par_chunks_mut(width)).enumerate().for_each(|(y, (lrow, rrow))| {
         let srow = &s[y * width * nd..(y + 1) * width * nd];
-        // right image: d_R(x_R) = argmin_d S(x_R + d, d)
-        for xr in 0..width {
-            let mut best = (u16::MAX, usize::MAX);
-            for d in 0..nd.min(width - xr) {
-                let v = srow[(xr + d) * nd + d];
-                if v < best.0 {
-                    best = (v, d);
-                }
-            }
-            if best.1 != usize::MAX {
-                rrow[xr] = best.1 as f32;
+        let row = y * width..(y + 1) * width;
+        disparities_row(srow, &cl[row.clone()], &tex[row], p, lrow, rrow);
+    });
+    filter_speckles(&mut left, width, height, p.speckle_size, p.speckle_range);
+    (left, right)
+}
+
+/// One row of [`disparities`] before the speckle filter: `srow` the row's aggregated costs
+/// (width × D), `clrow` its left census, `texrow` its [`textured`] flags; fills the row's
+/// left (checked) and right maps, which start as ∞.
+pub(crate) fn disparities_row(
+    srow: &[u16],
+    clrow: &[u64],
+    texrow: &[bool],
+    p: &SgmParams,
+    lrow: &mut [f32],
+    rrow: &mut [f32],
+) {
+    let nd = p.max_disparity;
+    let width = clrow.len();
+    // right image: d_R(x_R) = argmin_d S(x_R + d, d)
+    for xr in 0..width {
+        let mut best = (u16::MAX, usize::MAX);
+        for d in 0..nd.min(width - xr) {
+            let v = srow[(xr + d) * nd + d];
+            if v < best.0 {
+                best = (v, d);
             }
         }
-        for x in 0..width {
-            if cl[y * width + x] == INVALID {
+        if best.1 != usize::MAX {
+            rrow[xr] = best.1 as f32;
+        }
+    }
+    for x in 0..width {
+        if clrow[x] == INVALID || !texrow[x] {
+            continue;
+        }
+        let costs = &srow[x * nd..(x + 1) * nd];
+        let dmax = nd.min(x + 1);
+        let (mut best, mut bd) = (u16::MAX, 0);
+        for d in 0..dmax {
+            if costs[d] < best {
+                best = costs[d];
+                bd = d;
+            }
+        }
+        if p.uniqueness > 0 {
+            // the best cost more than 1 px away must exceed the minimum by `uniqueness` %
+            let second = costs[..dmax]
+                .iter()
+                .enumerate()
+                .filter(|&(d, _)| d + 1 < bd || d > bd + 1)
+                .map(|(_, &v)| v as u32)
+                .min();
+            if second.is_some_and(|s2| 100 * s2 < (100 + p.uniqueness as u32) * best as u32) {
                 continue;
             }
-            let costs = &srow[x * nd..(x + 1) * nd];
-            let dmax = nd.min(x + 1);
-            let (mut best, mut bd) = (u16::MAX, 0);
-            for d in 0..dmax {
-                if costs[d] < best {
-                    best = costs[d];
-                    bd = d;
-                }
-            }
-            let d = subpixel(&costs[..dmax], bd);
-            let xr = x as i64 - bd as i64;
-            if xr >= 0 && (rrow[xr as usize] - bd as f32).abs() <= p.lr_tolerance {
-                lrow[x] = d;
-            }
         }
-    });
-    (left, right)
+        let d = subpixel(&costs[..dmax], bd);
+        let xr = x as i64 - bd as i64;
+        if xr >= 0 && (rrow[xr as usize] - bd as f32).abs() <= p.lr_tolerance {
+            lrow[x] = d;
+        }
+    }
 }

@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""`fisheye-stereo match --backend cpu` against OpenCV's StereoSGBM, side by side in one run.
+
+usage: python3 benches/match_vs_opencv.py [BINARY] [--runs N]
+
+Writes the rectified demo pair (1184×1206, epipolar-equidistant) with `bench --stereo
+--inputs-out`, then alternates, N times: `fisheye-stereo match` on it (64 disparities; the
+time it prints is the matching alone, without reading and writing files) and cv2.StereoSGBM
+compute() in MODE_SGBM_3WAY and MODE_SGBM (64 disparities, 7×7 block, 2 threads).
+Prints the medians and each matcher's peak memory (the CLI's maximum resident set, from
+getrusage of the child; OpenCV's from the growth of this process's). Needs
+`pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
+"""
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import cv2
+
+args = [a for a in sys.argv[1:] if not a.startswith("--")]
+binary = args[0] if args else "target/release/fisheye-stereo"
+runs = int(sys.argv[sys.argv.index("--runs") + 1]) if "--runs" in sys.argv else 7
+work = tempfile.mkdtemp(prefix="match-vs-opencv-")
+subprocess.run([binary, "bench", "--stereo", "--cpu-only", "--runs", "1", "--inputs-out", work],
+               check=True, capture_output=True)
+left, right = os.path.join(work, "rectified_left.png"), os.path.join(work, "rectified_right.png")
+l, r = cv2.imread(left, cv2.IMREAD_GRAYSCALE), cv2.imread(right, cv2.IMREAD_GRAYSCALE)
+cv2.setNumThreads(2)
+print(f"pair {l.shape[1]}×{l.shape[0]}, 64 disparities; OpenCV {cv2.__version__} with {cv2.getNumThreads()} threads; "
+      f"{os.cpu_count()} cores")
+
+rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+sgbm = {name: cv2.StereoSGBM_create(minDisparity=0, numDisparities=64, blockSize=7, P1=8 * 49, P2=32 * 49,
+                                    disp12MaxDiff=1, mode=mode)
+        for name, mode in (("MODE_SGBM_3WAY", cv2.STEREO_SGBM_MODE_SGBM_3WAY), ("MODE_SGBM", cv2.STEREO_SGBM_MODE_SGBM))}
+for s in sgbm.values():
+    s.compute(l, r)  # warm up
+opencv_rss_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
+
+times = {"fisheye-stereo match --backend cpu": [], **{f"OpenCV {n}": [] for n in sgbm}}
+ours_rss = 0
+for _ in range(runs):
+    t0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out = subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
+                          "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force"],
+                         check=True, capture_output=True, text=True).stdout
+    ours_rss = max(ours_rss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, t0)
+    ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
+    times["fisheye-stereo match --backend cpu"].append(ms)
+    for name, s in sgbm.items():
+        start = time.perf_counter()
+        s.compute(l, r)
+        times[f"OpenCV {name}"].append(1e3 * (time.perf_counter() - start))
+
+print("\n| matcher | median ms | min ms | peak memory |")
+print("|---|---:|---:|---:|")
+for name, t in times.items():
+    t = sorted(t)
+    mem = f"{ours_rss / 1024:.0f} MB (process)" if name.startswith("fisheye") else f"+{opencv_rss_mb:.0f} MB (all modes)"
+    print(f"| {name} | {t[len(t) // 2]:.0f} | {t[0]:.0f} | {mem} |")
