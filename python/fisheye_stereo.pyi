@@ -132,10 +132,12 @@ def triangulate(
     v: VirtualCamera,
     disparity: npt.ArrayLike,
     disparity_sigma: float = ...,
+    max_depth_error: float = 0.03,
 ) -> Dict[str, npt.NDArray[Any]]:
     """points (N, 3) float32 (left-camera coordinates, target units), sigma (N,) float32
     (standard deviation of each point's distance for a disparity σ of `disparity_sigma`
-    px), pixel (N, 2) uint32 (column, row in the left virtual image)."""
+    px), pixel (N, 2) uint32 (column, row in the left virtual image). Points whose σ
+    exceeds `max_depth_error` × their distance are dropped (float("inf") keeps all)."""
 
 def calibrate(
     observations: Optional[_Path] = None,

@@ -175,15 +175,21 @@ fn texture(p: vec3<f32>) -> f32 {
 fn trace(o: vec3<f32>, dir: vec3<f32>) -> vec4<f32> {
     var best = -1.0;
     var colour = vec3<f32>(0.0);
+    var plain = false;
     for (var i = 0u; i < rp.n_shapes; i++) {
         let t = shape_hit(shapes[i], o, dir);
         if (t > 1e-3 && (best < 0.0 || t < best)) {
             best = t;
             colour = shapes[i].colour.xyz;
+            // colour.w: 1 for a plain (textureless) surface, stereo::scene::Scene::plain
+            plain = shapes[i].colour.w > 0.5;
         }
     }
     if (best < 0.0) { return vec4<f32>(-1.0, 0.0, 0.0, 0.0); }
-    let g = 30.0 + 200.0 * texture(o + dir * best);
+    var g = 130.0;
+    if (!plain) {
+        g = 30.0 + 200.0 * texture(o + dir * best);
+    }
     return vec4<f32>(best, colour * g);
 }
 

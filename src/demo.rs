@@ -137,6 +137,6 @@ pub fn run_stereo_demo(
     let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
     side_by_side(&pair.images[0], &crate::stereo::false_colour(&result.disparity, params.max_disparity as f32))
         .save_png(&png, overwrite)?;
-    crate::io::write_file(&ply, &crate::stereo::encode_ply(&result.points), overwrite)?;
+    crate::io::write_file(&ply, &crate::stereo::encode_ply(&result.points, &result.sigma), overwrite)?;
     Ok((acc, secs, vec![png, ply]))
 }

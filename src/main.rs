@@ -235,6 +235,41 @@ struct VirtualArgs {
     units: Option<UnitsArg>,
 }
 
+/// The matcher's invalidation (stereo, match).
+#[derive(clap::Args)]
+struct InvalidationArgs {
+    /// Uniqueness, percent: a disparity is kept only where every aggregated cost more than 1 px
+    /// from the minimum exceeds it by this much (OpenCV's uniquenessRatio; 0: off)
+    #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_UNIQUENESS)]
+    uniqueness: u16,
+    /// Texture threshold: no disparity where the 7×7 window's sum of |I(x+1) − I(x)| (42
+    /// differences) is below this (42 = one grey level on average; 0: off)
+    #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_TEXTURE_THRESHOLD)]
+    texture_threshold: u32,
+    /// Speckle filter: connected regions of disparity (steps ≤ 1 px) smaller than this many pixels
+    /// are removed (OpenCV's filterSpeckles; 0: off)
+    #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_SPECKLE_SIZE)]
+    speckle_size: usize,
+}
+
+impl InvalidationArgs {
+    fn params(&self, max_disparity: usize) -> Result<fisheye_stereo::stereo::SgmParams, Error> {
+        if self.uniqueness > 1000 {
+            return Err(Error::InvalidArgument {
+                name: "--uniqueness".into(),
+                message: format!("{} %: use 0 to 1000", self.uniqueness),
+            });
+        }
+        Ok(fisheye_stereo::stereo::SgmParams {
+            max_disparity,
+            uniqueness: self.uniqueness,
+            texture_threshold: self.texture_threshold,
+            speckle_size: self.speckle_size,
+            ..Default::default()
+        })
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum UnitsArg {
     Mm,
@@ -370,7 +405,10 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
     /// triangulate exactly in the epipolar planes (rays beyond 90° included)
     #[command(after_help = "Writes into --out: left.png, right.png (rectified), rectification.json, the maps, \
 disparity.pfm (x_L − x_R in virtual pixels, inf where unknown), depth.pfm (distance from the left centre, target units), \
-points.ply (left-camera coordinates, coloured) and disparity.png (false colour).\n\n\
+depth_sigma.pfm (its standard deviation), points.ply (left-camera coordinates, coloured, a float `sigma` per point) \
+and disparity.png (false colour).\n\n\
+Invalidation is on by default (uniqueness, texture threshold, speckle filter, --max-depth-error); \
+`--uniqueness 0 --texture-threshold 0 --speckle-size 0 --max-depth-error inf` keeps all that passes the left-right check.\n\n\
 Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.png --out stereo --max-disparity 64")]
     Stereo {
         /// calibration@1 of the rig
@@ -400,6 +438,13 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         /// Length units of an OpenCV calibration file, which carries none (default mm)
         #[arg(long, value_enum)]
         units: Option<UnitsArg>,
+        #[command(flatten)]
+        invalidation: InvalidationArgs,
+        /// Drop points whose depth standard deviation exceeds this fraction of their distance
+        /// (σ for a disparity σ of 0.18 px, propagated exactly): removes the ill-conditioned zones
+        /// near the baseline direction and far away by itself; `inf` keeps every point
+        #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR)]
+        max_depth_error: f64,
         #[arg(long)]
         force: bool,
     },
@@ -485,6 +530,8 @@ pixels of the rectified pair have none."
         /// Where matching runs (auto: the GPU unless the adapter is a software rasterizer)
         #[arg(long, value_enum, default_value = "auto")]
         backend: BackendArg,
+        #[command(flatten)]
+        invalidation: InvalidationArgs,
         /// Replace existing output files
         #[arg(long)]
         force: bool,
@@ -662,7 +709,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
-        Command::Match { left, right, max_disparity, out, backend, force } => {
+        Command::Match { left, right, max_disparity, out, backend, invalidation, force } => {
             fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
             let files = [out.join("disparity.pfm"), out.join("disparity.png")];
             if !force {
@@ -671,7 +718,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
-            let params = fisheye_stereo::stereo::SgmParams { max_disparity, ..Default::default() };
+            let params = invalidation.params(max_disparity)?;
             let t = std::time::Instant::now();
             let disparity =
                 with_fallback(backend_of(backend), |b| fisheye_stereo::stereo::match_images(&l, &r, &params, b))?;
@@ -801,15 +848,17 @@ fn run(cli: Cli) -> Result<(), Error> {
                 }
                 _ => scene.render_pair(&rig).0,
             };
-            println!("\n| model | pixels seen by both (≤ 3 m) | with a depth | median abs. rel. depth error | p90 | occluded pixels kept | matching |");
-            println!("|---|---:|---:|---:|---:|---:|---:|");
+            println!("\n| model | points kept | of them > 5 % off the surface | pixels seen by both (≤ 3 m) | with a depth | median abs. rel. depth error (≤ 3 m) | p90 | occluded pixels kept | matching |");
+            println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
             let mut files = Vec::new();
             for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
                 let (acc, secs, f) = with_fallback(match_backend, |b| {
                     fisheye_stereo::demo::run_stereo_demo(&out, &scene, &rig, &images, model, b, force)
                 })?;
                 println!(
-                    "| {model} | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",
+                    "| {model} | {} | {:.2} % | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",
+                    acc.kept,
+                    100.0 * acc.kept_off_5pct,
                     acc.visible,
                     100.0 * acc.coverage,
                     100.0 * acc.median_rel_error,
@@ -835,8 +884,16 @@ fn run(cli: Cli) -> Result<(), Error> {
             backend,
             limit_to_observed,
             units,
+            invalidation,
+            max_depth_error,
             force,
         } => {
+            if max_depth_error.is_nan() || max_depth_error <= 0.0 {
+                return Err(Error::InvalidArgument {
+                    name: "--max-depth-error".into(),
+                    message: format!("a positive fraction of the distance (e.g. 0.03) or inf, got {max_depth_error}"),
+                });
+            }
             let rig = load_rig_from(&calibration, limit_to_observed, units, image_size_of(&left))?;
             let model = match model {
                 EpipolarModelArg::EpipolarEquidistant => RectificationModel::EpipolarEquidistant,
@@ -870,7 +927,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;
             check_image_size(&rig, Side::Right, &r, &right.display().to_string())?;
             let pair = with_fallback(backend_of(backend), |b| rectify_pair(&rig, &rect, &l, &r, b, SamplingMode::Lut))?;
-            let params = fisheye_stereo::stereo::SgmParams { max_disparity: px as usize, ..Default::default() };
+            let params = fisheye_stereo::stereo::SgmParams { max_depth_error, ..invalidation.params(px as usize)? };
             let t = std::time::Instant::now();
             let result =
                 fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;

@@ -331,8 +331,9 @@ fn stereo_writes_disparity_depth_and_points() {
     l.save_png(&dir.join("sl.png"), false).unwrap();
     r.save_png(&dir.join("sr.png"), false).unwrap();
     let out = dir.join("stereo");
+    // every point first (at this size most depths are too uncertain for the default cut)
     let args = |b: &mut Command| {
-        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
+        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--max-depth-error", "inf", "--calibration"])
             .arg(dir.join("cal.json"))
             .arg("--left")
             .arg(dir.join("sl.png"))
@@ -345,9 +346,16 @@ fn stereo_writes_disparity_depth_and_points() {
     args(&mut cmd);
     let (ok, stdout, err) = run(&mut cmd);
     assert!(ok, "{stdout}\n{err}");
-    for f in
-        ["left.png", "right.png", "rectification.json", "disparity.pfm", "depth.pfm", "points.ply", "disparity.png"]
-    {
+    for f in [
+        "left.png",
+        "right.png",
+        "rectification.json",
+        "disparity.pfm",
+        "depth.pfm",
+        "depth_sigma.pfm",
+        "points.ply",
+        "disparity.png",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
     let disp = pfm::decode(&std::fs::read(out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
@@ -355,6 +363,27 @@ fn stereo_writes_disparity_depth_and_points() {
     assert!(disp.data.iter().all(|d| !d.is_nan()) && depth.data.iter().all(|d| !d.is_nan()));
     let known = depth.data.iter().filter(|d| d.is_finite()).count();
     assert!(known > disp.data.len() / 4, "only {known} depths");
+    // a depth σ exactly where there is a depth, positive, growing with range (σ ∝ λ²/B)
+    let sigma = pfm::decode(&std::fs::read(out.join("depth_sigma.pfm")).unwrap(), "depth_sigma.pfm").unwrap();
+    assert!(depth
+        .data
+        .iter()
+        .zip(&sigma.data)
+        .all(|(z, s)| z.is_finite() == s.is_finite() && (s.is_nan() || *s > 0.0)));
+    let (mut near, mut far) = (Vec::new(), Vec::new());
+    for (z, s) in depth.data.iter().zip(&sigma.data).filter(|(z, _)| z.is_finite()) {
+        if *z < 1500.0 {
+            near.push(s / z);
+        } else if *z > 3000.0 {
+            far.push(s / z);
+        }
+    }
+    let median = |v: &mut Vec<f32>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let (near, far) = (median(&mut near), median(&mut far));
+    assert!(far > 1.5 * near, "relative σ near {near:.4}, far {far:.4}");
     // at this small size (c ≈ 100 px/rad) far points have 1–3 px of disparity, so single
     // depths scatter; their median lies inside the scene's room (surfaces 0.9–4.5 m away)
     let mut finite: Vec<f32> = depth.data.iter().copied().filter(|d| d.is_finite()).collect();
@@ -362,12 +391,32 @@ fn stereo_writes_disparity_depth_and_points() {
     let median = finite[finite.len() / 2];
     assert!(median > 900.0 && median < 4500.0, "median depth {median}");
     let ply = std::fs::read(out.join("points.ply")).unwrap();
-    let header = String::from_utf8_lossy(&ply[..200]);
+    let header = String::from_utf8_lossy(&ply[..ply.len().min(400)]);
     assert!(
         header.starts_with("ply\nformat binary_little_endian 1.0")
-            && header.contains(&format!("element vertex {known}")),
+            && header.contains(&format!("element vertex {known}"))
+            && header.contains("property float sigma\nend_header"),
         "{header}"
     );
+    // the default cut keeps only points whose σ is within 3 % of their distance
+    let cut = dir.join("stereo-cut");
+    let mut cmd = bin();
+    cmd.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
+        .arg(dir.join("cal.json"))
+        .arg("--left")
+        .arg(dir.join("sl.png"))
+        .arg("--right")
+        .arg(dir.join("sr.png"))
+        .arg("--out")
+        .arg(&cut);
+    let (ok, stdout, err) = run(&mut cmd);
+    assert!(ok, "{stdout}\n{err}");
+    let depth_cut = pfm::decode(&std::fs::read(cut.join("depth.pfm")).unwrap(), "depth.pfm").unwrap();
+    let sigma_cut = pfm::decode(&std::fs::read(cut.join("depth_sigma.pfm")).unwrap(), "depth_sigma.pfm").unwrap();
+    let kept: Vec<(f32, f32)> =
+        depth_cut.data.iter().zip(&sigma_cut.data).filter(|(z, _)| z.is_finite()).map(|(z, s)| (*z, *s)).collect();
+    assert!(!kept.is_empty() && kept.len() < known, "{} of {known} kept", kept.len());
+    assert!(kept.iter().all(|(z, s)| *s <= 0.03 * z * (1.0 + 1e-5)));
     // never overwrites
     let mut again = bin();
     args(&mut again);

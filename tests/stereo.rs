@@ -142,7 +142,8 @@ fn gpu_matcher_equals_its_cpu_twin() {
 #[test]
 fn gpu_scene_renderer_equals_its_cpu_twin() {
     let ctx = common::gpu();
-    let scene = Scene::default();
+    // every other camera sees the room with plain (textureless) surfaces
+    let scenes = [Scene::default(), Scene::with_plain_surfaces()];
     // every camera model, the demo's > 180° equisolid rig among them (half size)
     let half = |cam: fisheye_stereo::Camera| cam.binned(2);
     let rig = fisheye_stereo::demo::demo_rig();
@@ -154,10 +155,11 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
         let cam = half(model.sample_cameras().last().copied().unwrap());
         cameras.push((cam, DMat3::from_rotation_y(0.3), DVec3::new(100.0, -50.0, 200.0)));
     }
-    for (cam, axes, centre) in cameras {
+    for (i, (cam, axes, centre)) in cameras.into_iter().enumerate() {
+        let scene = &scenes[i % 2];
         let (cpu_img, cpu_depth) = scene.render(&cam, axes, centre);
         let (gpu_img, gpu_depth) =
-            fisheye_stereo::gpu::scene_renderer::render_scene(&ctx, &scene, &cam, axes, centre).unwrap();
+            fisheye_stereo::gpu::scene_renderer::render_scene(&ctx, scene, &cam, axes, centre).unwrap();
         let n = cpu_depth.len();
         let (mut colour_ok, mut mask_same, mut depth_ok, mut depth_n) = (0usize, 0usize, 0usize, 0usize);
         for i in 0..n {
@@ -389,4 +391,36 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     // penalties beyond a byte: refused, the caller runs the reference
     assert!(fast::disparities((&[0; 64], &[true; 64]), (&[0; 64], &[true; 64]), 8, 8, &SgmParams { p2: 300, ..p })
         .is_none());
+}
+
+#[test]
+fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
+    // the demo room and the same room with plain (textureless) boxes and a plain sphere, seen by
+    // the demo's 1280×960 rig of two 200° lenses; every kept point counts, at any range
+    let rig = fisheye_stereo::demo::demo_rig();
+    for (name, scene) in [("room", Scene::default()), ("room with plain surfaces", Scene::with_plain_surfaces())] {
+        let ([l, r], _) = scene.render_pair(&rig);
+        let rect =
+            VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+        let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
+        let defaults = SgmParams::default();
+        let mut acc = Vec::new();
+        for p in [defaults, defaults.without_invalidation()] {
+            let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &p).unwrap();
+            acc.push(evaluate(&scene, &rig, &rect, &pair.maps, &result, p.max_disparity as f64, 3000.0));
+        }
+        let (a, b) = (acc[0], acc[1]);
+        eprintln!(
+            "{name}: defaults keep {} points, {:.2} % of them > 5 % off, median within 3 m {:.3} %; without invalidation {} points, {:.2} % off",
+            a.kept,
+            100.0 * a.kept_off_5pct,
+            100.0 * a.median_rel_error,
+            b.kept,
+            100.0 * b.kept_off_5pct
+        );
+        assert!(a.kept >= 300_000, "{name}: {} points", a.kept);
+        assert!(a.kept_off_5pct < 0.05, "{name}: {:.3} off", a.kept_off_5pct);
+        assert!(a.median_rel_error < 0.01, "{name}: median {:.4}", a.median_rel_error);
+        assert!(a.kept_off_5pct < 0.5 * b.kept_off_5pct, "{name}: invalidation barely helps");
+    }
 }

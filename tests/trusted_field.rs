@@ -285,7 +285,9 @@ fn no_disparity_or_point_from_beyond_the_fold() {
         SamplingMode::Lut,
     )
     .unwrap();
-    let params = fisheye_stereo::stereo::SgmParams { max_disparity: 16, ..Default::default() };
+    // every disparity, however uncertain its depth: this test is about the fold
+    let params =
+        fisheye_stereo::stereo::SgmParams { max_disparity: 16, max_depth_error: f64::INFINITY, ..Default::default() };
     let result =
         fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
     let (mut matched, mut beyond) = (0, 0);

@@ -433,15 +433,18 @@ fn match_pair(
 /// with points (N, 3) float32 in left-camera coordinates (target units), sigma (N,)
 /// float32, the standard deviation of each point's distance from the left centre for a
 /// disparity σ of `disparity_sigma` px, propagated exactly through the triangulation, and
-/// pixel (N, 2) uint32, the (column, row) of each point in the left virtual image.
+/// pixel (N, 2) uint32, the (column, row) of each point in the left virtual image. Points
+/// whose σ exceeds `max_depth_error` times their distance are dropped (as `stereo
+/// --max-depth-error` does; float("inf") keeps all).
 #[pyfunction]
-#[pyo3(signature = (cal, v, disparity, disparity_sigma = fisheye_stereo::stereo::triangulate::DISPARITY_SIGMA_PX))]
+#[pyo3(signature = (cal, v, disparity, disparity_sigma = fisheye_stereo::stereo::triangulate::DISPARITY_SIGMA_PX, max_depth_error = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR))]
 fn triangulate<'py>(
     py: Python<'py>,
     cal: &Calibration,
     v: &VirtualCamera,
     disparity: PyArrayLike2<'py, f32, AllowTypeChange>,
     disparity_sigma: f64,
+    max_depth_error: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     check_pair(py, cal, v)?;
     let shape = disparity.shape();
@@ -450,7 +453,9 @@ fn triangulate<'py>(
         Err(_) => disparity.as_array().iter().copied().collect(),
     };
     let map = FloatImage::new(shape[1] as u32, shape[0] as u32, data);
-    let cloud = py.detach(|| fisheye_stereo::stereo::point_cloud(&v.rect, &map, disparity_sigma)).map_err(py_err)?;
+    let cloud = py
+        .detach(|| fisheye_stereo::stereo::point_cloud(&v.rect, &map, disparity_sigma, max_depth_error))
+        .map_err(py_err)?;
     let n = cloud.points.len();
     let points: Vec<f32> = cloud.points.into_iter().flatten().collect();
     let pixel: Vec<u32> = cloud.pixel.into_iter().flatten().collect();

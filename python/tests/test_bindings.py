@@ -130,16 +130,26 @@ def test_match_and_triangulate_equal_the_cli(cli, synthetic):
     header, body = ply.split(b"end_header\n", 1)
     n = int(header.split(b"element vertex ")[1].split(b"\n")[0])
     assert n == len(points) > 10_000
-    rows = np.frombuffer(body, dtype=np.dtype([("xyz", "<f4", 3), ("rgb", "u1", 3)]), count=n)
+    assert b"property float sigma" in header
+    rows = np.frombuffer(body, dtype=np.dtype([("xyz", "<f4", 3), ("rgb", "u1", 3), ("sigma", "<f4")]), count=n)
     assert np.array_equal(rows["xyz"], points)
+    assert np.array_equal(rows["sigma"], sigma)
+    np.testing.assert_array_equal(read_pfm(out / "depth_sigma.pfm")[pixel[:, 1], pixel[:, 0]], sigma)
     depth = read_pfm(out / "depth.pfm")
     assert np.isfinite(depth).sum() == n
     np.testing.assert_allclose(np.linalg.norm(points.astype(np.float64), axis=1),
                                depth[pixel[:, 1], pixel[:, 0]], rtol=1e-6)
     assert np.all(np.isfinite(sigma)) and np.all(sigma > 0)
     # σ scales with the disparity σ
-    doubled = fs.triangulate(cal, v, stereo_disparity, disparity_sigma=2 * fs.DISPARITY_SIGMA_PX)["sigma"]
+    everything = fs.triangulate(cal, v, stereo_disparity, max_depth_error=float("inf"))
+    assert len(everything["sigma"]) == n  # the stereo command's cut left only these
+    doubled = fs.triangulate(cal, v, stereo_disparity, disparity_sigma=2 * fs.DISPARITY_SIGMA_PX,
+                             max_depth_error=float("inf"))["sigma"]
     np.testing.assert_allclose(doubled, 2 * sigma, rtol=1e-6)
+    # the cut: with half the allowed error fewer points, each within it
+    strict = fs.triangulate(cal, v, stereo_disparity, max_depth_error=0.015)
+    ranges = np.linalg.norm(strict["points"].astype(np.float64), axis=1)
+    assert len(strict["sigma"]) < n and np.all(strict["sigma"] <= 0.015 * ranges * (1 + 1e-6))
 
 
 def test_project_and_unproject_round_trip_and_match_opencv(synthetic, tmp_path):

@@ -18,13 +18,21 @@ fn shapes(scene: &Scene) -> Vec<ShapeParams> {
     scene
         .shapes
         .iter()
-        .map(|(s, c)| {
+        .enumerate()
+        .map(|(i, (s, c))| {
             let (kind, a, b) = match *s {
                 Shape::Sphere { centre, radius } => (0, v4(centre, radius), [0.0; 4]),
                 Shape::Cuboid { min, max } => (1, v4(min, 0.0), v4(max, 0.0)),
                 Shape::Room { min, max } => (2, v4(min, 0.0), v4(max, 0.0)),
             };
-            ShapeParams { kind, _pad: [0; 3], a, b, colour: [c[0] as f32, c[1] as f32, c[2] as f32, 0.0] }
+            ShapeParams {
+                kind,
+                _pad: [0; 3],
+                a,
+                b,
+                // w: 1 for a plain surface (Scene::plain)
+                colour: [c[0] as f32, c[1] as f32, c[2] as f32, if scene.is_plain(i) { 1.0 } else { 0.0 }],
+            }
         })
         .collect()
 }

@@ -20,6 +20,10 @@ pub struct Accuracy {
     /// Left pixels whose point is hidden from the right camera, and the fraction kept.
     pub occluded: usize,
     pub occluded_kept: f64,
+    /// Every point kept (any range), and the fraction of them more than 5 % of their true
+    /// range off the scene along their ray (a point whose ray meets nothing counts as off).
+    pub kept: usize,
+    pub kept_off_5pct: f64,
 }
 
 /// The truth at one left virtual pixel whose scene point lies within range, inside the
@@ -101,6 +105,23 @@ pub fn evaluate(
         visible += 1;
         rel.push(if z.is_finite() { ((z as f64 - t.range) / t.range).abs() } else { f64::INFINITY });
     }
+    // all kept points, at any range
+    let (mut kept, mut off) = (0usize, 0usize);
+    let [w, h] = rect.size;
+    for y in 0..h {
+        for x in 0..w {
+            let z = result.depth.get(x, y);
+            if !z.is_finite() {
+                continue;
+            }
+            kept += 1;
+            let truth =
+                rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64)).and_then(|r| scene.trace(DVec3::ZERO, r));
+            if truth.is_none_or(|(range, _)| ((z as f64 - range) / range).abs() > 0.05) {
+                off += 1;
+            }
+        }
+    }
     let matched: Vec<f64> = {
         let mut m: Vec<f64> = rel.iter().copied().filter(|e| e.is_finite()).collect();
         m.sort_by(|a, b| a.total_cmp(b));
@@ -114,5 +135,7 @@ pub fn evaluate(
         p90_rel_error: q(0.9),
         occluded,
         occluded_kept: occluded_kept as f64 / occluded.max(1) as f64,
+        kept,
+        kept_off_5pct: off as f64 / kept.max(1) as f64,
     }
 }

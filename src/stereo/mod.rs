@@ -30,8 +30,13 @@ pub struct StereoResult {
     pub disparity: FloatImage,
     /// Distance from the left camera's centre (target units), ∞ where unknown.
     pub depth: FloatImage,
+    /// Standard deviation of `depth` (target units; a disparity σ of
+    /// [`triangulate::DISPARITY_SIGMA_PX`] propagated exactly), ∞ where unknown.
+    pub depth_sigma: FloatImage,
     /// Points in left-camera coordinates with the left image's colour.
     pub points: Vec<(Vec3, [u8; 3])>,
+    /// Each point's depth standard deviation (target units), in the order of `points`.
+    pub sigma: Vec<f32>,
 }
 
 /// Luma (BT.601) of a gray, RGB or RGBA image.
@@ -75,7 +80,7 @@ pub fn match_pair_on(
     let (gl, gr) = (luma(left), luma(right));
     let (vl, vr) = (maps[0].source_mask(), maps[1].source_mask());
     let disp = disparities_on((&gl, &vl), (&gr, &vr), w as usize, h as usize, params, backend)?;
-    Ok(triangulate_all(rect, &disp, left))
+    Ok(triangulate_all(rect, &disp, left, params.max_depth_error))
 }
 
 /// Disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks, on `backend`.
@@ -142,31 +147,44 @@ pub fn match_images(
     Ok(FloatImage::new(left.width, left.height, disp))
 }
 
-/// Depth and coloured points of every finite disparity (∞ where the rays do not meet).
-pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8) -> StereoResult {
+/// Depth, its σ and coloured points of every finite disparity (∞ where the rays do not meet
+/// or the relative depth σ exceeds `max_depth_error`; such pixels lose their disparity too).
+pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8, max_depth_error: f64) -> StereoResult {
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
     let mut depth = vec![f32::INFINITY; w * h];
+    let mut depth_sigma = vec![f32::INFINITY; w * h];
     let mut points = Vec::new();
+    let mut sigma = Vec::new();
     let rgb = left.with_channels(3);
+    let sd = triangulate::DISPARITY_SIGMA_PX;
     for y in 0..h {
         for x in 0..w {
             let d = disp[y * w + x];
             if !d.is_finite() {
                 continue;
             }
-            if let Some(p) = triangulate::triangulate(rect, x as f64, y as f64, d as f64) {
-                depth[y * w + x] = p.length() as f32;
-                let c = rgb.pixel(x as u32, y as u32);
-                points.push((p.as_vec3(), [c[0], c[1], c[2]]));
+            let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
+                continue;
+            };
+            let range = p.length();
+            if s > max_depth_error * range {
+                continue;
             }
+            depth[y * w + x] = range as f32;
+            depth_sigma[y * w + x] = s as f32;
+            let c = rgb.pixel(x as u32, y as u32);
+            points.push((p.as_vec3(), [c[0], c[1], c[2]]));
+            sigma.push(s as f32);
         }
     }
     let disp: Vec<f32> = disp.iter().zip(&depth).map(|(d, z)| if z.is_finite() { *d } else { f32::INFINITY }).collect();
     StereoResult {
         disparity: FloatImage::new(w as u32, h as u32, disp),
         depth: FloatImage::new(w as u32, h as u32, depth),
+        depth_sigma: FloatImage::new(w as u32, h as u32, depth_sigma),
         points,
+        sigma,
     }
 }
 
@@ -184,13 +202,26 @@ pub struct PointCloud {
 /// Triangulate every finite disparity of `disparity` (a map of `rect`'s size: x_L − x_R per
 /// left virtual pixel, ∞ or NaN where unknown) with a depth σ for a disparity σ of
 /// `sigma_d` pixels ([`triangulate::DISPARITY_SIGMA_PX`] is the measured default). Pixels
-/// whose rays do not meet in front of the cameras give no point.
-pub fn point_cloud(rect: &VirtualStereo, disparity: &FloatImage, sigma_d: f64) -> Result<PointCloud> {
+/// whose rays do not meet in front of the cameras give no point, nor those whose σ exceeds
+/// `max_depth_error` times their distance (∞ keeps all; `stereo` uses
+/// [`cpu::sgm::DEFAULT_MAX_DEPTH_ERROR`]).
+pub fn point_cloud(
+    rect: &VirtualStereo,
+    disparity: &FloatImage,
+    sigma_d: f64,
+    max_depth_error: f64,
+) -> Result<PointCloud> {
     let [w, h] = rect.size;
     if [disparity.width, disparity.height] != rect.size {
         return Err(crate::Error::InvalidArgument {
             name: "disparity".into(),
             message: format!("the map is {}×{}, the virtual camera {w}×{h}", disparity.width, disparity.height),
+        });
+    }
+    if max_depth_error.is_nan() || max_depth_error <= 0.0 {
+        return Err(crate::Error::InvalidArgument {
+            name: "max_depth_error".into(),
+            message: format!("a positive fraction of the distance or inf, got {max_depth_error}"),
         });
     }
     if !(sigma_d.is_finite() && sigma_d > 0.0) {
@@ -209,7 +240,11 @@ pub fn point_cloud(rect: &VirtualStereo, disparity: &FloatImage, sigma_d: f64) -
                 if !d.is_finite() {
                     continue;
                 }
-                if let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sigma_d) {
+                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sigma_d)
+                else {
+                    continue;
+                };
+                if s <= max_depth_error * p.length() {
                     row.points.push(p.as_vec3().to_array());
                     row.sigma.push(s as f32);
                     row.pixel.push([x, y]);
@@ -227,24 +262,31 @@ pub fn point_cloud(rect: &VirtualStereo, disparity: &FloatImage, sigma_d: f64) -
     Ok(cloud)
 }
 
-/// Binary little-endian PLY with `x y z` float and `red green blue` uchar.
-pub fn encode_ply(points: &[(Vec3, [u8; 3])]) -> Vec<u8> {
+/// Binary little-endian PLY with `x y z` float, `red green blue` uchar and, where `sigma`
+/// has one value per point, `sigma` float (the depth standard deviation; viewers that do not
+/// know the property skip it).
+pub fn encode_ply(points: &[(Vec3, [u8; 3])], sigma: &[f32]) -> Vec<u8> {
+    let with_sigma = sigma.len() == points.len() && !points.is_empty();
     let header = format!(
-        "ply\nformat binary_little_endian 1.0\ncomment fisheye-stereo: left-camera coordinates, target units\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
-        points.len()
+        "ply\nformat binary_little_endian 1.0\ncomment fisheye-stereo: left-camera coordinates, target units{}\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n{}end_header\n",
+        if with_sigma { "; sigma: depth standard deviation" } else { "" },
+        points.len(),
+        if with_sigma { "property float sigma\n" } else { "" }
     );
-    let mut out = Vec::with_capacity(header.len() + points.len() * 15);
+    let mut out = Vec::with_capacity(header.len() + points.len() * 19);
     out.extend_from_slice(header.as_bytes());
-    for (p, c) in points {
+    for (i, (p, c)) in points.iter().enumerate() {
         for v in [p.x, p.y, p.z] {
             out.extend_from_slice(&v.to_le_bytes());
         }
         out.extend_from_slice(c);
+        if with_sigma {
+            out.extend_from_slice(&sigma[i].to_le_bytes());
+        }
     }
     out
 }
 
-/// False colour of a disparity map (blue far → red near; black unknown).
 pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
     let mut img = Image8::new(disparity.width, disparity.height, 3);
     for (px, d) in img.data.chunks_exact_mut(3).zip(&disparity.data) {
@@ -265,9 +307,10 @@ pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
 }
 
 /// The files [`write_result`] writes, in its order.
-pub const RESULT_FILES: [&str; 4] = ["disparity.pfm", "depth.pfm", "points.ply", "disparity.png"];
+pub const RESULT_FILES: [&str; 5] = ["disparity.pfm", "depth.pfm", "depth_sigma.pfm", "points.ply", "disparity.png"];
 
-/// Write `disparity.pfm`, `depth.pfm`, `points.ply` and `disparity.png` into `dir`;
+/// Write `disparity.pfm`, `depth.pfm`, `depth_sigma.pfm`, `points.ply` (with `sigma`) and
+/// `disparity.png` into `dir`;
 /// nothing is written if one of them exists and `overwrite` is false.
 pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overwrite: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
@@ -280,7 +323,8 @@ pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overw
     let label = |i: usize| paths[i].display().to_string();
     crate::io::write_file(&paths[0], &crate::io::pfm::encode(&result.disparity, &label(0))?, overwrite)?;
     crate::io::write_file(&paths[1], &crate::io::pfm::encode(&result.depth, &label(1))?, overwrite)?;
-    crate::io::write_file(&paths[2], &encode_ply(&result.points), overwrite)?;
-    false_colour(&result.disparity, max_disparity).save_png(&paths[3], overwrite)?;
+    crate::io::write_file(&paths[2], &crate::io::pfm::encode(&result.depth_sigma, &label(2))?, overwrite)?;
+    crate::io::write_file(&paths[3], &encode_ply(&result.points, &result.sigma), overwrite)?;
+    false_colour(&result.disparity, max_disparity).save_png(&paths[4], overwrite)?;
     Ok(paths)
 }

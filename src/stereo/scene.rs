@@ -32,6 +32,9 @@ pub enum Shape {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
     pub shapes: Vec<(Shape, [f64; 3])>,
+    /// Per shape (missing: false), whether its surface is plain: one uniform shade instead
+    /// of the solid texture (the textureless walls stereo cannot match).
+    pub plain: Vec<bool>,
 }
 
 impl Default for Scene {
@@ -59,7 +62,23 @@ impl Default for Scene {
                 // near the camera, in front of the green sphere: occlusions for the left-right check
                 (Shape::Sphere { centre: DVec3::new(-250.0, 150.0, 1150.0), radius: 220.0 }, [0.9, 0.3, 0.5]),
             ],
+            plain: Vec::new(),
         }
+    }
+}
+
+impl Scene {
+    /// The default room with textureless surfaces: both boxes in front, the yellow sphere
+    /// and the tall box behind are plain (about a fifth of what the rig sees).
+    pub fn with_plain_surfaces() -> Scene {
+        let mut scene = Scene::default();
+        scene.plain = (0..scene.shapes.len()).map(|i| [1, 2, 4, 5].contains(&i)).collect();
+        scene
+    }
+
+    /// Whether shape `i` is plain.
+    pub fn is_plain(&self, i: usize) -> bool {
+        self.plain.get(i).copied().unwrap_or(false)
     }
 }
 
@@ -118,16 +137,16 @@ pub fn texture(p: DVec3) -> f64 {
 impl Scene {
     /// The first surface along a unit ray: (distance, colour 0–255).
     pub fn trace(&self, origin: DVec3, dir: DVec3) -> Option<(f64, [f64; 3])> {
-        let mut best: Option<(f64, [f64; 3])> = None;
-        for (shape, colour) in &self.shapes {
+        let mut best: Option<(f64, [f64; 3], usize)> = None;
+        for (i, (shape, colour)) in self.shapes.iter().enumerate() {
             if let Some(t) = shape.hit(origin, dir) {
                 if best.is_none_or(|b| t < b.0) {
-                    best = Some((t, *colour));
+                    best = Some((t, *colour, i));
                 }
             }
         }
-        best.map(|(t, c)| {
-            let g = 30.0 + 200.0 * texture(origin + dir * t);
+        best.map(|(t, c, i)| {
+            let g = if self.is_plain(i) { 130.0 } else { 30.0 + 200.0 * texture(origin + dir * t) };
             (t, c.map(|k| g * k))
         })
     }

@@ -34,6 +34,12 @@ pub struct SgmParams {
     /// 0 turns the filter off.
     pub speckle_size: usize,
     pub speckle_range: f32,
+    /// Triangulation (not matching): points whose depth standard deviation, relative to
+    /// their distance, exceeds this are dropped (σ_λ/λ for a disparity σ of
+    /// [`DISPARITY_SIGMA_PX`](crate::stereo::triangulate::DISPARITY_SIGMA_PX)). It removes the
+    /// ill-conditioned zones — near the baseline direction, far away — by itself.
+    /// ∞ keeps every point.
+    pub max_depth_error: f64,
 }
 
 impl Default for SgmParams {
@@ -47,6 +53,7 @@ impl Default for SgmParams {
             texture_threshold: DEFAULT_TEXTURE_THRESHOLD,
             speckle_size: DEFAULT_SPECKLE_SIZE,
             speckle_range: 1.0,
+            max_depth_error: DEFAULT_MAX_DEPTH_ERROR,
         }
     }
 }
@@ -55,11 +62,12 @@ impl Default for SgmParams {
 pub const DEFAULT_UNIQUENESS: u16 = 10;
 pub const DEFAULT_TEXTURE_THRESHOLD: u32 = 42;
 pub const DEFAULT_SPECKLE_SIZE: usize = 100;
+pub const DEFAULT_MAX_DEPTH_ERROR: f64 = 0.03;
 
 impl SgmParams {
     /// The same matcher without uniqueness, texture and speckle invalidation.
     pub fn without_invalidation(self) -> Self {
-        SgmParams { uniqueness: 0, texture_threshold: 0, speckle_size: 0, ..self }
+        SgmParams { uniqueness: 0, texture_threshold: 0, speckle_size: 0, max_depth_error: f64::INFINITY, ..self }
     }
 }
 
