@@ -771,18 +771,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 eprintln!("{note}");
             }
             let rig = &imported.rig;
-            println!(
-                "read {} ({}): left {} {}×{}, right {} {}×{}, baseline {:.3} mm",
-                input.display(),
-                imported.format.name(),
-                rig.left.model,
-                rig.left.image_size[0],
-                rig.left.image_size[1],
-                rig.right.model,
-                rig.right.image_size[0],
-                rig.right.image_size[1],
-                rig.baseline()
-            );
+            println!("read {} ({}): {} mm", input.display(), imported.format.name(), rig.summary());
             let format = match to {
                 FormatArg::Calibration => Format::Calibration,
                 FormatArg::Opencv => Format::OpenCv,

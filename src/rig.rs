@@ -171,6 +171,12 @@ impl StereoRig {
         self.relative.translation.length()
     }
 
+    /// One line: `left MODEL W×H, right MODEL W×H, baseline B` (B in target units, 3 decimals).
+    pub fn summary(&self) -> String {
+        let cam = |c: &Camera| format!("{} {}×{}", c.model, c.image_size[0], c.image_size[1]);
+        format!("left {}, right {}, baseline {:.3}", cam(&self.left), cam(&self.right), self.baseline())
+    }
+
     /// Parse calibration@1 text; `label` names the file in errors.
     pub fn from_json_str(text: &str, label: &str) -> Result<Self> {
         let value = json::parse_text(label, text)?;

@@ -331,16 +331,20 @@ fn stereo_writes_disparity_depth_and_points() {
     l.save_png(&dir.join("sl.png"), false).unwrap();
     r.save_png(&dir.join("sr.png"), false).unwrap();
     let out = dir.join("stereo");
-    // every point first (at this size most depths are too uncertain for the default cut)
-    let args = |b: &mut Command| {
-        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--max-depth-error", "inf", "--calibration"])
+    let stereo_into = |b: &mut Command, out: &Path| {
+        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
             .arg(dir.join("cal.json"))
             .arg("--left")
             .arg(dir.join("sl.png"))
             .arg("--right")
             .arg(dir.join("sr.png"))
             .arg("--out")
-            .arg(&out);
+            .arg(out);
+    };
+    // every point first (at this size most depths are too uncertain for the default cut)
+    let args = |b: &mut Command| {
+        stereo_into(b, &out);
+        b.args(["--max-depth-error", "inf"]);
     };
     let mut cmd = bin();
     args(&mut cmd);
@@ -401,14 +405,7 @@ fn stereo_writes_disparity_depth_and_points() {
     // the default cut keeps only points whose σ is within 3 % of their distance
     let cut = dir.join("stereo-cut");
     let mut cmd = bin();
-    cmd.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
-        .arg(dir.join("cal.json"))
-        .arg("--left")
-        .arg(dir.join("sl.png"))
-        .arg("--right")
-        .arg(dir.join("sr.png"))
-        .arg("--out")
-        .arg(&cut);
+    stereo_into(&mut cmd, &cut);
     let (ok, stdout, err) = run(&mut cmd);
     assert!(ok, "{stdout}\n{err}");
     let depth_cut = pfm::decode(&std::fs::read(cut.join("depth.pfm")).unwrap(), "depth.pfm").unwrap();

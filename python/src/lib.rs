@@ -232,17 +232,7 @@ impl Calibration {
     }
 
     fn __repr__(&self) -> String {
-        let r = &self.rig;
-        format!(
-            "Calibration(left={} {}×{}, right={} {}×{}, baseline={:.3})",
-            r.left.model,
-            r.left.image_size[0],
-            r.left.image_size[1],
-            r.right.model,
-            r.right.image_size[0],
-            r.right.image_size[1],
-            r.baseline()
-        )
+        format!("Calibration({})", self.rig.summary())
     }
 }
 
