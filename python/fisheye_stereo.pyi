@@ -132,7 +132,7 @@ def triangulate(
     v: VirtualCamera,
     disparity: npt.ArrayLike,
     disparity_sigma: float = ...,
-    max_depth_error: float = 0.03,
+    max_depth_error: float = 0.02,
 ) -> Dict[str, npt.NDArray[Any]]:
     """points (N, 3) float32 (left-camera coordinates, target units), sigma (N,) float32
     (standard deviation of each point's distance for a disparity σ of `disparity_sigma`

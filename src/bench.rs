@@ -377,7 +377,7 @@ pub fn run_stereo(
         let cl = scpu::census::census(&gl, &valid[0], wu, hu);
         let cr = scpu::census::census(&gr, &valid[1], wu, hu);
         let s = scpu::sgm::aggregate(&cl, &cr, &gl, wu, hu, &params);
-        let _ = scpu::sgm::disparities(&s, &cl, &gl, wu, hu, &params);
+        let _ = scpu::sgm::disparities(&s, &cl, (&gl, &gr), wu, hu, &params);
         Ok(())
     })?;
     rows.push(BenchRow {

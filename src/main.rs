@@ -441,7 +441,7 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         #[command(flatten)]
         invalidation: InvalidationArgs,
         /// Drop points whose depth standard deviation exceeds this fraction of their distance
-        /// (σ for a disparity σ of 0.18 px, propagated exactly): removes the ill-conditioned zones
+        /// (σ for a disparity σ of 0.09 px, propagated exactly): removes the ill-conditioned zones
         /// near the baseline direction and far away by itself; `inf` keeps every point
         #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR)]
         max_depth_error: f64,
@@ -880,7 +880,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             if max_depth_error.is_nan() || max_depth_error <= 0.0 {
                 return Err(Error::InvalidArgument {
                     name: "--max-depth-error".into(),
-                    message: format!("a positive fraction of the distance (e.g. 0.03) or inf, got {max_depth_error}"),
+                    message: format!("a positive fraction of the distance (e.g. 0.02) or inf, got {max_depth_error}"),
                 });
             }
             let rig = load_rig_from(&calibration, limit_to_observed, units, image_size_of(&left))?;

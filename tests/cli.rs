@@ -402,7 +402,7 @@ fn stereo_writes_disparity_depth_and_points() {
             && header.contains("property float sigma\nend_header"),
         "{header}"
     );
-    // the default cut keeps only points whose σ is within 3 % of their distance
+    // the default cut keeps only points whose σ is within 2 % of their distance
     let cut = dir.join("stereo-cut");
     let mut cmd = bin();
     stereo_into(&mut cmd, &cut);
@@ -413,7 +413,7 @@ fn stereo_writes_disparity_depth_and_points() {
     let kept: Vec<(f32, f32)> =
         depth_cut.data.iter().zip(&sigma_cut.data).filter(|(z, _)| z.is_finite()).map(|(z, s)| (*z, *s)).collect();
     assert!(!kept.is_empty() && kept.len() < known, "{} of {known} kept", kept.len());
-    assert!(kept.iter().all(|(z, s)| *s <= 0.03 * z * (1.0 + 1e-5)));
+    assert!(kept.iter().all(|(z, s)| *s <= 0.02 * z * (1.0 + 1e-5)));
     // never overwrites
     let mut again = bin();
     args(&mut again);

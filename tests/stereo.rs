@@ -117,7 +117,7 @@ fn gpu_matcher_equals_its_cpu_twin() {
         let cl = census(&gray[0], &valid[0], w, h);
         let cr = census(&gray[1], &valid[1], w, h);
         let s = sgm::aggregate(&cl, &cr, &gray[0], w, h, &params);
-        let (cpu, cpu_right) = sgm::disparities(&s, &cl, &gray[0], w, h, &params);
+        let (cpu, cpu_right) = sgm::disparities(&s, &cl, (&gray[0], &gray[1]), w, h, &params);
         let matcher =
             fisheye_stereo::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w as u32, h as u32, &params).unwrap();
         let gpu = matcher.match_gray((&gray[0], &valid[0]), (&gray[1], &valid[1])).unwrap();
@@ -336,7 +336,7 @@ fn reference_disparities(
 ) -> Vec<f32> {
     use fisheye_stereo::stereo::cpu::{census::census, sgm};
     let (cl, cr) = (census(left.0, left.1, w, h), census(right.0, right.1, w, h));
-    sgm::disparities(&sgm::aggregate(&cl, &cr, left.0, w, h, p), &cl, left.0, w, h, p).0
+    sgm::disparities(&sgm::aggregate(&cl, &cr, left.0, w, h, p), &cl, (left.0, right.0), w, h, p).0
 }
 
 fn same_bits(a: &[f32], b: &[f32]) -> usize {

@@ -147,9 +147,9 @@ def test_match_and_triangulate_equal_the_cli(cli, synthetic):
                              max_depth_error=float("inf"))["sigma"]
     np.testing.assert_allclose(doubled, 2 * sigma, rtol=1e-6)
     # the cut: with half the allowed error fewer points, each within it
-    strict = fs.triangulate(cal, v, stereo_disparity, max_depth_error=0.015)
+    strict = fs.triangulate(cal, v, stereo_disparity, max_depth_error=0.01)
     ranges = np.linalg.norm(strict["points"].astype(np.float64), axis=1)
-    assert len(strict["sigma"]) < n and np.all(strict["sigma"] <= 0.015 * ranges * (1 + 1e-6))
+    assert len(strict["sigma"]) < n and np.all(strict["sigma"] <= 0.01 * ranges * (1 + 1e-6))
 
 
 def test_project_and_unproject_round_trip_and_match_opencv(synthetic, tmp_path):

@@ -24,8 +24,10 @@ pub struct StereoMatcher {
     disparity_right: wgpu::Buffer,
     costs: [wgpu::Buffer; 2],
     nd: usize,
-    /// Speckle filter (size, range), applied on the CPU to the downloaded map.
+    /// Speckle filter (size, range) and the refinement's radius, applied on the CPU to the
+    /// downloaded map.
     speckle: (usize, f32),
+    refine_radius: usize,
     bind_group: wgpu::BindGroup,
     pipelines: Vec<(wgpu::ComputePipeline, u32)>,
 }
@@ -132,6 +134,7 @@ impl StereoMatcher {
         .collect();
         Ok(StereoMatcher {
             speckle: (params.speckle_size, params.speckle_range),
+            refine_radius: params.refine_radius,
             device: device.clone(),
             queue: queue.clone(),
             width,
@@ -193,16 +196,28 @@ impl StereoMatcher {
     }
 
     /// The left disparity map of the last match (x_L − x_R, ∞ where unknown) after the
-    /// speckle filter, which runs on the CPU (a connected-component pass); waits for the queue.
+    /// refinement on the intensities and the speckle filter, which run on the CPU on the
+    /// downloaded map and pair; waits for the queue.
     pub fn disparity(&self) -> Result<Vec<f32>> {
         let mut d = self.read(&self.disparity_left)?;
         let (w, h) = (self.width as usize, self.height as usize);
+        if self.refine_radius > 0 {
+            // the pair as the kernels saw it (uploaded, or rectified on the device)
+            let n = self.width as u64 * self.height as u64 * 4;
+            let gray = |b: &wgpu::Buffer| -> Result<Vec<u8>> {
+                let bytes = read_buffer(&self.device, &self.queue, b, n)?;
+                Ok(bytes.chunks_exact(4).map(|w| w[0]).collect())
+            };
+            let (l, r) = (gray(&self.gray[0])?, gray(&self.gray[1])?);
+            crate::stereo::cpu::sgm::refine_on_intensities(&l, &r, w, h, self.refine_radius, &mut d);
+        }
         crate::stereo::cpu::sgm::filter_speckles(&mut d, w, h, self.speckle.0, self.speckle.1);
         Ok(d)
     }
 
     /// The left disparities on the device: `width × height` f32, row-major, ∞ where unknown;
-    /// uniqueness and texture tests applied, the speckle filter not (it is a CPU pass:
+    /// uniqueness and texture tests applied, the intensity refinement and the speckle filter
+    /// not (CPU passes: [`crate::stereo::cpu::sgm::refine_on_intensities`],
     /// [`crate::stereo::cpu::sgm::filter_speckles`]).
     pub fn disparity_buffer(&self) -> &wgpu::Buffer {
         &self.disparity_left

@@ -101,7 +101,7 @@ fn disparities_on(
             let cl = cpu::census::census(left.0, left.1, w, h);
             let cr = cpu::census::census(right.0, right.1, w, h);
             let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, params);
-            cpu::sgm::disparities(&s, &cl, left.0, w, h, params).0
+            cpu::sgm::disparities(&s, &cl, (left.0, right.0), w, h, params).0
         }
         crate::backend::Backend::Gpu => {
             let (matcher, _ctx) = crate::gpu::StereoMatcher::headless(w as u32, h as u32, params)?;

@@ -33,11 +33,12 @@ pub fn triangulate(rect: &VirtualStereo, x: f64, y: f64, d: f64) -> Option<DVec3
 
 /// The standard deviation of a matched disparity assumed by [`triangulate_with_sigma`]'s
 /// callers (virtual pixels): a constant, measured on the rendered rooms of the test bed
-/// (census + SGM with parabola sub-pixel, 1.4826 × the median absolute disparity error of
-/// the matched pixels seen by both cameras within 3 m: 0.182 px on the demo room;
+/// (census + SGM, sub-pixel refined on the intensities; 1.4826 × the median absolute disparity error of
+/// the matched pixels seen by both cameras within 3 m: 0.087 px on the demo room
+/// with the intensity refinement (0.182 px with the parabola on census costs alone);
 /// tests/stereo.rs checks it). Heavier tails than a Gaussian: textureless and occluded
 /// regions are not covered by it.
-pub const DISPARITY_SIGMA_PX: f64 = 0.18;
+pub const DISPARITY_SIGMA_PX: f64 = 0.09;
 
 /// ∂λ/∂ψ_R at fixed ψ_L: λ = B cos ψ_R / sin(ψ_L − ψ_R) gives B cos ψ_L / sin²(ψ_L − ψ_R).
 pub fn dlambda_dpsi_right(baseline: f64, psi_left: f64, psi_right: f64) -> f64 {

@@ -151,6 +151,7 @@ impl FastMatcher {
                 isa.finish_row(&rows, &up[v.clone()], &down[v], &p, scratch, lrow);
             },
         );
+        super::sgm::refine_on_intensities(gray, right.0, width, height, p.refine_radius, &mut self.disparity);
         super::sgm::filter_speckles(&mut self.disparity, width, height, p.speckle_size, p.speckle_range);
     }
 }

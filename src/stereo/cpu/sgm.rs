@@ -40,6 +40,9 @@ pub struct SgmParams {
     /// ill-conditioned zones — near the baseline direction, far away — by itself.
     /// ∞ keeps every point.
     pub max_depth_error: f64,
+    /// Sub-pixel refinement on the intensities ([`refine_on_intensities`]): the half size of
+    /// its window (2: 5×5); 0 keeps the parabola through the aggregated costs.
+    pub refine_radius: usize,
 }
 
 impl Default for SgmParams {
@@ -54,6 +57,7 @@ impl Default for SgmParams {
             speckle_size: DEFAULT_SPECKLE_SIZE,
             speckle_range: 1.0,
             max_depth_error: DEFAULT_MAX_DEPTH_ERROR,
+            refine_radius: 2,
         }
     }
 }
@@ -62,7 +66,7 @@ impl Default for SgmParams {
 pub const DEFAULT_UNIQUENESS: u16 = 10;
 pub const DEFAULT_TEXTURE_THRESHOLD: u32 = 42;
 pub const DEFAULT_SPECKLE_SIZE: usize = 100;
-pub const DEFAULT_MAX_DEPTH_ERROR: f64 = 0.03;
+pub const DEFAULT_MAX_DEPTH_ERROR: f64 = 0.02;
 
 impl SgmParams {
     /// The same matcher without uniqueness, texture and speckle invalidation.
@@ -271,12 +275,13 @@ pub(crate) fn subpixel(costs: &[u16], d: usize) -> f32 {
 }
 
 /// Left and right disparity maps from the aggregated volume; the left map after the
-/// left-right check, the texture and uniqueness tests and the speckle filter (∞ where a
-/// pixel is refused or cannot be matched). `gray` is the left image.
+/// left-right check, the texture and uniqueness tests, the refinement on the intensities
+/// and the speckle filter (∞ where a pixel is refused or cannot be matched). `gray` is the
+/// pair (left, right).
 pub fn disparities(
     s: &[u16],
     cl: &[u64],
-    gray: &[u8],
+    (gray, gray_right): (&[u8], &[u8]),
     width: usize,
     height: usize,
     p: &SgmParams,
@@ -290,6 +295,7 @@ pub fn disparities(
         let row = y * width..(y + 1) * width;
         disparities_row(srow, &cl[row.clone()], &tex[row], p, lrow, rrow);
     });
+    refine_on_intensities(gray, gray_right, width, height, p.refine_radius, &mut left);
     filter_speckles(&mut left, width, height, p.speckle_size, p.speckle_range);
     (left, right)
 }
@@ -351,4 +357,56 @@ pub(crate) fn disparities_row(
             lrow[x] = d;
         }
     }
+}
+
+/// Refine each finite disparity of the left map on the intensities: the sum of squared
+/// differences of the (2r+1)² windows of the left pixel and of the right pixel x − k, for the
+/// nearest whole k and its two neighbours, and a parabola through the three. Census costs
+/// are steps of whole bits; the intensities of a textured surface vary smoothly, so their
+/// minimum is located more finely. Where a window leaves the image, or the three do not
+/// form a minimum, the disparity stays.
+pub fn refine_on_intensities(
+    left: &[u8],
+    right: &[u8],
+    width: usize,
+    height: usize,
+    radius: usize,
+    disparity: &mut [f32],
+) {
+    if radius == 0 {
+        return;
+    }
+    let r = radius as i64;
+    disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        let y = y as i64;
+        if y < r || y + r >= height as i64 {
+            return;
+        }
+        for (x, d) in row.iter_mut().enumerate() {
+            if !d.is_finite() {
+                continue;
+            }
+            let (x, k0) = (x as i64, d.round() as i64);
+            if x - r < 0 || x + r >= width as i64 || x - k0 - 1 - r < 0 || x - k0 + 1 + r >= width as i64 {
+                continue;
+            }
+            let ssd = |k: i64| -> i64 {
+                let mut s = 0i64;
+                for j in -r..=r {
+                    let base = ((y + j) * width as i64) as usize;
+                    for i in -r..=r {
+                        let a = left[base + (x + i) as usize] as i64;
+                        let b = right[base + (x + i - k) as usize] as i64;
+                        s += (a - b) * (a - b);
+                    }
+                }
+                s
+            };
+            let (a, b, c) = (ssd(k0 - 1) as f64, ssd(k0) as f64, ssd(k0 + 1) as f64);
+            let denom = a - 2.0 * b + c;
+            if denom > 0.0 && b <= a && b <= c {
+                *d = (k0 as f64 + 0.5 * (a - c) / denom) as f32;
+            }
+        }
+    });
 }
