@@ -33,6 +33,12 @@ def close(a, b, rel=1e-12, path="$"):
         assert a == b, f"{path}: {a!r} vs {b!r}"
 
 
+def cli_rectify(cli, d, out):
+    """The CLI's rectification of the synthetic pair with its virtual camera, into `out`."""
+    cli("rectify", "--calibration", d / "truth.json", "--virtual", d / "rectification.json",
+        "--left", d / "left.png", "--right", d / "right.png", "--out", out, "--backend", "cpu")
+
+
 def test_the_module_has_exactly_the_stubs_names():
     tree = ast.parse(STUB.read_text())
     stub = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
@@ -52,8 +58,7 @@ def test_the_module_has_exactly_the_stubs_names():
 def test_maps_equal_the_clis_pfm_maps_bit_for_bit(cli, synthetic):
     d = synthetic["dir"]
     out = d / "rectified"
-    cli("rectify", "--calibration", d / "truth.json", "--virtual", d / "rectification.json",
-        "--left", d / "left.png", "--right", d / "right.png", "--out", out, "--backend", "cpu")
+    cli_rectify(cli, d, out)
     cal = fs.load_calibration(d / "truth.json")
     maps = fs.rectification_maps(cal, fs.load_virtual(d / "rectification.json"))
     for key in ["left_x", "left_y", "right_x", "right_y"]:
@@ -79,8 +84,7 @@ def test_virtual_camera_equals_the_clis(synthetic):
 def test_rectify_equals_the_cli_and_cv2_remap(cli, synthetic):
     d = synthetic["dir"]
     out = d / "rectified-cv2"
-    cli("rectify", "--calibration", d / "truth.json", "--virtual", d / "rectification.json",
-        "--left", d / "left.png", "--right", d / "right.png", "--out", out, "--backend", "cpu")
+    cli_rectify(cli, d, out)
     cal = fs.load_calibration(d / "truth.json")
     v = fs.load_virtual(d / "rectification.json")
     left, right = fs.rectify(cal, v, synthetic["left"], synthetic["right"], backend="cpu")

@@ -175,7 +175,8 @@ impl StereoMatcher {
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sgm") });
         self.encode(&mut encoder);
         self.queue.submit([encoder.finish()]);
-        self.disparity()
+        // the pair is here already: no download of the inputs for the refinement
+        self.finish(Some((left.0, right.0)))
     }
 
     /// Record the matching of the pair in the input buffers into `encoder` (nothing is
@@ -199,17 +200,21 @@ impl StereoMatcher {
     /// refinement on the intensities and the speckle filter, which run on the CPU on the
     /// downloaded map and pair; waits for the queue.
     pub fn disparity(&self) -> Result<Vec<f32>> {
+        if self.refine_radius == 0 {
+            return self.finish(None);
+        }
+        // the pair as the kernels saw it (rectified on the device): gray in bits 0..7
+        let [l, r] = self.inputs()?.map(|words| words.iter().map(|w| *w as u8).collect::<Vec<u8>>());
+        self.finish(Some((&l, &r)))
+    }
+
+    /// Download the left map and run the CPU passes: the refinement on `pair`'s intensities
+    /// (when given) and the speckle filter.
+    fn finish(&self, pair: Option<(&[u8], &[u8])>) -> Result<Vec<f32>> {
         let mut d = self.read(&self.disparity_left)?;
         let (w, h) = (self.width as usize, self.height as usize);
-        if self.refine_radius > 0 {
-            // the pair as the kernels saw it (uploaded, or rectified on the device)
-            let n = self.width as u64 * self.height as u64 * 4;
-            let gray = |b: &wgpu::Buffer| -> Result<Vec<u8>> {
-                let bytes = read_buffer(&self.device, &self.queue, b, n)?;
-                Ok(bytes.chunks_exact(4).map(|w| w[0]).collect())
-            };
-            let (l, r) = (gray(&self.gray[0])?, gray(&self.gray[1])?);
-            crate::stereo::cpu::sgm::refine_on_intensities(&l, &r, w, h, self.refine_radius, &mut d);
+        if let Some((l, r)) = pair {
+            crate::stereo::cpu::sgm::refine_on_intensities(l, r, w, h, self.refine_radius, &mut d);
         }
         crate::stereo::cpu::sgm::filter_speckles(&mut d, w, h, self.speckle.0, self.speckle.1);
         Ok(d)

@@ -160,7 +160,7 @@ pub fn filter_speckles(disparity: &mut [f32], width: usize, height: usize, size:
 /// Cost of matching census signatures: Hamming distance; 48 where the right pixel is
 /// invalid or left of the image, 24 where the left one is (paths cross it neutrally).
 #[inline]
-pub(crate) fn cost(cl: u64, cr: Option<u64>) -> u16 {
+fn cost(cl: u64, cr: Option<u64>) -> u16 {
     if cl == INVALID {
         return 24;
     }
