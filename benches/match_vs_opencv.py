@@ -5,8 +5,11 @@ usage: python3 benches/match_vs_opencv.py [BINARY] [--runs N]
 
 Writes the rectified demo pair (1184×1206, epipolar-equidistant) with `bench --stereo
 --inputs-out`, then alternates, N times: `fisheye-stereo match` on it (64 disparities; the
-time it prints is the matching alone, without reading and writing files) and cv2.StereoSGBM
-compute() in MODE_SGBM_3WAY and MODE_SGBM (64 disparities, 7×7 block, 2 threads).
+time it prints is the matching alone, without reading and writing files; with the default
+downward paths and with `--paths cross`) and cv2.StereoSGBM compute() in MODE_SGBM_3WAY and
+MODE_SGBM (64 disparities, 7×7 block, 2 threads), plain and with the invalidation ours runs by
+default (uniquenessRatio 10, speckle filter 100 px / 1 px: what `match` does unless told
+otherwise).
 Prints the medians and each matcher's peak memory (the CLI's maximum resident set, from
 getrusage of the child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
@@ -34,23 +37,30 @@ print(f"pair {l.shape[1]}×{l.shape[0]}, 64 disparities; OpenCV {cv2.__version__
       f"{os.cpu_count()} cores")
 
 rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-sgbm = {name: cv2.StereoSGBM_create(minDisparity=0, numDisparities=64, blockSize=7, P1=8 * 49, P2=32 * 49,
-                                    disp12MaxDiff=1, mode=mode)
-        for name, mode in (("MODE_SGBM_3WAY", cv2.STEREO_SGBM_MODE_SGBM_3WAY), ("MODE_SGBM", cv2.STEREO_SGBM_MODE_SGBM))}
+modes = (("MODE_SGBM_3WAY", cv2.STEREO_SGBM_MODE_SGBM_3WAY), ("MODE_SGBM", cv2.STEREO_SGBM_MODE_SGBM))
+sgbm = {}
+for name, mode in modes:
+    for extra, kw in (("", {}), (" + uniqueness 10, speckles 100", dict(uniquenessRatio=10, speckleWindowSize=100,
+                                                                          speckleRange=1))):
+        sgbm[name + extra] = cv2.StereoSGBM_create(minDisparity=0, numDisparities=64, blockSize=7, P1=8 * 49,
+                                                   P2=32 * 49, disp12MaxDiff=1, mode=mode, **kw)
 for s in sgbm.values():
     s.compute(l, r)  # warm up
 opencv_rss_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
 
-times = {"fisheye-stereo match --backend cpu": [], **{f"OpenCV {n}": [] for n in sgbm}}
-ours_rss = 0
-for _ in range(runs):
-    t0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    out = subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
-                          "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force"],
-                         check=True, capture_output=True, text=True).stdout
-    ours_rss = max(ours_rss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, t0)
-    ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
-    times["fisheye-stereo match --backend cpu"].append(ms)
+ours = {"fisheye-stereo match --backend cpu": [], "fisheye-stereo match --backend cpu --paths cross": ["--paths", "cross"]}
+times = {**{n: [] for n in ours}, **{f"OpenCV {n}": [] for n in sgbm}}
+ours_rss = {n: 0 for n in ours}
+for run in range(runs):
+    for name, extra in ours.items():
+        out = subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
+                              "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force", *extra],
+                             check=True, capture_output=True, text=True).stdout
+        if run == 0:
+            # the children's maximum so far: the downward run comes first, the cross one is larger
+            ours_rss[name] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
+        times[name].append(ms)
     for name, s in sgbm.items():
         start = time.perf_counter()
         s.compute(l, r)
@@ -60,5 +70,6 @@ print("\n| matcher | median ms | min ms | peak memory |")
 print("|---|---:|---:|---:|")
 for name, t in times.items():
     t = sorted(t)
-    mem = f"{ours_rss / 1024:.0f} MB (process)" if name.startswith("fisheye") else f"+{opencv_rss_mb:.0f} MB (all modes)"
+    mem = (f"{ours_rss[name] / 1024:.0f} MB (process)" if name in ours
+           else f"+{opencv_rss_mb:.0f} MB (all modes)")
     print(f"| {name} | {t[len(t) // 2]:.0f} | {t[0]:.0f} | {mem} |")

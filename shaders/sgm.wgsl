@@ -153,34 +153,69 @@ const NO_COST: u32 = 0x3fffffffu;
 var<workgroup> path_prev: array<u32, 64>;
 var<workgroup> path_min: array<u32, LANES>;
 
-// pixel k of path `path` (a row for horizontal, a column for vertical) in direction dir
-fn path_pixel(horizontal: bool, path: u32, dir: u32, k: u32) -> vec2<u32> {
-    var n = prm.height;
-    if (horizontal) {
-        n = prm.width;
+// Path kinds: rows, columns, and the downward diagonals ↘ (from the pixel up-left) and ↙
+// (from the pixel up-right); the diagonal lines start on the top row (line < width) or on
+// the left (↘) / right (↙) column below it.
+const ROWS: u32 = 0u;
+const COLUMNS: u32 = 1u;
+const DOWN_RIGHT: u32 = 2u;
+const DOWN_LEFT: u32 = 3u;
+
+// the first pixel of diagonal line `path` and its length
+fn diagonal_start(kind: u32, path: u32) -> vec3<u32> {
+    var x0 = path;
+    var y0 = 0u;
+    if (path >= prm.width) {
+        y0 = path - prm.width + 1u;
+        x0 = select(0u, prm.width - 1u, kind == DOWN_LEFT);
     }
+    var n = min(prm.width - x0, prm.height - y0);
+    if (kind == DOWN_LEFT) {
+        n = min(x0 + 1u, prm.height - y0);
+    }
+    return vec3<u32>(x0, y0, n);
+}
+
+fn path_length(kind: u32, path: u32) -> u32 {
+    if (kind == ROWS) {
+        return prm.width;
+    }
+    if (kind == COLUMNS) {
+        return prm.height;
+    }
+    return diagonal_start(kind, path).z;
+}
+
+// pixel k of path `path` (a row, a column or a diagonal line) in direction dir (1: backwards;
+// rows and columns only)
+fn path_pixel(kind: u32, path: u32, dir: u32, k: u32) -> vec2<u32> {
+    if (kind >= DOWN_RIGHT) {
+        let s = diagonal_start(kind, path);
+        if (kind == DOWN_LEFT) {
+            return vec2<u32>(s.x - k, s.y + k);
+        }
+        return vec2<u32>(s.x + k, s.y + k);
+    }
+    let n = path_length(kind, path);
     var t = k;
     if (dir == 1u) {
         t = n - 1u - k;
     }
-    if (horizontal) {
+    if (kind == ROWS) {
         return vec2<u32>(t, path);
     }
     return vec2<u32>(path, t);
 }
 
-fn walk_path(horizontal: bool, path: u32, dir: u32, lane: u32) {
-    var n = prm.height;
-    if (horizontal) {
-        n = prm.width;
-    }
+fn walk_path(kind: u32, path: u32, dir: u32, lane: u32) {
+    let n = path_length(kind, path);
     var m = 0u;
     var l: array<u32, PER_LANE>;
     for (var k = 0u; k < n; k++) {
-        let p = path_pixel(horizontal, path, dir, k);
+        let p = path_pixel(kind, path, dir, k);
         var p2 = prm.p2;
         if (k > 0u) {
-            let q = path_pixel(horizontal, path, dir, k - 1u);
+            let q = path_pixel(kind, path, dir, k - 1u);
             p2 = p2_between(gray_left[p.y * prm.width + p.x], gray_left[q.y * prm.width + q.x]);
         }
         var lane_min = NO_COST;
@@ -225,15 +260,39 @@ fn walk_path(horizontal: bool, path: u32, dir: u32, lane: u32) {
     }
 }
 
+// One dispatch per path direction: within a dispatch every cell of S is added to by one
+// workgroup only (S += is not atomic; two directions of a row, or ↘ and ↙ lines, would meet
+// on a cell at the same step). Workgroup wg.x walks row, column or line wg.x.
 @compute @workgroup_size(8, 1, 1)
-fn aggregate_rows(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
-    // workgroup wg.x: row wg.x / 2, direction wg.x % 2
-    walk_path(true, wg.x / 2u, wg.x % 2u, d);
+fn aggregate_rows_forward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(ROWS, wg.x, 0u, d);
 }
 
 @compute @workgroup_size(8, 1, 1)
-fn aggregate_columns(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
-    walk_path(false, wg.x / 2u, wg.x % 2u, d);
+fn aggregate_rows_backward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(ROWS, wg.x, 1u, d);
+}
+
+@compute @workgroup_size(8, 1, 1)
+fn aggregate_columns_down(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(COLUMNS, wg.x, 0u, d);
+}
+
+// SgmPaths::Cross only
+@compute @workgroup_size(8, 1, 1)
+fn aggregate_columns_up(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(COLUMNS, wg.x, 1u, d);
+}
+
+// SgmPaths::Downward only: the diagonal lines, width + height − 1 of each
+@compute @workgroup_size(8, 1, 1)
+fn aggregate_down_right(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(DOWN_RIGHT, wg.x, 0u, d);
+}
+
+@compute @workgroup_size(8, 1, 1)
+fn aggregate_down_left(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) d: u32) {
+    walk_path(DOWN_LEFT, wg.x, 0u, d);
 }
 
 // d_R(x_R) = argmin_d S(x_R + d, d) (first minimum)

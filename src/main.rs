@@ -250,6 +250,17 @@ struct InvalidationArgs {
     /// are removed (OpenCV's filterSpeckles; 0: off)
     #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_SPECKLE_SIZE)]
     speckle_size: usize,
+    /// SGM paths: `downward` (←, →, ↓, ↘, ↙ in one sweep from the top: no cost volume, the
+    /// fast CPU matcher pipelines rows) or `cross` (←, →, ↓, ↑: Hirschmüller's axes, needs a
+    /// volume); both backends give the same result for either
+    #[arg(long, value_enum, default_value_t = PathsArg::Downward)]
+    paths: PathsArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PathsArg {
+    Downward,
+    Cross,
 }
 
 impl InvalidationArgs {
@@ -265,6 +276,10 @@ impl InvalidationArgs {
             uniqueness: self.uniqueness,
             texture_threshold: self.texture_threshold,
             speckle_size: self.speckle_size,
+            paths: match self.paths {
+                PathsArg::Downward => fisheye_stereo::stereo::SgmPaths::Downward,
+                PathsArg::Cross => fisheye_stereo::stereo::SgmPaths::Cross,
+            },
             ..Default::default()
         })
     }

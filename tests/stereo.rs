@@ -9,7 +9,7 @@ use fisheye_stereo::pipeline::{rectify_pair, Backend};
 use fisheye_stereo::stereo::eval::evaluate;
 use fisheye_stereo::stereo::scene::Scene;
 use fisheye_stereo::stereo::triangulate::{lambda, psi_beta, triangulate};
-use fisheye_stereo::stereo::{match_pair, match_pair_on, SgmParams};
+use fisheye_stereo::stereo::{match_pair, match_pair_on, SgmParams, SgmPaths};
 use fisheye_stereo::{RectificationModel, VirtualOptions, VirtualStereo};
 use glam::{DMat3, DVec3};
 
@@ -110,8 +110,14 @@ fn gpu_matcher_equals_its_cpu_twin() {
     let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
-    for nd in [24usize, 33, 64] {
-        let params = SgmParams { max_disparity: nd, ..SgmParams::default() };
+    for (nd, paths) in [
+        (24usize, SgmPaths::Downward),
+        (33, SgmPaths::Downward),
+        (64, SgmPaths::Downward),
+        (33, SgmPaths::Cross),
+        (64, SgmPaths::Cross),
+    ] {
+        let params = SgmParams { max_disparity: nd, paths, ..SgmParams::default() };
         let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.source_mask()).collect();
         let gray: Vec<Vec<u8>> = pair.images.iter().map(fisheye_stereo::stereo::luma).collect();
         let cl = census(&gray[0], &valid[0], w, h);
@@ -124,7 +130,7 @@ fn gpu_matcher_equals_its_cpu_twin() {
         // integer stages exactly equal: the aggregated volume and the right disparities
         let gpu_s = matcher.cost_volume().unwrap();
         let differing = s.iter().zip(&gpu_s).filter(|(a, b)| a != b).count();
-        assert_eq!(differing, 0, "{nd} disparities: {differing} cells of S differ");
+        assert_eq!(differing, 0, "{paths:?}, {nd} disparities: {differing} cells of S differ");
         assert_eq!(matcher.right_disparity().unwrap(), cpu_right, "right disparities differ");
         let (mut finite, mut worst) = (0, 0.0f32);
         for (a, b) in cpu.iter().zip(&gpu) {
@@ -134,7 +140,9 @@ fn gpu_matcher_equals_its_cpu_twin() {
                 worst = worst.max((a - b).abs());
             }
         }
-        eprintln!("{w}×{h}, {nd} disparities: {finite} matched pixels, largest GPU − CPU difference {worst:.2e} px");
+        eprintln!(
+            "{paths:?} paths, {w}×{h}, {nd} disparities: {finite} matched pixels, largest GPU − CPU difference {worst:.2e} px"
+        );
         assert!(finite > w * h / 3 && worst < 1e-4, "{finite} matched, worst {worst}");
     }
 }
@@ -355,16 +363,20 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     let (gl, gr) = (fisheye_stereo::stereo::luma(&pair.images[0]), fisheye_stereo::stereo::luma(&pair.images[1]));
     let (vl, vr) = (pair.maps[0].source_mask(), pair.maps[1].source_mask());
     let [w, h] = rect.size.map(|v| v as usize);
-    let p = SgmParams::default();
-    let t = std::time::Instant::now();
-    let fast = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
-    let t_fast = t.elapsed().as_secs_f64();
-    let t = std::time::Instant::now();
-    let reference = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
-    let t_ref = t.elapsed().as_secs_f64();
-    eprintln!("rendered room {w}×{h}: fast {t_fast:.2} s, reference {t_ref:.2} s (test build; see bench --stereo)");
-    assert_eq!(same_bits(&fast, &reference), 0);
-    assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
+    for paths in [SgmPaths::Downward, SgmPaths::Cross] {
+        let p = SgmParams { paths, ..SgmParams::default() };
+        let t = std::time::Instant::now();
+        let fast = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
+        let t_fast = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let reference = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
+        let t_ref = t.elapsed().as_secs_f64();
+        eprintln!(
+            "{paths:?} paths, rendered room {w}×{h}: fast {t_fast:.2} s, reference {t_ref:.2} s (test build; see bench --stereo)"
+        );
+        assert_eq!(same_bits(&fast, &reference), 0, "{paths:?}");
+        assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
+    }
 
     // random pairs: odd sizes, a width below the disparity range, other penalties, masks
     let mut seed = 0x9e3779b97f4a7c15u64;
@@ -374,20 +386,29 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         seed ^= seed << 17;
         seed
     };
-    for (w, h, nd, p1, p2) in
-        [(61, 40, 16, 6, 60), (23, 17, 32, 1, 200), (90, 12, 7, 10, 11), (8, 8, 3, 0, 0), (40, 30, 1, 6, 60)]
-    {
+    for (w, h, nd, p1, p2) in [
+        (61, 40, 16, 6, 60),
+        (23, 17, 32, 1, 200),
+        (90, 12, 7, 10, 11),
+        (8, 8, 3, 0, 0),
+        (40, 30, 1, 6, 60),
+        (5, 9, 4, 6, 60),
+        (33, 1, 8, 6, 60),
+    ] {
         let base: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let gl: Vec<u8> = base.iter().enumerate().map(|(i, &v)| if i % 7 == 0 { v } else { v / 2 + 60 }).collect();
         let gr: Vec<u8> = (0..w * h).map(|i| gl[(i + 3) % (w * h)].wrapping_add((next() % 5) as u8)).collect();
         let vl: Vec<bool> = (0..w * h).map(|_| next() % 23 != 0).collect();
         let vr: Vec<bool> = (0..w * h).map(|_| next() % 29 != 0).collect();
-        let p = SgmParams { max_disparity: nd, p1, p2, ..SgmParams::default() };
-        assert!(fast::supports(&p));
-        let a = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
-        let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
-        assert_eq!(same_bits(&a, &b), 0, "{w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
+        for paths in [SgmPaths::Downward, SgmPaths::Cross] {
+            let p = SgmParams { max_disparity: nd, p1, p2, paths, ..SgmParams::default() };
+            assert!(fast::supports(&p));
+            let a = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
+            let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
+            assert_eq!(same_bits(&a, &b), 0, "{paths:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
+        }
     }
+    let p = SgmParams::default();
     // penalties beyond a byte: refused, the caller runs the reference
     assert!(fast::disparities((&[0; 64], &[true; 64]), (&[0; 64], &[true; 64]), 8, 8, &SgmParams { p2: 300, ..p })
         .is_none());
@@ -422,5 +443,107 @@ fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
         assert!(a.kept_off_5pct < 0.05, "{name}: {:.3} off", a.kept_off_5pct);
         assert!(a.median_rel_error < 0.01, "{name}: median {:.4}", a.median_rel_error);
         assert!(a.kept_off_5pct < 0.5 * b.kept_off_5pct, "{name}: invalidation barely helps");
+    }
+}
+
+/// A flood fill over 4-neighbours, written plainly: the regions `filter_speckles` must find.
+fn speckles_by_flood_fill(d: &[f32], w: usize, h: usize, size: usize, range: f32) -> Vec<u32> {
+    let mut seen = vec![false; w * h];
+    let mut removed = Vec::new();
+    for start in 0..w * h {
+        if seen[start] || !d[start].is_finite() {
+            continue;
+        }
+        seen[start] = true;
+        let (mut stack, mut region) = (vec![start], Vec::new());
+        while let Some(i) = stack.pop() {
+            region.push(i as u32);
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
+                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                    continue;
+                }
+                let j = ny as usize * w + nx as usize;
+                if !seen[j] && d[j].is_finite() && (d[j] - d[i]).abs() <= range {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        if region.len() < size {
+            removed.extend(region);
+        }
+    }
+    removed.sort_unstable();
+    removed
+}
+
+#[test]
+fn the_speckle_filter_removes_exactly_the_small_regions() {
+    use fisheye_stereo::stereo::cpu::sgm::{filter_speckles, speckles};
+    // a hand case: a 2×2 island (range 1 from nothing around it) goes, the large plane stays,
+    // a ramp of steps ≤ 1 px is one region, ∞ splits
+    let (w, h) = (8, 6);
+    let mut d = vec![10.0f32; w * h];
+    for (x, y) in [(1, 1), (2, 1), (1, 2), (2, 2)] {
+        d[y * w + x] = 30.0;
+    }
+    for x in 0..w {
+        d[5 * w + x] = 10.0 + x as f32 * 0.9;
+        d[4 * w + x] = f32::INFINITY;
+    }
+    let mut filtered = d.clone();
+    filter_speckles(&mut filtered, w, h, 5, 1.0);
+    for (i, (&a, &b)) in d.iter().zip(&filtered).enumerate() {
+        let island = [(1, 1), (2, 1), (1, 2), (2, 2)].contains(&(i % w, i / w));
+        assert_eq!(b.is_finite(), a.is_finite() && !island, "pixel {i}");
+    }
+    // random maps against the flood fill: plateaus, ramps, holes
+    let mut seed = 0x2545f4914f6cdd1du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for (w, h, size) in [(37, 23, 4), (64, 64, 30), (5, 90, 2), (1, 1, 1), (13, 1, 3)] {
+        let d: Vec<f32> = (0..w * h)
+            .map(|i| match next() % 9 {
+                0 => f32::INFINITY,
+                1 | 2 => (next() % 40) as f32 * 0.7,
+                _ => (i % 11) as f32 * 0.5 + (i / w / 7) as f32 * 3.0,
+            })
+            .collect();
+        assert_eq!(speckles(&d, w, h, size, 1.0), speckles_by_flood_fill(&d, w, h, size, 1.0), "{w}×{h}, {size}");
+    }
+    assert!(speckles(&[1.0; 12], 4, 3, 0, 1.0).is_empty());
+}
+
+#[test]
+fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
+    use fisheye_stereo::stereo::cpu::{fast, sgm};
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    // windows at every border, disparities that put them outside, ∞, and the last rows
+    for (w, h) in [(40, 30), (9, 7), (64, 5), (6, 6)] {
+        let left: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
+        let right: Vec<u8> = (0..w * h).map(|i| left[(i + 2) % (w * h)].wrapping_add((next() % 7) as u8)).collect();
+        let d: Vec<f32> = (0..w * h)
+            .map(|_| if next() % 10 == 0 { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 })
+            .collect();
+        for radius in [0, 1, 2, 3] {
+            let (mut a, mut b) = (d.clone(), d.clone());
+            sgm::refine_on_intensities(&left, &right, w, h, radius, &mut a);
+            fast::refine_on_intensities(&left, &right, w, h, radius, &mut b);
+            assert_eq!(same_bits(&a, &b), 0, "{w}×{h}, radius {radius}");
+            if radius == 2 && w * h > 100 {
+                assert!(same_bits(&a, &d) > 0, "the refinement changed nothing");
+            }
+        }
     }
 }

@@ -7,7 +7,7 @@ use super::params::SgmUniform;
 use super::rectifier::{pipeline, storage_entry, uniform_entry};
 use super::shaders::Kernel;
 use crate::error::{Error, Result};
-use crate::stereo::SgmParams;
+use crate::stereo::{SgmParams, SgmPaths};
 use wgpu::util::DeviceExt;
 
 /// Largest disparity range: 8 lanes × 8 disparities per path workgroup.
@@ -121,17 +121,21 @@ impl StereoMatcher {
                 .collect::<Vec<_>>(),
         });
         let groups = |items: u64| items.div_ceil(64) as u32;
-        let pipelines = [
-            ("census", groups(n)),
-            // one workgroup per path: (row or column, direction)
-            ("aggregate_rows", 2 * height),
-            ("aggregate_columns", 2 * width),
-            ("disparity_right_image", groups(n)),
-            ("disparity_left_image", groups(n)),
-        ]
-        .into_iter()
-        .map(|(entry, g)| (pipeline(device, Kernel::Sgm, entry, &layout, &[]), g))
-        .collect();
+        // one workgroup per path, one dispatch per direction (shaders/sgm.wgsl)
+        let lines = width + height - 1;
+        let across_rows: &[(&str, u32)] = match params.paths {
+            SgmPaths::Downward => {
+                &[("aggregate_columns_down", width), ("aggregate_down_right", lines), ("aggregate_down_left", lines)]
+            }
+            SgmPaths::Cross => &[("aggregate_columns_down", width), ("aggregate_columns_up", width)],
+        };
+        let pipelines =
+            [("census", groups(n)), ("aggregate_rows_forward", height), ("aggregate_rows_backward", height)]
+                .into_iter()
+                .chain(across_rows.iter().copied())
+                .chain([("disparity_right_image", groups(n)), ("disparity_left_image", groups(n))])
+                .map(|(entry, g)| (pipeline(device, Kernel::Sgm, entry, &layout, &[]), g))
+                .collect();
         Ok(StereoMatcher {
             speckle: (params.speckle_size, params.speckle_range),
             refine_radius: params.refine_radius,
@@ -213,17 +217,14 @@ impl StereoMatcher {
     fn finish(&self, pair: Option<(&[u8], &[u8])>) -> Result<Vec<f32>> {
         let mut d = self.read(&self.disparity_left)?;
         let (w, h) = (self.width as usize, self.height as usize);
-        if let Some((l, r)) = pair {
-            crate::stereo::cpu::sgm::refine_on_intensities(l, r, w, h, self.refine_radius, &mut d);
-        }
-        crate::stereo::cpu::sgm::filter_speckles(&mut d, w, h, self.speckle.0, self.speckle.1);
+        use crate::stereo::cpu::sgm::{refine_and_filter, refine_on_intensities};
+        refine_and_filter(pair, w, h, self.refine_radius, self.speckle, &mut d, refine_on_intensities);
         Ok(d)
     }
 
     /// The left disparities on the device: `width × height` f32, row-major, ∞ where unknown;
     /// uniqueness and texture tests applied, the intensity refinement and the speckle filter
-    /// not (CPU passes: [`crate::stereo::cpu::sgm::refine_on_intensities`],
-    /// [`crate::stereo::cpu::sgm::filter_speckles`]).
+    /// not (CPU passes: [`crate::stereo::cpu::sgm::refine_and_filter`]).
     pub fn disparity_buffer(&self) -> &wgpu::Buffer {
         &self.disparity_left
     }

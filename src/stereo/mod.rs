@@ -14,7 +14,7 @@ pub mod eval;
 pub mod scene;
 pub mod triangulate;
 
-pub use cpu::sgm::SgmParams;
+pub use cpu::sgm::{SgmParams, SgmPaths};
 
 use crate::error::Result;
 use crate::io::image_io::Image8;

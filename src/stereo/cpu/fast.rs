@@ -1,25 +1,34 @@
-//! The fast CPU matcher: the reference twin's method (census 7×7, Hamming costs, SGM along
-//! 4 paths, winner takes all, parabola sub-pixel, left-right check, texture and uniqueness
-//! tests, speckle filter — `census.rs`, `sgm.rs`)
-//! restructured for speed, with the same result bit for bit (tests/stereo.rs compares the
-//! disparity maps).
+//! The fast CPU matcher: the reference twin's method (census 7×7, Hamming costs, SGM,
+//! winner takes all, parabola sub-pixel, left-right check, texture and uniqueness tests,
+//! intensity refinement, speckle filter — `census.rs`, `sgm.rs`) restructured for speed, with
+//! the same result bit for bit for either path set (tests/stereo.rs compares the disparity
+//! maps).
 //!
 //! What changed, and why it is still exact:
 //! * Path costs are bytes. L(p, d) ≤ C + P2' ≤ 48 + P2' and min_d L ≤ 48, so with
 //!   48 + max(P2, P1 + 1) ≤ 255 ([`supports`]) no value leaves a byte; P1 additions saturate,
 //!   which cannot change a minimum taken with m + P2' ≤ 255. Bytes give 32 disparities per
 //!   AVX2 instruction (16 with SSE2): the disparity loops are written as plain slice loops
-//!   without branches, which LLVM vectorises.
-//! * No cost volume and no summed volume: the two vertical paths are byte volumes
-//!   (w·h·D each, computed at once on two threads), their costs computed on the way
-//!   (popcounts are cheaper than the memory traffic of a cost volume); then each row, in
-//!   parallel, recomputes its costs, runs the two horizontal paths, sums S in a row buffer
-//!   and takes both winner-takes-alls and the left-right check. Peak ≈ 2·w·h·D bytes:
-//!   183 MB for 1184×1206×64, what the reference's S volume alone takes (u16).
-//! * Tried and measured on 2 cores (1184×1206, 64 disparities): one volume with per-row
-//!   joins across strips (the pool's wake-ups cost more than the rows' work, 440 ms), the
-//!   same with sequential rows (370 ms, but rows do not scale with cores), four byte volumes
-//!   (420 ms, memory-bound); this layout 370–400 ms and it scales with cores.
+//!   without branches, which LLVM vectorises. Sums of paths are u16 (≤ 5·255).
+//! * [`SgmPaths::Downward`] (the default): the census is kept as 6 byte planes (plane j
+//!   holds comparisons 8j..8j + 7), the right one reversed and padded by D invalid pixels
+//!   per row, so C(x, 0..D) is 6 XOR + byte-popcount passes over contiguous bytes plus one
+//!   max with 48 where the right pixel is invalid (a Hamming distance is ≤ 48, so the max
+//!   is exact) — no branch per disparity. Every path comes from above or from the side,
+//!   so one sweep from the top needs the row above only: no cost volume, no path volume.
+//!   Two threads pipeline the rows through a ring of [`RING`] row buffers: one computes a
+//!   row's costs and its ↓ ↘ ↙ paths (each needs the row above), the other its ← →
+//!   paths, the sums, both winner-takes-alls and the left-right check (rows do not depend on
+//!   each other there). The result does not depend on the threads: each row is computed in
+//!   one fixed order. Peak ≈ 12·w·h bytes of census planes + [`RING`]·3·w·D row buffers.
+//! * [`SgmPaths::Cross`] (the GPU's set): the two vertical paths are byte volumes (w·h·D
+//!   each, computed at once on two threads), their costs computed on the way; then each row,
+//!   in parallel, recomputes its costs, runs the two horizontal paths, sums S in a row buffer
+//!   and takes both winner-takes-alls and the left-right check. Peak ≈ 2·w·h·D bytes: 183 MB
+//!   for 1184×1206×64. Layouts tried and measured for it on 2 cores (1184×1206, 64
+//!   disparities): one volume with per-row joins across strips (the pool's wake-ups cost
+//!   more than the rows' work, 440 ms), the same with sequential rows (370 ms, but rows do
+//!   not scale with cores), four byte volumes (420 ms, memory-bound); this layout 370–400 ms.
 //! * Instruction sets: on x86-64 the kernels are compiled twice, for AVX2 + POPCNT (chosen
 //!   at run time by `is_x86_feature_detected!`) and for the baseline (SSE2); other targets
 //!   use the portable build. The crate's only `unsafe` is the call of an AVX2 build after
@@ -28,8 +37,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::census::INVALID;
-use super::sgm::{p2_for, SgmParams};
+use super::sgm::{p2_for, SgmParams, SgmPaths};
 use rayon::prelude::*;
+use std::sync::mpsc;
+
+/// Row buffers in flight between the two threads of the downward sweep.
+pub const RING: usize = 6;
 
 /// Whether the fast path takes `p` (byte path costs): 48 + max(P2, P1 + 1) ≤ 255.
 pub fn supports(p: &SgmParams) -> bool {
@@ -37,7 +50,7 @@ pub fn supports(p: &SgmParams) -> bool {
 }
 
 /// Left disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks: equal bit
-/// for bit to `sgm::disparities(&sgm::aggregate(census(left), census(right), …)).0`.
+/// for bit to the reference twin's (`sgm::disparities(&sgm::aggregate(…), …).0`).
 /// `None` where [`supports`] refuses `p` (the caller then runs the reference). One-shot:
 /// a real-time caller keeps a [`FastMatcher`], whose buffers are allocated once.
 pub fn disparities(
@@ -52,22 +65,38 @@ pub fn disparities(
     Some(std::mem::take(&mut m.disparity))
 }
 
-/// The fast CPU matcher for `width × height` pairs with its buffers (2·w·h·D bytes for
-/// the two vertical paths + 29·w·h bytes), allocated once: per frame only row scratch
-/// (≈ 6·w·D bytes per thread) is allocated.
+/// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
+/// (downward paths: 14·w·h bytes; cross paths: 2·w·h·D + 29·w·h bytes); per frame only
+/// row buffers are allocated (downward: [`RING`]·3·w·D + 7·w·D bytes; cross: ≈ 6·w·D
+/// bytes per thread).
 pub struct FastMatcher {
     width: usize,
     height: usize,
     p: SgmParams,
-    cl: Vec<u64>,
-    cr: Vec<u64>,
-    /// The right census with each row reversed: C(x, d) reads it forwards from w − 1 − x.
-    crr: Vec<u64>,
     tex: Vec<bool>,
-    /// The bottom→top and top→bottom paths, [y][x][d].
-    up: Vec<u8>,
-    down: Vec<u8>,
+    buffers: Buffers,
     disparity: Vec<f32>,
+}
+
+enum Buffers {
+    Downward {
+        /// The left census as planes, [y][j][x] (6 planes).
+        left: Vec<u8>,
+        /// Whether the left census is valid, [y][x].
+        left_ok: Vec<bool>,
+        /// The right census reversed and padded, [y][j][k] over 7 planes of w + D: planes
+        /// 0..6 at k = w − 1 − x, plane 6 is 48 where the pixel is invalid (or k ≥ w), else 0.
+        right: Vec<u8>,
+    },
+    Cross {
+        cl: Vec<u64>,
+        cr: Vec<u64>,
+        /// The right census with each row reversed: C(x, d) reads it forwards from w − 1 − x.
+        crr: Vec<u64>,
+        /// The bottom→top and top→bottom paths, [y][x][d].
+        up: Vec<u8>,
+        down: Vec<u8>,
+    },
 }
 
 impl FastMatcher {
@@ -76,21 +105,27 @@ impl FastMatcher {
         if !supports(p) {
             return None;
         }
-        let volume = width * height * p.max_disparity;
-        // written once here (not calloc'ed), so that no frame touches a fresh page: the
-        // kernel's page clearing cost as much as a whole path
-        Some(FastMatcher {
-            width,
-            height,
-            p: *p,
-            cl: vec![INVALID; width * height],
-            cr: vec![INVALID; width * height],
-            crr: vec![INVALID; width * height],
-            tex: vec![true; width * height],
-            up: vec![1; volume],
-            down: vec![1; volume],
-            disparity: vec![f32::INFINITY; width * height],
-        })
+        let n = width * height;
+        let buffers = match p.paths {
+            SgmPaths::Downward => Buffers::Downward {
+                left: vec![0; 6 * n],
+                left_ok: vec![false; n],
+                right: vec![0; 7 * (width + p.max_disparity) * height],
+            },
+            SgmPaths::Cross => {
+                let volume = n * p.max_disparity;
+                // written once here (not calloc'ed), so that no frame touches a fresh page:
+                // the kernel's page clearing cost as much as a whole path
+                Buffers::Cross {
+                    cl: vec![INVALID; n],
+                    cr: vec![INVALID; n],
+                    crr: vec![INVALID; n],
+                    up: vec![1; volume],
+                    down: vec![1; volume],
+                }
+            }
+        };
+        Some(FastMatcher { width, height, p: *p, tex: vec![true; n], buffers, disparity: vec![f32::INFINITY; n] })
     }
 
     /// Match a gray pair with its source masks (false: no source); the left disparities,
@@ -110,50 +145,285 @@ impl FastMatcher {
     }
 
     fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
-        let isa = Isa::current();
         let (width, height, p) = (self.width, self.height, self.p);
-        let nd = p.max_disparity;
-        let gray = left.0;
-        let census = |(gray, valid): (&[u8], &[bool]), out: &mut [u64]| {
-            out.fill(INVALID);
-            if width >= 7 && height >= 7 {
-                out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each(|(y, row)| {
-                    isa.census_row(gray, valid, width, y, row);
-                });
+        let (tex, disparity) = (&mut self.tex, &mut self.disparity);
+        match &mut self.buffers {
+            Buffers::Downward { left: lp, left_ok, right: rp } => {
+                run_downward(left, right, width, height, &p, (lp, left_ok, rp), tex, disparity)
             }
-        };
-        let (cl, cr, tex) = (&mut self.cl, &mut self.cr, &mut self.tex);
-        rayon::join(
-            || rayon::join(|| census(left, cl), || census(right, cr)),
-            || super::sgm::textured_into(gray, width, height, p.texture_threshold, tex),
-        );
-        for (rev, row) in self.crr.chunks_exact_mut(width).zip(self.cr.chunks_exact(width)) {
-            for (a, &b) in rev.iter_mut().zip(row.iter().rev()) {
-                *a = b;
+            Buffers::Cross { cl, cr, crr, up, down } => {
+                run_cross(left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity)
             }
         }
-        let (cl, crr, tex) = (&self.cl, &self.crr, &self.tex);
-        // the two vertical paths at once, each over the whole image
-        let (up, down) = (&mut self.up, &mut self.down);
-        rayon::join(
-            || isa.vertical(cl, crr, gray, width, height, &p, true, up),
-            || isa.vertical(cl, crr, gray, width, height, &p, false, down),
+        let speckle = (p.speckle_size, p.speckle_range);
+        let refine = refine_on_intensities;
+        super::sgm::refine_and_filter(
+            Some((left.0, right.0)),
+            width,
+            height,
+            p.refine_radius,
+            speckle,
+            disparity,
+            refine,
         );
-        // then by rows: costs, the two horizontal paths, S, both winner-takes-alls and the
-        // left-right check
-        let (up, down) = (&self.up, &self.down);
-        let plane = width * nd;
-        self.disparity.par_chunks_mut(width).enumerate().for_each_init(
-            || RowScratch::new(width, nd),
-            |scratch, (y, lrow)| {
-                let (r, v) = (y * width..(y + 1) * width, y * plane..(y + 1) * plane);
-                let rows = Rows { cl: &cl[r.clone()], crr: &crr[r.clone()], tex: &tex[r.clone()], gray: &gray[r] };
-                isa.finish_row(&rows, &up[v.clone()], &down[v], &p, scratch, lrow);
-            },
-        );
-        super::sgm::refine_on_intensities(gray, right.0, width, height, p.refine_radius, &mut self.disparity);
-        super::sgm::filter_speckles(&mut self.disparity, width, height, p.speckle_size, p.speckle_range);
     }
+}
+
+/// The downward sweep (module docs) into `disparity`, before refinement and speckles.
+#[allow(clippy::too_many_arguments)]
+fn run_downward(
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    width: usize,
+    height: usize,
+    p: &SgmParams,
+    (lp, left_ok, rp): (&mut [u8], &mut [bool], &mut [u8]),
+    tex: &mut [bool],
+    disparity: &mut [f32],
+) {
+    let isa = Isa::current();
+    let nd = p.max_disparity;
+    let gray = left.0;
+    let stride = width + nd;
+    rayon::join(
+        || {
+            rayon::join(
+                || {
+                    lp.par_chunks_mut(6 * width).zip(left_ok.par_chunks_mut(width)).enumerate().for_each(
+                        |(y, (planes, ok))| isa.census_planes_row(left.0, left.1, width, height, y, planes, ok),
+                    )
+                },
+                || {
+                    rp.par_chunks_mut(7 * stride).enumerate().for_each_init(
+                        || (vec![0u8; 6 * width], vec![false; width]),
+                        |(planes, ok), (y, out)| {
+                            isa.census_planes_row(right.0, right.1, width, height, y, planes, ok);
+                            reverse_padded(planes, ok, width, nd, out);
+                        },
+                    )
+                },
+            )
+        },
+        || super::sgm::textured_into(gray, width, height, p.texture_threshold, tex),
+    );
+    let (lp, left_ok, rp, tex) = (&*lp, &*left_ok, &*rp, &*tex);
+    let plane = width * nd;
+    let new_job = || RowJob { y: 0, costs: vec![0; plane], partial: vec![0; plane] };
+    let produce = |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
+        let (prev, cur) = (&paths.0, &mut paths.1);
+        let inputs = DownwardRow {
+            left: &lp[6 * width * y..6 * width * (y + 1)],
+            left_ok: &left_ok[width * y..width * (y + 1)],
+            right: &rp[7 * stride * y..7 * stride * (y + 1)],
+            gray,
+            width,
+            y,
+        };
+        isa.downward_paths(&inputs, p, prev, cur, &mut job.costs, &mut job.partial);
+        job.y = y;
+        std::mem::swap(&mut paths.0, &mut paths.1);
+    };
+    let consume = |scratch: &mut FinishScratch, job: &mut RowJob, lrow: &mut [f32]| {
+        let y = job.y;
+        let rows = FinishRow {
+            image: gray,
+            y,
+            gray: &gray[width * y..width * (y + 1)],
+            left_ok: &left_ok[width * y..width * (y + 1)],
+            tex: &tex[width * y..width * (y + 1)],
+        };
+        isa.downward_finish(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
+    };
+    let mut paths = (PathRow::new(width, nd), PathRow::new(width, nd));
+    let mut scratch = FinishScratch::new(width, nd);
+    let rows = disparity.chunks_exact_mut(width);
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
+        let mut job = new_job();
+        for (y, lrow) in rows.enumerate() {
+            produce(&mut paths, &mut job, y);
+            consume(&mut scratch, &mut job, lrow);
+        }
+        return;
+    }
+    // the producer (costs, ↓ ↘ ↙) on a thread of its own, the rest here; buffers go round
+    let (full_tx, full_rx) = mpsc::sync_channel::<RowJob>(RING);
+    let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
+    for _ in 0..RING {
+        free_tx.send(new_job()).expect("the receiver is alive");
+    }
+    std::thread::scope(|scope| {
+        scope.spawn(move || {
+            for y in 0..height {
+                let Some(mut job) = receive(&free_rx) else { return };
+                produce(&mut paths, &mut job, y);
+                if full_tx.send(job).is_err() {
+                    return;
+                }
+            }
+        });
+        for lrow in rows {
+            let Some(mut job) = receive(&full_rx) else { return };
+            consume(&mut scratch, &mut job, lrow);
+            // the producer may have finished and dropped its end: nothing to hand back then
+            let _ = free_tx.send(job);
+        }
+    });
+}
+
+/// A message's next buffer, spinning a while before sleeping: a row takes tens of
+/// microseconds, a thread's wake-up about as long.
+fn receive<T>(rx: &mpsc::Receiver<T>) -> Option<T> {
+    for _ in 0..20_000 {
+        match rx.try_recv() {
+            Ok(v) => return Some(v),
+            Err(mpsc::TryRecvError::Empty) => std::hint::spin_loop(),
+            Err(mpsc::TryRecvError::Disconnected) => return None,
+        }
+    }
+    rx.recv().ok()
+}
+
+/// One row in flight: its costs (w × D) and the sum of its ↓ ↘ ↙ paths (w × D, u16).
+struct RowJob {
+    y: usize,
+    costs: Vec<u8>,
+    partial: Vec<u16>,
+}
+
+/// A row of the downward paths across rows ([`ACROSS`]) with their minima per pixel; each
+/// pixel's slot has D + 2 bytes, 255 at both ends, so that a step reads d − 1 and d + 1
+/// without a copy.
+struct PathRow {
+    paths: [Vec<u8>; 3],
+    mins: [Vec<u8>; 3],
+    /// The → path's slots (previous pixel, this one), in the producer.
+    forward: [Vec<u8>; 2],
+}
+
+impl PathRow {
+    fn new(width: usize, nd: usize) -> Self {
+        let slots = || vec![u8::MAX; width * (nd + 2)];
+        PathRow {
+            paths: [slots(), slots(), slots()],
+            mins: [vec![0; width], vec![0; width], vec![0; width]],
+            forward: [vec![u8::MAX; nd + 2], vec![u8::MAX; nd + 2]],
+        }
+    }
+}
+
+/// Row y's inputs of the downward paths.
+struct DownwardRow<'a> {
+    left: &'a [u8],
+    left_ok: &'a [bool],
+    right: &'a [u8],
+    gray: &'a [u8],
+    width: usize,
+    y: usize,
+}
+
+/// Row y's inputs of the rest of the downward sweep.
+struct FinishRow<'a> {
+    /// The whole left image, and the row.
+    image: &'a [u8],
+    y: usize,
+    gray: &'a [u8],
+    left_ok: &'a [bool],
+    tex: &'a [bool],
+}
+
+/// The consumer's buffers: the horizontal paths' two slots, S of one pixel, the row's
+/// left winners and the right winners.
+struct FinishScratch {
+    h: [Vec<u8>; 2],
+    /// The ↙ path, row above and this row ([`ACROSS`]`[2]`).
+    down_left: (PathRow, PathRow),
+    sum: Vec<u16>,
+    left_best: Vec<(u16, f32)>,
+    right_best: Vec<u32>,
+    /// The right winners as (S << bits | d) where [`narrow_shift`] allows it.
+    right_narrow: Vec<u16>,
+}
+
+impl FinishScratch {
+    fn new(width: usize, nd: usize) -> Self {
+        FinishScratch {
+            h: [vec![u8::MAX; nd + 2], vec![u8::MAX; nd + 2]],
+            down_left: (PathRow::new(width, nd), PathRow::new(width, nd)),
+            sum: vec![0; nd],
+            left_best: vec![(0, f32::INFINITY); width],
+            right_best: vec![0; SPREAD * (width + nd)],
+            right_narrow: vec![0; SPREAD * (width + nd)],
+        }
+    }
+}
+
+/// Where S and d fit one u16 together, the bits d takes: the winners are then minima of
+/// (S << bits | d) over 16-bit lanes, twice as many per instruction as u32. S ≤ 5·(48 + P2')
+/// with P2' ≤ max(P2, P1 + 1) (module docs).
+fn narrow_shift(p: &SgmParams) -> Option<u32> {
+    let bits = usize::BITS - (p.max_disparity.max(2) - 1).leading_zeros();
+    let s_max = 5 * (48 + p.p2.max(p.p1.saturating_add(1)) as u32);
+    ((s_max << bits) + (1 << bits) - 1 < u16::MAX as u32).then_some(bits)
+}
+
+/// The right winners of a row are spread over this many arrays by x mod SPREAD and
+/// merged at the end (a minimum in any order is the same): pixel x updates the run of D
+/// values one place beside x + 1's, and loads that straddle stores still in flight cannot
+/// be forwarded, which stalled every pixel.
+const SPREAD: usize = 4;
+
+/// The Cross layout (module docs) into `disparity`, before refinement and speckles.
+#[allow(clippy::too_many_arguments)]
+fn run_cross(
+    left: (&[u8], &[bool]),
+    (cl, cr, crr): (&mut [u64], &mut [u64], &mut [u64]),
+    width: usize,
+    height: usize,
+    p: &SgmParams,
+    (up, down): (&mut [u8], &mut [u8]),
+    right: (&[u8], &[bool]),
+    tex: &mut [bool],
+    disparity: &mut [f32],
+) {
+    let isa = Isa::current();
+    let p = *p;
+    let nd = p.max_disparity;
+    let gray = left.0;
+    let census = |(gray, valid): (&[u8], &[bool]), out: &mut [u64]| {
+        out.fill(INVALID);
+        if width >= 7 && height >= 7 {
+            out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each(|(y, row)| {
+                isa.census_row(gray, valid, width, y, row);
+            });
+        }
+    };
+    rayon::join(
+        || rayon::join(|| census(left, cl), || census(right, cr)),
+        || super::sgm::textured_into(gray, width, height, p.texture_threshold, tex),
+    );
+    for (rev, row) in crr.chunks_exact_mut(width).zip(cr.chunks_exact(width)) {
+        for (a, &b) in rev.iter_mut().zip(row.iter().rev()) {
+            *a = b;
+        }
+    }
+    let (cl, crr, tex) = (&*cl, &*crr, &*tex);
+    // the two vertical paths at once, each over the whole image
+    rayon::join(
+        || isa.vertical(cl, crr, gray, width, height, &p, true, up),
+        || isa.vertical(cl, crr, gray, width, height, &p, false, down),
+    );
+    // then by rows: costs, the two horizontal paths, S, both winner-takes-alls and the
+    // left-right check
+    let (up, down) = (&*up, &*down);
+    let plane = width * nd;
+    disparity.par_chunks_mut(width).enumerate().for_each_init(
+        || RowScratch::new(width, nd),
+        |scratch, (y, lrow)| {
+            let (r, v) = (y * width..(y + 1) * width, y * plane..(y + 1) * plane);
+            let rows = Rows { cl: &cl[r.clone()], crr: &crr[r.clone()], tex: &tex[r.clone()], gray: &gray[r] };
+            isa.finish_row(&rows, &up[v.clone()], &down[v], &p, scratch, lrow);
+        },
+    );
 }
 
 /// One row of the inputs.
@@ -223,6 +493,7 @@ macro_rules! kernels {
                         // AVX2 and POPCNT (Isa::current).
                         #[allow(unsafe_code)]
                         Isa::Avx2 => unsafe { avx2::$name($($arg),*) },
+
                         Isa::Portable => $body($($arg),*),
                     }
                 }
@@ -246,6 +517,438 @@ kernels! {
     census_row(gray: &[u8], valid: &[bool], width: usize, y: usize, row: &mut [u64]) -> () = census_row_body;
     vertical(cl: &[u64], crr: &[u64], gray: &[u8], width: usize, height: usize, p: &SgmParams, upward: bool, out: &mut [u8]) -> () = vertical_body;
     finish_row(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) -> () = finish_row_body;
+    downward_finish(row: &FinishRow<'_>, costs: &[u8], partial: &mut [u16], p: &SgmParams, scratch: &mut FinishScratch, lrow: &mut [f32]) -> () = downward_finish_body;
+    census_planes_row(gray: &[u8], valid: &[bool], width: usize, height: usize, y: usize, planes: &mut [u8], ok: &mut [bool]) -> () = census_planes_row_body;
+}
+
+impl Isa {
+    /// [`downward_paths_body`] with the costs of this instruction set.
+    #[inline(always)]
+    fn downward_paths(
+        self,
+        row: &DownwardRow<'_>,
+        p: &SgmParams,
+        prev: &PathRow,
+        cur: &mut PathRow,
+        costs: &mut [u8],
+        partial: &mut [u16],
+    ) {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found AVX2 and
+            // POPCNT (Isa::current).
+            #[allow(unsafe_code)]
+            Isa::Avx2 => unsafe { avx2_costs::downward_paths(row, p, prev, cur, costs, partial) },
+
+            Isa::Portable => downward_paths_body(row, p, prev, cur, costs, partial, costs_planar),
+        }
+    }
+}
+
+/// The byte popcounts of the downward costs with AVX2's byte shuffle (LLVM does not
+/// vectorise `u8::count_ones`): two 16-entry table look-ups per byte, 32 bytes at once.
+/// The intrinsics are safe inside these `target_feature` functions; loads and stores go
+/// through bytemuck (`__m256i` is `Pod`), so this needs no `unsafe` either.
+#[cfg(target_arch = "x86_64")]
+mod avx2_costs {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2,popcnt")]
+    pub(super) fn downward_paths(
+        row: &DownwardRow<'_>,
+        p: &SgmParams,
+        prev: &PathRow,
+        cur: &mut PathRow,
+        costs: &mut [u8],
+        partial: &mut [u16],
+    ) {
+        let costs_of = |r: &DownwardRow<'_>, x: usize, o: &mut [u8]| costs_avx2(r, x, o);
+        downward_paths_body(row, p, prev, cur, costs, partial, costs_of)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2,popcnt")]
+    fn load(v: &[u8]) -> __m256i {
+        bytemuck::pod_read_unaligned(&v[..32])
+    }
+
+    /// [`costs_planar`], 32 disparities at a time, the rest as there.
+    #[inline]
+    #[target_feature(enable = "avx2,popcnt")]
+    fn costs_avx2(row: &DownwardRow<'_>, x: usize, out: &mut [u8]) {
+        let width = row.width;
+        if !row.left_ok[x] {
+            out.fill(24);
+            return;
+        }
+        let (nd, stride, k) = (out.len(), width + out.len(), width - 1 - x);
+        let table = _mm256_setr_epi8(
+            0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
+        );
+        let low = _mm256_set1_epi8(0x0f);
+        let lefts: [__m256i; 6] = std::array::from_fn(|j| _mm256_set1_epi8(row.left[j * width + x] as i8));
+        let whole = nd / 32 * 32;
+        for c in (0..whole).step_by(32) {
+            let mut acc = _mm256_setzero_si256();
+            for (j, l) in lefts.iter().enumerate() {
+                let v = _mm256_xor_si256(load(&row.right[j * stride + k + c..]), *l);
+                let lo = _mm256_shuffle_epi8(table, _mm256_and_si256(v, low));
+                let hi = _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16::<4>(v), low));
+                acc = _mm256_add_epi8(acc, _mm256_add_epi8(lo, hi));
+            }
+            acc = _mm256_max_epu8(acc, load(&row.right[6 * stride + k + c..]));
+            out[c..c + 32].copy_from_slice(bytemuck::bytes_of(&acc));
+        }
+        if whole < nd {
+            costs_tail(row, x, whole, out);
+        }
+    }
+}
+
+/// The disparities `from..` of [`costs_planar`] (the rest after whole SIMD registers).
+#[inline(always)]
+fn costs_tail(row: &DownwardRow<'_>, x: usize, from: usize, out: &mut [u8]) {
+    let width = row.width;
+    let (nd, stride, k) = (out.len(), width + out.len(), width - 1 - x);
+    let rest = &mut out[from..];
+    rest.fill(0);
+    for j in 0..6 {
+        let l = row.left[j * width + x];
+        for (o, &b) in rest.iter_mut().zip(&row.right[j * stride + k + from..j * stride + k + nd]) {
+            *o += (l ^ b).count_ones() as u8;
+        }
+    }
+    for (o, &m) in rest.iter_mut().zip(&row.right[6 * stride + k + from..6 * stride + k + nd]) {
+        *o = (*o).max(m);
+    }
+}
+
+/// sgm::refine_on_intensities, bit for bit: for the default 5×5 window with SSE4.1 (in the
+/// AVX2 build), one window row of 8 lanes per instruction; else the twin itself.
+pub fn refine_on_intensities(left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
+    match Isa::current() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found AVX2 (which
+        // implies SSE4.1) (Isa::current).
+        #[allow(unsafe_code)]
+        Isa::Avx2 if radius == 2 => unsafe { sse_refine::refine(left, right, width, height, d) },
+        _ => super::sgm::refine_on_intensities(left, right, width, height, radius, d),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod sse_refine {
+    use super::super::sgm::{refine_window, refined};
+    use rayon::prelude::*;
+    use std::arch::x86_64::*;
+
+    /// Eight bytes from `v` (at least 8 long) as i16 lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn widen(v: &[u8]) -> __m128i {
+        let bytes: [u8; 8] = v[..8].try_into().expect("8 bytes");
+        _mm_cvtepu8_epi16(_mm_cvtsi64_si128(i64::from_le_bytes(bytes)))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn refine(left: &[u8], right: &[u8], width: usize, height: usize, disparity: &mut [f32]) {
+        const R: usize = 2;
+        let five = _mm_setr_epi16(-1, -1, -1, -1, -1, 0, 0, 0);
+        let n = left.len().min(right.len());
+        disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            for (x, d) in row.iter_mut().enumerate() {
+                let Some((k0, first)) = refine_window(width, height, R, x, y, *d) else {
+                    continue;
+                };
+                // 8-byte loads of the last window row must stay in the images
+                let last = (y + R) * width;
+                if last + x - R + 8 > n || last + first + 2 + 8 > n {
+                    *d = super::super::sgm::refined(k0, ssd_scalar(left, right, width, x, y, first), *d);
+                    continue;
+                }
+                let mut acc = [_mm_setzero_si128(); 3];
+                for yy in y - R..=y + R {
+                    let base = yy * width;
+                    let a = widen(&left[base + x - R..]);
+                    for (j, acc) in acc.iter_mut().enumerate() {
+                        // lanes 5..7 belong to the next pixels: masked out
+                        let e = _mm_and_si128(_mm_sub_epi16(a, widen(&right[base + first + j..])), five);
+                        *acc = _mm_add_epi32(*acc, _mm_madd_epi16(e, e));
+                    }
+                }
+                let ssd = acc.map(|v| bytemuck::cast::<__m128i, [i32; 4]>(v).iter().sum::<i32>());
+                *d = refined(k0, ssd, *d);
+            }
+        });
+    }
+
+    /// The SSDs as sgm::refine_on_intensities sums them (at the end of the images).
+    fn ssd_scalar(left: &[u8], right: &[u8], width: usize, x: usize, y: usize, first: usize) -> [i32; 3] {
+        const R: usize = 2;
+        let mut ssd = [0i32; 3];
+        for yy in y - R..=y + R {
+            let base = yy * width;
+            for (i, &a) in left[base + x - R..base + x + R + 1].iter().enumerate() {
+                for (s, &b) in ssd.iter_mut().zip(&right[base + first + i..base + first + i + 3]) {
+                    let e = a as i32 - b as i32;
+                    *s += e * e;
+                }
+            }
+        }
+        ssd
+    }
+}
+
+/// Row y of census::census as 6 byte planes (`planes`, 6 × width: plane j holds
+/// comparisons 8j..8j + 7, the first in the top bit) and whether it is valid (`ok`); the
+/// comparisons run across the row in bytes, 32 pixels per AVX2 instruction.
+#[inline(always)]
+fn census_planes_row_body(
+    gray: &[u8],
+    valid: &[bool],
+    width: usize,
+    height: usize,
+    y: usize,
+    planes: &mut [u8],
+    ok: &mut [bool],
+) {
+    planes.fill(0);
+    ok.fill(false);
+    if width < 7 || y < 3 || y + 3 >= height {
+        return;
+    }
+    let n = width - 6;
+    let good = &mut ok[3..3 + n];
+    good.fill(true);
+    let centre = &gray[y * width + 3..y * width + 3 + n];
+    let mut bit = 0;
+    for dy in 0..7 {
+        for dx in 0..7 {
+            if dx == 3 && dy == 3 {
+                continue;
+            }
+            let start = (y + dy - 3) * width + dx;
+            let (src, val) = (&gray[start..start + n], &valid[start..start + n]);
+            let plane = &mut planes[(bit / 8) * width + 3..(bit / 8) * width + 3 + n];
+            for ((b, &s), &c) in plane.iter_mut().zip(src).zip(centre) {
+                *b = (*b << 1) | u8::from(s < c);
+            }
+            for (g, &v) in good.iter_mut().zip(val) {
+                *g &= v;
+            }
+            bit += 1;
+        }
+    }
+}
+
+/// The right census planes of a row reversed (k = w − 1 − x) and padded by D invalid
+/// pixels, with plane 6 = 48 where invalid ([`Buffers::Downward`]).
+fn reverse_padded(planes: &[u8], ok: &[bool], width: usize, nd: usize, out: &mut [u8]) {
+    let stride = width + nd;
+    for j in 0..6 {
+        let (src, dst) = (&planes[j * width..(j + 1) * width], &mut out[j * stride..(j + 1) * stride]);
+        for (a, &b) in dst.iter_mut().zip(src.iter().rev()) {
+            *a = b;
+        }
+        dst[width..].fill(0);
+    }
+    let inv = &mut out[6 * stride..7 * stride];
+    for (a, &b) in inv.iter_mut().zip(ok.iter().rev()) {
+        *a = if b { 0 } else { 48 };
+    }
+    inv[width..].fill(48);
+}
+
+/// C(x, 0..D) from the planes (sgm::cost): 24 where the left census is invalid; else the
+/// Hamming distance, 48 where the right pixel is invalid or left of the image.
+#[inline(always)]
+fn costs_planar(row: &DownwardRow<'_>, x: usize, out: &mut [u8]) {
+    let width = row.width;
+    if !row.left_ok[x] {
+        out.fill(24);
+        return;
+    }
+    let (nd, stride, k) = (out.len(), width + out.len(), width - 1 - x);
+    out.fill(0);
+    for j in 0..6 {
+        let l = row.left[j * width + x];
+        let r = &row.right[j * stride + k..j * stride + k + nd];
+        for (o, &b) in out.iter_mut().zip(r) {
+            *o += (l ^ b).count_ones() as u8;
+        }
+    }
+    for (o, &m) in out.iter_mut().zip(&row.right[6 * stride + k..6 * stride + k + nd]) {
+        *o = (*o).max(m);
+    }
+}
+
+/// Row y of the downward sweep's producer (`costs_of_pixel`: [`costs_planar`] or its AVX2 twin): the costs, and the ↓ ↘ ↙ paths from `prev`
+/// (row y − 1) into `cur`, their sum into `partial`. A path starts (L = C) where its
+/// predecessor leaves the image, as in sgm::aggregate.
+#[inline(always)]
+fn downward_paths_body(
+    row: &DownwardRow<'_>,
+    p: &SgmParams,
+    prev: &PathRow,
+    cur: &mut PathRow,
+    costs: &mut [u8],
+    partial: &mut [u16],
+    costs_of_pixel: impl Fn(&DownwardRow<'_>, usize, &mut [u8]),
+) {
+    let (width, y, nd) = (row.width, row.y, p.max_disparity);
+    let slot = nd + 2;
+    let mut m = 0u8;
+    let gray_row = &row.gray[y * width..(y + 1) * width];
+    for x in 0..width {
+        let c = &mut costs[x * nd..(x + 1) * nd];
+        costs_of_pixel(row, x, c);
+        let c = &*c;
+        step_across(row.gray, width, y, x, 0, prev, cur, c, p);
+        step_across(row.gray, width, y, x, 1, prev, cur, c, p);
+        // → along the row
+        let [h0, h1] = &mut cur.forward;
+        let out = &mut h1[1..nd + 1];
+        m = if x == 0 {
+            out.copy_from_slice(c);
+            min_of(c)
+        } else {
+            step_padded(h0, m, c, p.p1 as u8, p2_between(gray_row, x, x - 1, p), out)
+        };
+        let (a, b) = (&cur.paths[0][x * slot + 1..x * slot + 1 + nd], &cur.paths[1][x * slot + 1..x * slot + 1 + nd]);
+        for (((s, &a), &b), &f) in partial[x * nd..(x + 1) * nd].iter_mut().zip(a).zip(b).zip(&*out) {
+            *s = a as u16 + b as u16 + f as u16;
+        }
+        std::mem::swap(h0, h1);
+    }
+}
+
+/// Pixel x of row y on downward path `path` of `cur` from its predecessor in `prev` (row
+/// y − 1, x − dx with dx = [`ACROSS`]`[path]`); a path starts (L = C) where the
+/// predecessor leaves the image, as in sgm::aggregate.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn step_across(
+    gray: &[u8],
+    width: usize,
+    y: usize,
+    x: usize,
+    path: usize,
+    prev: &PathRow,
+    cur: &mut PathRow,
+    c: &[u8],
+    p: &SgmParams,
+) {
+    let nd = c.len();
+    let slot = nd + 2;
+    let xp = x as i64 - ACROSS[path];
+    let out = &mut cur.paths[path][x * slot + 1..x * slot + 1 + nd];
+    cur.mins[path][x] = if y == 0 || xp < 0 || xp >= width as i64 {
+        out.copy_from_slice(c);
+        min_of(c)
+    } else {
+        let xp = xp as usize;
+        let here = y * width + x;
+        let p2 = p2_between(gray, here, here - width - x + xp, p);
+        step_padded(&prev.paths[path][xp * slot..(xp + 1) * slot], prev.mins[path][xp], c, p.p1 as u8, p2, out)
+    };
+}
+
+/// The paths across rows of the downward sweep as dx (the predecessor of (x, y) is
+/// (x − dx, y − 1)): ↓ and ↘ in the producer, ↙ in the consumer, which balances the two
+/// threads' work.
+const ACROSS: [i64; 3] = [0, 1, -1];
+
+/// Row y of the downward sweep's consumer: the → path (adding to `partial`), the ← path,
+/// S, the winner-takes-all of the left image (texture and uniqueness tests, sub-pixel) and
+/// of the right, and the left-right check into `lrow` (sgm::disparities_row).
+#[inline(always)]
+fn downward_finish_body(
+    row: &FinishRow<'_>,
+    costs: &[u8],
+    partial: &mut [u16],
+    p: &SgmParams,
+    scratch: &mut FinishScratch,
+    lrow: &mut [f32],
+) {
+    let nd = p.max_disparity;
+    let width = row.gray.len();
+    let p1 = p.p1 as u8;
+    let mut m = 0u8;
+    let [h0, h1] = &mut scratch.h;
+    let narrow = narrow_shift(p);
+    scratch.right_best.fill(u32::MAX);
+    scratch.right_narrow.fill(u16::MAX);
+    for x in (0..width).rev() {
+        let c = &costs[x * nd..(x + 1) * nd];
+        let out = &mut h1[1..nd + 1];
+        m = if x == width - 1 {
+            out.copy_from_slice(c);
+            min_of(c)
+        } else {
+            step_padded(h0, m, c, p1, p2_between(row.gray, x, x + 1, p), out)
+        };
+        let (above, this) = (&scratch.down_left.0, &mut scratch.down_left.1);
+        step_across(row.image, width, row.y, x, 2, above, this, c, p);
+        let slot = nd + 2;
+        let dl = &this.paths[2][x * slot + 1..x * slot + 1 + nd];
+        let n = nd.min(x + 1);
+        let sum = &mut scratch.sum[..n];
+        for (((s, &a), &b), &e) in sum.iter_mut().zip(&partial[x * nd..x * nd + n]).zip(&*out).zip(dl) {
+            *s = a + b as u16 + e as u16;
+        }
+        let textured = row.left_ok[x] && row.tex[x];
+        let k = (x % SPREAD) * (width + nd) + width - 1 - x;
+        if let Some(bits) = narrow {
+            for (b, (&v, &d)) in scratch.right_narrow[k..k + n].iter_mut().zip(sum.iter().zip(&INDEX[..n])) {
+                *b = (*b).min(v << bits | d);
+            }
+            scratch.left_best[x] = if textured { best_of_narrow(sum, bits, p) } else { (0, f32::INFINITY) };
+        } else {
+            scratch.left_best[x] = if textured { best_of(sum, p) } else { (0, f32::INFINITY) };
+            for (b, (&v, d)) in scratch.right_best[k..k + n].iter_mut().zip(sum.iter().zip(0u32..)) {
+                *b = (*b).min((v as u32) << 16 | d);
+            }
+        }
+        std::mem::swap(h0, h1);
+    }
+    if let Some(bits) = narrow {
+        let (first, rest) = scratch.right_narrow.split_at_mut(width + nd);
+        for other in rest.chunks_exact(width + nd) {
+            for (a, &b) in first.iter_mut().zip(other) {
+                *a = (*a).min(b);
+            }
+        }
+        for (r, &v) in scratch.right_best.iter_mut().zip(&*first) {
+            *r = if v == u16::MAX { u32::MAX } else { ((v >> bits) as u32) << 16 | (v & ((1 << bits) - 1)) as u32 };
+        }
+    } else {
+        let (first, rest) = scratch.right_best.split_at_mut(width + nd);
+        for other in rest.chunks_exact(width + nd) {
+            for (a, &b) in first.iter_mut().zip(other) {
+                *a = (*a).min(b);
+            }
+        }
+    }
+    std::mem::swap(&mut scratch.down_left.0, &mut scratch.down_left.1);
+    left_right_check(&scratch.left_best, &scratch.right_best, p, lrow);
+}
+
+/// The left map of a row from its winners: d where the right winner at x − bd agrees
+/// within the tolerance, else ∞. `right_best` is indexed by width − 1 − x_R.
+#[inline(always)]
+fn left_right_check(left_best: &[(u16, f32)], right_best: &[u32], p: &SgmParams, lrow: &mut [f32]) {
+    let width = lrow.len();
+    for (x, (&(bd, d), l)) in left_best.iter().zip(lrow.iter_mut()).enumerate() {
+        *l = f32::INFINITY;
+        if !d.is_finite() {
+            continue;
+        }
+        let r = right_best[width - 1 - (x - bd as usize)];
+        if r != u32::MAX && ((r & 0xffff) as f32 - bd as f32).abs() <= p.lr_tolerance {
+            *l = d;
+        }
+    }
 }
 
 /// Row y (3 ≤ y < height − 3) of census::census, each of the 48 comparisons across the row.
@@ -352,7 +1055,6 @@ fn vertical_body(
 #[inline(always)]
 fn finish_row_body(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) {
     let nd = p.max_disparity;
-    let width = rows.gray.len();
     for (x, c) in scratch.costs.chunks_exact_mut(nd).enumerate() {
         costs_of(rows.cl, rows.crr, x, c);
     }
@@ -363,17 +1065,7 @@ fn finish_row_body(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scrat
     }
     best_left_body(&scratch.sum, rows.cl, rows.tex, p, &mut scratch.left_best);
     best_right_body(&scratch.sum, nd, &mut scratch.right_best);
-    for (x, (&(bd, d), l)) in scratch.left_best.iter().zip(lrow.iter_mut()).enumerate() {
-        *l = f32::INFINITY;
-        if !d.is_finite() {
-            continue;
-        }
-        // d_R at x_R = x − bd, kept at width − 1 − x_R
-        let r = scratch.right_best[width - 1 - (x - bd as usize)];
-        if r != u32::MAX && ((r & 0xffff) as f32 - bd as f32).abs() <= p.lr_tolerance {
-            *l = d;
-        }
-    }
+    left_right_check(&scratch.left_best, &scratch.right_best, p, lrow);
 }
 
 /// A horizontal path of one row (left→right, or right→left with `backward`) into `out`.
@@ -412,25 +1104,64 @@ fn horizontal_body(costs: &[u8], gray: &[u8], p: &SgmParams, backward: bool, out
 fn best_left_body(sum: &[u16], cl: &[u64], tex: &[bool], p: &SgmParams, out: &mut [(u16, f32)]) {
     let nd = p.max_disparity;
     for (x, o) in out.iter_mut().enumerate() {
-        *o = (0, f32::INFINITY);
-        if cl[x] == INVALID || !tex[x] {
-            continue;
-        }
-        let costs = &sum[x * nd..x * nd + nd.min(x + 1)];
-        // (S, d) packed: the smallest is the first minimum
-        let packed = costs.iter().enumerate().fold(u32::MAX, |a, (d, &v)| a.min((v as u32) << 16 | d as u32));
-        let (best, bd) = ((packed >> 16) as u16, (packed & 0xffff) as usize);
-        if p.uniqueness > 0 {
-            let lo = costs[..bd.saturating_sub(1)].iter().fold(u16::MAX, |a, &b| a.min(b));
-            let hi = costs.get(bd + 2..).map_or(u16::MAX, |r| r.iter().fold(u16::MAX, |a, &b| a.min(b)));
-            let second = lo.min(hi);
-            let has_second = bd >= 2 || bd + 2 < costs.len();
-            if has_second && 100 * (second as u32) < (100 + p.uniqueness as u32) * (best as u32) {
-                continue;
-            }
-        }
-        *o = (bd as u16, super::sgm::subpixel(costs, bd));
+        *o = if cl[x] == INVALID || !tex[x] {
+            (0, f32::INFINITY)
+        } else {
+            best_of(&sum[x * nd..x * nd + nd.min(x + 1)], p)
+        };
     }
+}
+
+/// The winner of one pixel's S over its disparities: (first argmin, sub-pixel disparity),
+/// the disparity ∞ where the uniqueness test refuses it.
+#[inline(always)]
+fn best_of(costs: &[u16], p: &SgmParams) -> (u16, f32) {
+    // (S, d) packed: the smallest is the first minimum
+    let packed = costs.iter().zip(0u32..).fold(u32::MAX, |a, (&v, d)| a.min((v as u32) << 16 | d));
+    let (best, bd) = ((packed >> 16) as u16, (packed & 0xffff) as usize);
+    if p.uniqueness > 0 {
+        let lo = costs[..bd.saturating_sub(1)].iter().fold(u16::MAX, |a, &b| a.min(b));
+        let hi = costs.get(bd + 2..).map_or(u16::MAX, |r| r.iter().fold(u16::MAX, |a, &b| a.min(b)));
+        let second = lo.min(hi);
+        let has_second = bd >= 2 || bd + 2 < costs.len();
+        if has_second && 100 * (second as u32) < (100 + p.uniqueness as u32) * (best as u32) {
+            return (bd as u16, f32::INFINITY);
+        }
+    }
+    (bd as u16, super::sgm::subpixel(costs, bd))
+}
+
+/// 0, 1, 2, … as u16 lanes (zipped with costs, where a counting iterator would not vectorise).
+static INDEX: [u16; 1024] = {
+    let mut v = [0u16; 1024];
+    let mut i = 0;
+    while i < 1024 {
+        v[i] = i as u16;
+        i += 1;
+    }
+    v
+};
+
+/// [`best_of`] on (S << bits | d) in u16 lanes ([`narrow_shift`]), `costs` as scratch.
+#[inline(always)]
+fn best_of_narrow(costs: &mut [u16], bits: u32, p: &SgmParams) -> (u16, f32) {
+    let index = &INDEX[..costs.len()];
+    let packed = costs.iter().zip(index).fold(u16::MAX, |a, (&v, &d)| a.min(v << bits | d));
+    let (best, bd) = (packed >> bits, (packed & ((1 << bits) - 1)) as usize);
+    if p.uniqueness > 0 {
+        // the minimum with bd − 1..=bd + 1 set aside (restored for the sub-pixel fit)
+        let near = bd.saturating_sub(1)..(bd + 2).min(costs.len());
+        let mut kept = [u16::MAX; 3];
+        kept[..near.len()].copy_from_slice(&costs[near.clone()]);
+        costs[near.clone()].fill(u16::MAX);
+        let second = costs.iter().fold(u16::MAX, |a, &b| a.min(b));
+        costs[near.clone()].copy_from_slice(&kept[..near.len()]);
+        let has_second = bd >= 2 || bd + 2 < costs.len();
+        if has_second && 100 * (second as u32) < (100 + p.uniqueness as u32) * (best as u32) {
+            return (bd as u16, f32::INFINITY);
+        }
+    }
+    (bd as u16, super::sgm::subpixel(costs, bd))
 }
 
 /// d_R(x_R) = first argmin over d of S(x_R + d, d) for the whole row, as (S << 16 | d) at
@@ -457,6 +1188,13 @@ fn best_right_body(sum: &[u16], nd: usize, best: &mut [u32]) {
 fn step(prev: &[u8], m: u8, c: &[u8], p1: u8, p2: u8, out: &mut [u8], pad: &mut [u8]) -> u8 {
     let n = c.len();
     pad[1..n + 1].copy_from_slice(prev);
+    step_padded(pad, m, c, p1, p2, &mut out[..n])
+}
+
+/// [`step`] on a previous pixel held padded (n + 2 bytes, 255 at both ends).
+#[inline(always)]
+fn step_padded(pad: &[u8], m: u8, c: &[u8], p1: u8, p2: u8, out: &mut [u8]) -> u8 {
+    let n = c.len();
     let jump = m.wrapping_add(p2);
     let mut least = u8::MAX;
     let (lo, mid, hi) = (&pad[..n], &pad[1..n + 1], &pad[2..n + 2]);

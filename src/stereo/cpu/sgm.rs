@@ -1,5 +1,7 @@
 //! Semi-global matching along rectified rows (CPU twin): census Hamming costs, aggregation
-//! along 4 paths (left→right, right→left, top→bottom, bottom→top; Hirschmüller 2008),
+//! along 5 paths in one downward sweep (left→right, right→left, top→bottom and the two
+//! downward diagonals; [`SgmPaths::Downward`]) or along the 4 axis paths (left→right,
+//! right→left, top→bottom, bottom→top; Hirschmüller 2008; [`SgmPaths::Cross`]),
 //! winner-takes-all with a parabola through the aggregated costs for the sub-pixel part,
 //! and a left-right consistency check that removes occlusions and mismatches.
 //!
@@ -43,6 +45,32 @@ pub struct SgmParams {
     /// Sub-pixel refinement on the intensities ([`refine_on_intensities`]): the half size of
     /// its window (2: 5×5); 0 keeps the parabola through the aggregated costs.
     pub refine_radius: usize,
+    /// The paths costs are aggregated along.
+    pub paths: SgmPaths,
+}
+
+/// The paths of semi-global matching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SgmPaths {
+    /// 5 paths that all come from above or from the side: ←, →, ↓, ↘, ↙ (OpenCV's
+    /// single-pass StereoSGBM takes the same 5 directions). One sweep from the top row down
+    /// needs no cost volume: each row depends on the row above only, so the fast CPU
+    /// matcher pipelines rows in a few rows of buffers (`--paths downward`, the default).
+    #[default]
+    Downward,
+    /// The 4 axis paths ←, →, ↓, ↑ (Hirschmüller 2008): the ↑ path needs the whole image
+    /// below a row, hence a volume (`--paths cross`).
+    Cross,
+}
+
+impl SgmPaths {
+    /// The paths that run across rows, as (dx, dy) steps from a pixel's predecessor to it.
+    pub(crate) fn across_rows(self) -> &'static [(i64, i64)] {
+        match self {
+            SgmPaths::Downward => &[(0, 1), (1, 1), (-1, 1)],
+            SgmPaths::Cross => &[(0, 1), (0, -1)],
+        }
+    }
 }
 
 impl Default for SgmParams {
@@ -58,6 +86,7 @@ impl Default for SgmParams {
             speckle_range: 1.0,
             max_depth_error: DEFAULT_MAX_DEPTH_ERROR,
             refine_radius: 2,
+            paths: SgmPaths::Downward,
         }
     }
 }
@@ -91,69 +120,126 @@ pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, o
     if threshold == 0 || width < 7 || height < 7 {
         return;
     }
-    // per row, the horizontal differences; then window sums
-    let diff: Vec<u32> = (0..width * height)
-        .map(|i| if i % width + 1 < width { (gray[i] as i32 - gray[i + 1] as i32).unsigned_abs() } else { 0 })
+    // the horizontal differences (bytes), then per row the sums of 7 rows of them per
+    // column and a running sum of 6 columns: the same integers as summing each window
+    let diff: Vec<u8> = gray
+        .par_chunks(width)
+        .flat_map_iter(|row| (0..width).map(move |x| if x + 1 < width { row[x].abs_diff(row[x + 1]) } else { 0 }))
         .collect();
-    out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each(|(y, row)| {
-        for x in 3..width - 3 {
-            let mut sum = 0u32;
+    out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each_init(
+        || vec![0u16; width],
+        |columns, (y, row)| {
+            columns.fill(0);
             for yy in y - 3..=y + 3 {
-                for xx in x - 3..x + 3 {
-                    sum += diff[yy * width + xx];
+                for (c, &d) in columns.iter_mut().zip(&diff[yy * width..(yy + 1) * width]) {
+                    *c += d as u16;
                 }
             }
-            row[x] = sum >= threshold;
-        }
-    });
+            // window of pixel x: columns x − 3..=x + 2
+            let mut sum: u32 = columns[..6].iter().map(|&c| c as u32).sum();
+            for x in 3..width - 3 {
+                if x > 3 {
+                    sum = sum + columns[x + 2] as u32 - columns[x - 4] as u32;
+                }
+                row[x] = sum >= threshold;
+            }
+        },
+    );
 }
 
 /// Remove speckles from a disparity map in place ([`SgmParams::speckle_size`]): regions of
 /// finite disparities connected through 4-neighbours whose disparities differ by at most
 /// `range` that have fewer than `size` pixels become ∞.
 pub fn filter_speckles(disparity: &mut [f32], width: usize, height: usize, size: usize, range: f32) {
-    if size == 0 {
-        return;
+    for i in speckles(disparity, width, height, size, range) {
+        disparity[i as usize] = f32::INFINITY;
     }
+}
+
+/// The pixels (indices, ascending) [`filter_speckles`] removes. The regions are the
+/// connected components of the graph of neighbours whose disparities differ by at most
+/// `range`, labelled in raster order with a union-find over each pixel's left and upper
+/// neighbour (the same components a flood fill finds, with memory read in sequence).
+pub fn speckles(disparity: &[f32], width: usize, height: usize, size: usize, range: f32) -> Vec<u32> {
     let n = width * height;
-    let mut seen = vec![false; n];
-    let mut region = Vec::new();
-    let mut stack = Vec::new();
-    for start in 0..n {
-        if seen[start] || !disparity[start].is_finite() {
-            continue;
+    if size == 0 || n == 0 {
+        return Vec::new();
+    }
+    // parent[i] = i for roots, else parent[i] < i; a root is the smallest index of its region
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
         }
-        region.clear();
-        seen[start] = true;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            region.push(i);
-            let (x, y) = (i % width, i / width);
+        i
+    }
+    let join = |parent: &mut [u32], a: u32, b: u32| {
+        let (ra, rb) = (root(parent, a), root(parent, b));
+        if ra != rb {
+            parent[ra.max(rb) as usize] = ra.min(rb);
+        }
+    };
+    for y in 0..height {
+        for x in 0..width {
+            let i = y * width + x;
             let d = disparity[i];
-            let mut visit = |j: usize| {
-                if !seen[j] && disparity[j].is_finite() && (disparity[j] - d).abs() <= range {
-                    seen[j] = true;
-                    stack.push(j);
-                }
-            };
-            if x > 0 {
-                visit(i - 1);
+            if !d.is_finite() {
+                continue;
             }
-            if x + 1 < width {
-                visit(i + 1);
+            // ∞ − d is never ≤ range: the finite test of the neighbour is in the difference
+            if x > 0 && (disparity[i - 1] - d).abs() <= range {
+                join(&mut parent, i as u32, i as u32 - 1);
             }
-            if y > 0 {
-                visit(i - width);
-            }
-            if y + 1 < height {
-                visit(i + width);
+            if y > 0 && (disparity[i - width] - d).abs() <= range {
+                join(&mut parent, i as u32, (i - width) as u32);
             }
         }
-        if region.len() < size {
-            for &i in &region {
-                disparity[i] = f32::INFINITY;
-            }
+    }
+    // sizes at the roots, then the pixels of small regions
+    let mut count = vec![0u32; n];
+    for i in 0..n {
+        if disparity[i].is_finite() {
+            // parent[i] ≤ i, and every smaller index points at its root already
+            let r = parent[parent[i] as usize];
+            parent[i] = r;
+            count[r as usize] += 1;
         }
+    }
+    (0..n)
+        .filter(|&i| disparity[i].is_finite() && (count[parent[i] as usize] as usize) < size)
+        .map(|i| i as u32)
+        .collect()
+}
+
+/// The CPU passes after the winner-takes-all, on both backends: the speckle regions are
+/// found on the map as matched, the refinement on the intensities of `pair` (when given)
+/// runs at the same time on a copy, and then the speckles are removed. `refine` is
+/// [`refine_on_intensities`] or a twin of it.
+#[allow(clippy::too_many_arguments)]
+pub fn refine_and_filter(
+    pair: Option<(&[u8], &[u8])>,
+    width: usize,
+    height: usize,
+    refine_radius: usize,
+    (speckle_size, speckle_range): (usize, f32),
+    disparity: &mut [f32],
+    refine: impl Fn(&[u8], &[u8], usize, usize, usize, &mut [f32]) + Sync,
+) {
+    let removed = match pair {
+        Some((left, right)) if refine_radius > 0 => {
+            let matched = if speckle_size > 0 { disparity.to_vec() } else { Vec::new() };
+            rayon::join(
+                || speckles(&matched, width, height, speckle_size, speckle_range),
+                || refine(left, right, width, height, refine_radius, disparity),
+            )
+            .0
+        }
+        _ => speckles(disparity, width, height, speckle_size, speckle_range),
+    };
+    for i in removed {
+        disparity[i as usize] = f32::INFINITY;
     }
 }
 
@@ -233,28 +319,32 @@ pub fn aggregate(cl: &[u64], cr: &[u64], gray: &[u8], width: usize, height: usiz
             }
         }
     });
-    // vertical paths: rows in sequence, columns in parallel
-    for dir in [0, 1] {
+    // paths across rows: rows in sequence, columns in parallel; (dx, dy) leads from a
+    // pixel's predecessor to it, and a path starts where the predecessor leaves the image
+    for &(dx, dy) in p.paths.across_rows() {
         let mut prev = vec![0u16; width * nd];
+        let mut next = vec![0u16; width * nd];
         for k in 0..height {
-            let y = if dir == 0 { k } else { height - 1 - k };
-            let yp = if dir == 0 { y.wrapping_sub(1) } else { y + 1 };
+            let y = if dy > 0 { k } else { height - 1 - k };
+            let yp = (y as i64 - dy) as usize;
             let srow = &mut s[y * width * nd..(y + 1) * width * nd];
-            srow.par_chunks_mut(nd).zip(prev.par_chunks_mut(nd)).enumerate().for_each(|(x, (sx, px))| {
+            let prev_row = &prev;
+            srow.par_chunks_mut(nd).zip(next.par_chunks_mut(nd)).enumerate().for_each(|(x, (sx, cur))| {
                 let mut c = vec![0u16; nd];
                 row_costs(y, x, &mut c);
-                let mut cur = vec![0u16; nd];
-                if k == 0 {
+                let xp = x as i64 - dx;
+                if k == 0 || xp < 0 || xp >= width as i64 {
                     cur.copy_from_slice(&c);
                 } else {
-                    let p2 = p2_for(gray, y * width + x, yp * width + x, p.p1, p.p2);
-                    step(px, &c, p.p1, p2, &mut cur);
+                    let xp = xp as usize;
+                    let p2 = p2_for(gray, y * width + x, yp * width + xp, p.p1, p.p2);
+                    step(&prev_row[xp * nd..(xp + 1) * nd], &c, p.p1, p2, cur);
                 }
                 for d in 0..nd {
                     sx[d] += cur[d];
                 }
-                px.copy_from_slice(&cur);
             });
+            std::mem::swap(&mut prev, &mut next);
         }
     }
     s
@@ -295,8 +385,16 @@ pub fn disparities(
         let row = y * width..(y + 1) * width;
         disparities_row(srow, &cl[row.clone()], &tex[row], p, lrow, rrow);
     });
-    refine_on_intensities(gray, gray_right, width, height, p.refine_radius, &mut left);
-    filter_speckles(&mut left, width, height, p.speckle_size, p.speckle_range);
+    let speckle = (p.speckle_size, p.speckle_range);
+    refine_and_filter(
+        Some((gray, gray_right)),
+        width,
+        height,
+        p.refine_radius,
+        speckle,
+        &mut left,
+        refine_on_intensities,
+    );
     (left, right)
 }
 
@@ -376,37 +474,52 @@ pub fn refine_on_intensities(
     if radius == 0 {
         return;
     }
-    let r = radius as i64;
+    let r = radius;
     disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        let y = y as i64;
-        if y < r || y + r >= height as i64 {
-            return;
-        }
         for (x, d) in row.iter_mut().enumerate() {
-            if !d.is_finite() {
+            let Some((k0, first)) = refine_window(width, height, r, x, y, *d) else {
                 continue;
-            }
-            let (x, k0) = (x as i64, d.round() as i64);
-            if x - r < 0 || x + r >= width as i64 || x - k0 - 1 - r < 0 || x - k0 + 1 + r >= width as i64 {
-                continue;
-            }
-            let ssd = |k: i64| -> i64 {
-                let mut s = 0i64;
-                for j in -r..=r {
-                    let base = ((y + j) * width as i64) as usize;
-                    for i in -r..=r {
-                        let a = left[base + (x + i) as usize] as i64;
-                        let b = right[base + (x + i - k) as usize] as i64;
-                        s += (a - b) * (a - b);
+            };
+            // SSDs at k0 + 1, k0, k0 − 1: right columns first + i, + 1, + 2 for left x − r + i
+            let mut ssd = [0i32; 3];
+            for yy in y - r..=y + r {
+                let base = yy * width;
+                let a = &left[base + x - r..base + x + r + 1];
+                let b = &right[base + first..base + first + 2 * r + 3];
+                for (i, &a) in a.iter().enumerate() {
+                    for (s, &b) in ssd.iter_mut().zip(&b[i..i + 3]) {
+                        let e = a as i32 - b as i32;
+                        *s += e * e;
                     }
                 }
-                s
-            };
-            let (a, b, c) = (ssd(k0 - 1) as f64, ssd(k0) as f64, ssd(k0 + 1) as f64);
-            let denom = a - 2.0 * b + c;
-            if denom > 0.0 && b <= a && b <= c {
-                *d = (k0 as f64 + 0.5 * (a - c) / denom) as f32;
             }
+            *d = refined(k0, ssd, *d);
         }
     });
+}
+
+/// The nearest whole disparity k0 of a finite `d` at (x, y) and the first right column
+/// of the windows at k0 + 1, k0, k0 − 1, where all of them lie in the image.
+#[inline(always)]
+pub(crate) fn refine_window(width: usize, height: usize, r: usize, x: usize, y: usize, d: f32) -> Option<(i64, usize)> {
+    if !d.is_finite() || y < r || y + r >= height || x < r || x + r >= width {
+        return None;
+    }
+    // d ≥ 0: the nearest whole disparity without a call of roundf
+    let k0 = (d + 0.5) as i64;
+    let first: usize = (x as i64 - k0 - 1 - r as i64).try_into().ok()?;
+    (first + 2 * r + 3 <= width).then_some((k0, first))
+}
+
+/// The parabola's minimum through the SSDs at k0 + 1, k0, k0 − 1; `d` where they do not
+/// form a minimum.
+#[inline(always)]
+pub(crate) fn refined(k0: i64, ssd: [i32; 3], d: f32) -> f32 {
+    let (c, b, a) = (ssd[0] as f64, ssd[1] as f64, ssd[2] as f64);
+    let denom = a - 2.0 * b + c;
+    if denom > 0.0 && b <= a && b <= c {
+        (k0 as f64 + 0.5 * (a - c) / denom) as f32
+    } else {
+        d
+    }
 }
