@@ -11,7 +11,7 @@ MODE_SGBM (64 disparities, 7×7 block, 2 threads), plain and with the invalidati
 default (uniquenessRatio 10, speckle filter 100 px / 1 px: what `match` does unless told
 otherwise).
 Prints the medians and each matcher's peak memory (the CLI's maximum resident set, from
-getrusage of the child; OpenCV's from the growth of this process's). Needs
+wait4 of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
 """
 import os
@@ -53,12 +53,14 @@ times = {**{n: [] for n in ours}, **{f"OpenCV {n}": [] for n in sgbm}}
 ours_rss = {n: 0 for n in ours}
 for run in range(runs):
     for name, extra in ours.items():
-        out = subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
-                              "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force", *extra],
-                             check=True, capture_output=True, text=True).stdout
-        if run == 0:
-            # the children's maximum so far: the downward run comes first, the cross one is larger
-            ours_rss[name] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        child = subprocess.Popen([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
+                                  "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force", *extra],
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        out = child.stdout.read()
+        # this child's own peak resident set (wait4), not the maximum over all children
+        _, status, usage = os.wait4(child.pid, 0)
+        assert status == 0, f"{name} failed"
+        ours_rss[name] = max(ours_rss[name], usage.ru_maxrss)
         ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
         times[name].append(ms)
     for name, s in sgbm.items():

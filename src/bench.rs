@@ -345,7 +345,7 @@ pub fn run_stereo(
         let matcher = crate::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w, h, &params)?;
         let t = median_ms(runs, || matcher.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
         rows.push(BenchRow {
-            what: label("GPU census + SGM 4 paths + LR check, per frame"),
+            what: label("GPU census + SGM 5 downward paths + LR check, per frame"),
             median_ms: t,
             mpx_per_s: Some(mpx / (t * 1e-3)),
         });
@@ -361,6 +361,18 @@ pub fn run_stereo(
         median_ms: t,
         mpx_per_s: Some(mpx / (t * 1e-3)),
     });
+    progress("fast CPU matcher, cross paths, reused");
+    let cross = SgmParams { paths: crate::stereo::SgmPaths::Cross, ..params };
+    let mut fast_cross = scpu::fast::FastMatcher::new(wu, hu, &cross).ok_or_else(|| crate::Error::InvalidArgument {
+        name: "params".into(),
+        message: "not for the fast matcher".into(),
+    })?;
+    let t = median_ms(runs, || fast_cross.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+    rows.push(BenchRow {
+        what: label("CPU fast per frame, `--paths cross` (4 axis paths, two byte volumes)"),
+        median_ms: t,
+        mpx_per_s: Some(mpx / (t * 1e-3)),
+    });
     progress("fast CPU matcher");
     let t = median_ms(runs, || {
         scpu::fast::disparities((&gl, &valid[0]), (&gr, &valid[1]), wu, hu, &params).map(|_| ()).ok_or_else(|| {
@@ -368,7 +380,9 @@ pub fn run_stereo(
         })
     })?;
     rows.push(BenchRow {
-        what: label("CPU fast (bytes, SIMD, 4 paths + LR check; what `match --backend cpu` runs)"),
+        what: label(
+            "CPU fast one shot (bytes, SIMD, 5 downward paths pipelined + LR check; what `match --backend cpu` runs)",
+        ),
         median_ms: t,
         mpx_per_s: Some(mpx / (t * 1e-3)),
     });
@@ -381,7 +395,7 @@ pub fn run_stereo(
         Ok(())
     })?;
     rows.push(BenchRow {
-        what: label("CPU reference twin census + SGM 4 paths + LR check"),
+        what: label("CPU reference twin census + SGM 5 downward paths + LR check"),
         median_ms: t,
         mpx_per_s: Some(mpx / (t * 1e-3)),
     });

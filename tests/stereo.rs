@@ -533,9 +533,8 @@ fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
     for (w, h) in [(40, 30), (9, 7), (64, 5), (6, 6)] {
         let left: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let right: Vec<u8> = (0..w * h).map(|i| left[(i + 2) % (w * h)].wrapping_add((next() % 7) as u8)).collect();
-        let d: Vec<f32> = (0..w * h)
-            .map(|_| if next() % 10 == 0 { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 })
-            .collect();
+        let d: Vec<f32> =
+            (0..w * h).map(|_| if next() % 10 == 0 { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 }).collect();
         for radius in [0, 1, 2, 3] {
             let (mut a, mut b) = (d.clone(), d.clone());
             sgm::refine_on_intensities(&left, &right, w, h, radius, &mut a);

@@ -663,21 +663,28 @@ mod sse_refine {
                 };
                 // 8-byte loads of the last window row must stay in the images
                 let last = (y + R) * width;
-                if last + x - R + 8 > n || last + first + 2 + 8 > n {
+                if last + x - R + 8 > n || last + first + 16 > n {
                     *d = super::super::sgm::refined(k0, ssd_scalar(left, right, width, x, y, first), *d);
                     continue;
                 }
                 let mut acc = [_mm_setzero_si128(); 3];
                 for yy in y - R..=y + R {
                     let base = yy * width;
-                    let a = widen(&left[base + x - R..]);
-                    for (j, acc) in acc.iter_mut().enumerate() {
-                        // lanes 5..7 belong to the next pixels: masked out
-                        let e = _mm_and_si128(_mm_sub_epi16(a, widen(&right[base + first + j..])), five);
+                    // lanes 5..7 belong to the next pixels: masked out
+                    let a = _mm_and_si128(widen(&left[base + x - R..]), five);
+                    // right columns first..first + 10 as i16, and shifted by one and two lanes
+                    let lo = widen(&right[base + first..]);
+                    let hi = widen(&right[base + first + 8..]);
+                    let shifted = [lo, _mm_alignr_epi8::<2>(hi, lo), _mm_alignr_epi8::<4>(hi, lo)];
+                    for (acc, b) in acc.iter_mut().zip(shifted) {
+                        let e = _mm_sub_epi16(a, _mm_and_si128(b, five));
                         *acc = _mm_add_epi32(*acc, _mm_madd_epi16(e, e));
                     }
                 }
-                let ssd = acc.map(|v| bytemuck::cast::<__m128i, [i32; 4]>(v).iter().sum::<i32>());
+                let ssd = acc.map(|v| {
+                    let [a, b, c, d] = bytemuck::cast::<__m128i, [i32; 4]>(v);
+                    a + b + c + d
+                });
                 *d = refined(k0, ssd, *d);
             }
         });

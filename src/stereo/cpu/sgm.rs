@@ -122,10 +122,12 @@ pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, o
     }
     // the horizontal differences (bytes), then per row the sums of 7 rows of them per
     // column and a running sum of 6 columns: the same integers as summing each window
-    let diff: Vec<u8> = gray
-        .par_chunks(width)
-        .flat_map_iter(|row| (0..width).map(move |x| if x + 1 < width { row[x].abs_diff(row[x + 1]) } else { 0 }))
-        .collect();
+    let mut diff = vec![0u8; width * height];
+    diff.par_chunks_mut(width).zip(gray.par_chunks(width)).for_each(|(d, g)| {
+        for ((d, &a), &b) in d.iter_mut().zip(g).zip(&g[1..]) {
+            *d = a.abs_diff(b);
+        }
+    });
     out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each_init(
         || vec![0u16; width],
         |columns, (y, row)| {
