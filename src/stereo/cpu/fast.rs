@@ -37,7 +37,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::census::INVALID;
-use super::sgm::{p2_for, SgmParams, SgmPaths};
+use super::sgm::{p2_for, SgmParams, SgmPaths, SpeckleRegions};
 use rayon::prelude::*;
 use std::sync::mpsc;
 
@@ -147,29 +147,33 @@ impl FastMatcher {
     fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
         let (width, height, p) = (self.width, self.height, self.p);
         let (tex, disparity) = (&mut self.tex, &mut self.disparity);
+        let speckle = (p.speckle_size, p.speckle_range);
         match &mut self.buffers {
             Buffers::Downward { left: lp, left_ok, right: rp } => {
-                run_downward(left, right, width, height, &p, (lp, left_ok, rp), tex, disparity)
+                let regions = run_downward(left, right, width, height, &p, (lp, left_ok, rp), tex, disparity);
+                // sgm::refine_and_filter with the regions labelled during the sweep: their
+                // sizes and the refinement at once
+                let (removed, ()) = rayon::join(
+                    || regions.map_or_else(Vec::new, |r| r.small(p.speckle_size)),
+                    || refine_on_intensities(left.0, right.0, width, height, p.refine_radius, disparity),
+                );
+                for i in removed {
+                    disparity[i as usize] = f32::INFINITY;
+                }
             }
             Buffers::Cross { cl, cr, crr, up, down } => {
-                run_cross(left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity)
+                run_cross(left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity);
+                let pair = Some((left.0, right.0));
+                let radius = p.refine_radius;
+                super::sgm::refine_and_filter(pair, width, height, radius, speckle, disparity, refine_on_intensities);
             }
         }
-        let speckle = (p.speckle_size, p.speckle_range);
-        let refine = refine_on_intensities;
-        super::sgm::refine_and_filter(
-            Some((left.0, right.0)),
-            width,
-            height,
-            p.refine_radius,
-            speckle,
-            disparity,
-            refine,
-        );
     }
 }
 
-/// The downward sweep (module docs) into `disparity`, before refinement and speckles.
+/// The downward sweep (module docs) into `disparity`, before refinement and speckles; the
+/// speckle regions of the map (as matched), labelled row by row as the rows finish, where
+/// the filter is on.
 #[allow(clippy::too_many_arguments)]
 fn run_downward(
     left: (&[u8], &[bool]),
@@ -180,7 +184,7 @@ fn run_downward(
     (lp, left_ok, rp): (&mut [u8], &mut [bool], &mut [u8]),
     tex: &mut [bool],
     disparity: &mut [f32],
-) {
+) -> Option<SpeckleRegions> {
     let isa = Isa::current();
     let nd = p.max_disparity;
     let gray = left.0;
@@ -223,7 +227,9 @@ fn run_downward(
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
     };
-    let consume = |scratch: &mut FinishScratch, job: &mut RowJob, lrow: &mut [f32]| {
+    let mut regions = (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range));
+    let mut above = vec![f32::INFINITY; width];
+    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, lrow: &mut [f32]| {
         let y = job.y;
         let rows = FinishRow {
             image: gray,
@@ -233,6 +239,10 @@ fn run_downward(
             tex: &tex[width * y..width * (y + 1)],
         };
         isa.downward_finish(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
+        if let Some(r) = regions.as_mut() {
+            r.add_row(y, lrow, (y > 0).then_some(&above[..]));
+            above.copy_from_slice(lrow);
+        }
     };
     let mut paths = (PathRow::new(width, nd), PathRow::new(width, nd));
     let mut scratch = FinishScratch::new(width, nd);
@@ -243,7 +253,7 @@ fn run_downward(
             produce(&mut paths, &mut job, y);
             consume(&mut scratch, &mut job, lrow);
         }
-        return;
+        return regions;
     }
     // the producer (costs, ↓ ↘ ↙) on a thread of its own, the rest here; buffers go round
     let (full_tx, full_rx) = mpsc::sync_channel::<RowJob>(RING);
@@ -268,6 +278,7 @@ fn run_downward(
             let _ = free_tx.send(job);
         }
     });
+    regions
 }
 
 /// A message's next buffer, spinning a while before sleeping: a row takes tens of

@@ -158,61 +158,91 @@ pub fn filter_speckles(disparity: &mut [f32], width: usize, height: usize, size:
     }
 }
 
-/// The pixels (indices, ascending) [`filter_speckles`] removes. The regions are the
-/// connected components of the graph of neighbours whose disparities differ by at most
-/// `range`, labelled in raster order with a union-find over each pixel's left and upper
-/// neighbour (the same components a flood fill finds, with memory read in sequence).
+/// The pixels (indices, ascending) [`filter_speckles`] removes ([`SpeckleRegions`]).
 pub fn speckles(disparity: &[f32], width: usize, height: usize, size: usize, range: f32) -> Vec<u32> {
-    let n = width * height;
-    if size == 0 || n == 0 {
+    if size == 0 || width * height == 0 {
         return Vec::new();
     }
-    // parent[i] = i for roots, else parent[i] < i; a root is the smallest index of its region
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn root(parent: &mut [u32], mut i: u32) -> u32 {
-        while parent[i as usize] != i {
-            let up = parent[parent[i as usize] as usize];
-            parent[i as usize] = up;
+    let mut regions = SpeckleRegions::new(width, height, range);
+    for (y, row) in disparity.chunks_exact(width).enumerate() {
+        let above = (y > 0).then(|| &disparity[(y - 1) * width..y * width]);
+        regions.add_row(y, row, above);
+    }
+    regions.small(size)
+}
+
+/// The regions of the speckle filter: the connected components of the graph of
+/// 4-neighbours whose disparities differ by at most `range`, labelled in raster order with a
+/// union-find over each pixel's left and upper neighbour (the same components a flood fill
+/// finds, with memory read in sequence). Rows go in one at a time, so that a matcher can
+/// label each row as it finishes it.
+pub(crate) struct SpeckleRegions {
+    width: usize,
+    range: f32,
+    /// u32::MAX where there is no disparity; else parent[i] = i for roots and parent[i] < i
+    /// otherwise (a root is the smallest index of its region)
+    parent: Vec<u32>,
+}
+
+impl SpeckleRegions {
+    pub(crate) fn new(width: usize, height: usize, range: f32) -> Self {
+        SpeckleRegions { width, range, parent: vec![u32::MAX; width * height] }
+    }
+
+    fn root(&mut self, mut i: u32) -> u32 {
+        while self.parent[i as usize] != i {
+            let up = self.parent[self.parent[i as usize] as usize];
+            self.parent[i as usize] = up;
             i = up;
         }
         i
     }
-    let join = |parent: &mut [u32], a: u32, b: u32| {
-        let (ra, rb) = (root(parent, a), root(parent, b));
+
+    fn join(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.root(a), self.root(b));
         if ra != rb {
-            parent[ra.max(rb) as usize] = ra.min(rb);
+            self.parent[ra.max(rb) as usize] = ra.min(rb);
         }
-    };
-    for y in 0..height {
-        for x in 0..width {
-            let i = y * width + x;
-            let d = disparity[i];
+    }
+
+    /// Row y of the map, after rows 0..y (`above` is row y − 1).
+    pub(crate) fn add_row(&mut self, y: usize, row: &[f32], above: Option<&[f32]>) {
+        let (width, range) = (self.width, self.range);
+        for (x, &d) in row.iter().enumerate() {
             if !d.is_finite() {
                 continue;
             }
+            let i = (y * width + x) as u32;
+            self.parent[i as usize] = i;
             // ∞ − d is never ≤ range: the finite test of the neighbour is in the difference
-            if x > 0 && (disparity[i - 1] - d).abs() <= range {
-                join(&mut parent, i as u32, i as u32 - 1);
+            if x > 0 && (row[x - 1] - d).abs() <= range {
+                self.join(i, i - 1);
             }
-            if y > 0 && (disparity[i - width] - d).abs() <= range {
-                join(&mut parent, i as u32, (i - width) as u32);
+            if above.is_some_and(|a| (a[x] - d).abs() <= range) {
+                self.join(i, i - width as u32);
             }
         }
     }
-    // sizes at the roots, then the pixels of small regions
-    let mut count = vec![0u32; n];
-    for i in 0..n {
-        if disparity[i].is_finite() {
-            // parent[i] ≤ i, and every smaller index points at its root already
-            let r = parent[parent[i] as usize];
-            parent[i] = r;
-            count[r as usize] += 1;
+
+    /// The pixels of regions of fewer than `size` pixels, ascending.
+    pub(crate) fn small(mut self, size: usize) -> Vec<u32> {
+        let n = self.parent.len();
+        let mut count = vec![0u32; n];
+        for i in 0..n {
+            let p = self.parent[i];
+            if p != u32::MAX {
+                // parent[i] ≤ i, and every smaller index points at its root already
+                let r = self.parent[p as usize];
+                self.parent[i] = r;
+                count[r as usize] += 1;
+            }
         }
+        let parent = &self.parent;
+        (0..n)
+            .filter(|&i| parent[i] != u32::MAX && (count[parent[i] as usize] as usize) < size)
+            .map(|i| i as u32)
+            .collect()
     }
-    (0..n)
-        .filter(|&i| disparity[i].is_finite() && (count[parent[i] as usize] as usize) < size)
-        .map(|i| i as u32)
-        .collect()
 }
 
 /// The CPU passes after the winner-takes-all, on both backends: the speckle regions are
