@@ -123,9 +123,11 @@ def match(
     right: npt.NDArray[np.uint8],
     max_disparity: int = 64,
     backend: _Backend = "cpu",
+    paths: Literal["downward", "cross"] = "downward",
 ) -> npt.NDArray[np.float32]:
     """Disparities x_left − x_right of a rectified pair (census + SGM, left-right check,
-    sub-pixel): float32 (h, w), inf where unknown. As `match` writes disparity.pfm."""
+    sub-pixel): float32 (h, w), inf where unknown. As `match` writes disparity.pfm.
+    paths: downward (←, →, ↓, ↘, ↙ in one sweep) or cross (←, →, ↓, ↑)."""
 
 def triangulate(
     cal: Calibration,

@@ -461,6 +461,18 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     let median = inside[inside.len() / 2];
     let good = inside.iter().filter(|v| (**v - 7.0).abs() < 0.5).count();
     assert!((median - 7.0).abs() < 0.25 && good * 10 >= inside.len() * 9, "median {median}, {good}/{}", inside.len());
+    // the 4 axis paths find the same shift; a path set that does not exist is named
+    let cross_out = dir.join("cross");
+    let mut cross = bin();
+    cross.args(["match", "--left"]).arg(dir.join("l.png")).arg("--right").arg(dir.join("r.png"));
+    cross.args(["--max-disparity", "16", "--backend", "cpu", "--paths", "cross", "--out"]).arg(&cross_out);
+    let (ok, _, stderr) = run(&mut cross);
+    assert!(ok, "{stderr}");
+    let c = pfm::decode(&std::fs::read(cross_out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
+    let near = (8..h - 8).flat_map(|y| (24..w - 8).map(move |x| (x, y))).filter(|&(x, y)| (c.get(x, y) - 7.0).abs() < 0.5);
+    assert!(near.count() * 10 >= inside.len() * 9, "--paths cross");
+    let (ok, _, stderr) = run(&mut args(&["--paths", "up", "--force"]));
+    assert!(!ok && stderr.contains("--paths"), "{stderr}");
     // no overwrite without --force; a pair of two sizes names the flags
     let (ok, _, stderr) = run(&mut args(&[]));
     assert!(!ok && stderr.contains("exists already"), "{stderr}");

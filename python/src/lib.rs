@@ -402,19 +402,26 @@ fn rectify(
 /// Dense disparities of a rectified pair (uint8, same shape): census + semi-global matching
 /// with a left-right check and sub-pixel refinement, disparities 0..max_disparity. A
 /// float32 (h, w) array of x_left − x_right in pixels, inf where unknown (as `match` writes
-/// disparity.pfm). `backend`: cpu or gpu (the same result bit for bit), or auto.
+/// disparity.pfm). `backend`: cpu or gpu (the same result bit for bit), or auto. `paths`:
+/// downward (←, →, ↓, ↘, ↙ in one sweep, as `match --paths downward`) or cross (←, →, ↓, ↑).
 #[pyfunction(name = "match")]
-#[pyo3(signature = (left, right, max_disparity = 64, backend = "cpu"))]
+#[pyo3(signature = (left, right, max_disparity = 64, backend = "cpu", paths = "downward"))]
 fn match_pair(
     py: Python<'_>,
     left: PyReadonlyArrayDyn<'_, u8>,
     right: PyReadonlyArrayDyn<'_, u8>,
     max_disparity: usize,
     backend: &str,
+    paths: &str,
 ) -> PyResult<Py<PyAny>> {
     let backend = backend_of(backend)?;
+    let paths = match paths {
+        "downward" => fisheye_stereo::stereo::SgmPaths::Downward,
+        "cross" => fisheye_stereo::stereo::SgmPaths::Cross,
+        other => return Err(PyValueError::new_err(format!("paths {other:?}: use \"downward\" or \"cross\""))),
+    };
     let (l, r) = (image_of(&left, "left")?, image_of(&right, "right")?);
-    let params = fisheye_stereo::stereo::SgmParams { max_disparity, ..Default::default() };
+    let params = fisheye_stereo::stereo::SgmParams { max_disparity, paths, ..Default::default() };
     let d = py.detach(|| fisheye_stereo::stereo::match_images(&l, &r, &params, backend)).map_err(py_err)?;
     float_image_to_py(py, d)
 }

@@ -121,6 +121,11 @@ def test_match_and_triangulate_equal_the_cli(cli, synthetic):
     assert disparity.dtype == np.float32 and disparity.shape == expected.shape
     assert np.array_equal(disparity, expected)
     assert np.isfinite(disparity).mean() > 0.2 and np.isinf(disparity).any()
+    cli("match", "--left", out / "left.png", "--right", out / "right.png", "--max-disparity", "32",
+        "--out", d / "matched_cross", "--backend", "cpu", "--paths", "cross")
+    cross = fs.match(np.ascontiguousarray(l), np.ascontiguousarray(r), max_disparity=32, paths="cross")
+    assert np.array_equal(cross, read_pfm(d / "matched_cross" / "disparity.pfm"))
+    assert not np.array_equal(cross, disparity)
 
     # the stereo command's own disparities, triangulated here: its depth map and PLY points
     cal = fs.load_calibration(d / "truth.json")
@@ -275,6 +280,8 @@ def test_bad_input_raises_with_the_clis_message(synthetic, tmp_path):
         fs.match(np.zeros((8, 8), np.uint8), np.zeros((8, 8), np.uint8), max_disparity=1)
     with pytest.raises(ValueError, match="one size"):
         fs.match(np.zeros((8, 8), np.uint8), np.zeros((8, 9), np.uint8))
+    with pytest.raises(ValueError, match="paths"):
+        fs.match(np.zeros((8, 8), np.uint8), np.zeros((8, 8), np.uint8), paths="up")
     with pytest.raises(ValueError, match="disparity"):
         fs.triangulate(cal, v, np.zeros((3, 3), np.float32))
     with pytest.raises(ValueError, match=r"\(N, 3\)"):

@@ -16,11 +16,24 @@
 //!   max with 48 where the right pixel is invalid (a Hamming distance is ≤ 48, so the max
 //!   is exact) — no branch per disparity. Every path comes from above or from the side,
 //!   so one sweep from the top needs the row above only: no cost volume, no path volume.
-//!   Two threads pipeline the rows through a ring of [`RING`] row buffers: one computes a
-//!   row's costs and its ↓ ↘ ↙ paths (each needs the row above), the other its ← →
-//!   paths, the sums, both winner-takes-alls and the left-right check (rows do not depend on
-//!   each other there). The result does not depend on the threads: each row is computed in
-//!   one fixed order. Peak ≈ 12·w·h bytes of census planes + [`RING`]·3·w·D row buffers.
+//!   Two threads pipeline the rows through a ring of [`RING`] row buffers: the producer
+//!   computes a row's costs and its ↓ ↘ → paths (the first two need the row above), the
+//!   consumer its ↙ and ← paths, S, both winner-takes-alls, the left-right check and the
+//!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order). That split
+//!   was measured to balance the two (≈ 75 and 70 ms of a 1184×1206×64 frame). The result
+//!   does not depend on the threads: each row is computed in one fixed order. After the
+//!   sweep the regions' sizes and the intensity refinement (an SSE4.1 twin of
+//!   `sgm::refine_on_intensities`) run at once. Peak ≈ 14·w·h bytes of census planes +
+//!   [`RING`]·3·w·D row buffers + 4·w·h of labels: 73 MB for the whole `match` process on
+//!   1184×1206×64 (PNGs and outputs included), against 248 MB with `--paths cross`.
+//! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
+//!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
+//!   uniqueness test is one more minimum with d − 1..=d + 1 set aside; the right winners
+//!   go to 4 arrays by x mod 4 (a run beside the last one's stores cannot be forwarded).
+//! * Tried and dropped (measured, 2 cores): AVX-512 builds of the same loops (LLVM's 512-bit
+//!   code was slower for the consumer, no faster for the producer on this machine); loop
+//!   lengths fixed at compile time for D = 32, 64, 96, 128 (no gain, the consumer 2× slower);
+//!   the → path as bytes instead of added to the u16 sums (slower).
 //! * [`SgmPaths::Cross`] (the GPU's set): the two vertical paths are byte volumes (w·h·D
 //!   each, computed at once on two threads), their costs computed on the way; then each row,
 //!   in parallel, recomputes its costs, runs the two horizontal paths, sums S in a row buffer
