@@ -469,7 +469,8 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     let (ok, _, stderr) = run(&mut cross);
     assert!(ok, "{stderr}");
     let c = pfm::decode(&std::fs::read(cross_out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
-    let near = (8..h - 8).flat_map(|y| (24..w - 8).map(move |x| (x, y))).filter(|&(x, y)| (c.get(x, y) - 7.0).abs() < 0.5);
+    let near =
+        (8..h - 8).flat_map(|y| (24..w - 8).map(move |x| (x, y))).filter(|&(x, y)| (c.get(x, y) - 7.0).abs() < 0.5);
     assert!(near.count() * 10 >= inside.len() * 9, "--paths cross");
     let (ok, _, stderr) = run(&mut args(&["--paths", "up", "--force"]));
     assert!(!ok && stderr.contains("--paths"), "{stderr}");

@@ -347,6 +347,16 @@ fn reference_disparities(
     sgm::disparities(&sgm::aggregate(&cl, &cr, left.0, w, h, p), &cl, (left.0, right.0), w, h, p).0
 }
 
+/// A xorshift64 stream: reproducible test data without a crate.
+fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    }
+}
+
 fn same_bits(a: &[f32], b: &[f32]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x.to_bits() != y.to_bits()).count()
 }
@@ -379,13 +389,7 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     }
 
     // random pairs: odd sizes, a width below the disparity range, other penalties, masks
-    let mut seed = 0x9e3779b97f4a7c15u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
+    let mut next = xorshift(0x9e3779b97f4a7c15u64);
     for (w, h, nd, p1, p2) in [
         (61, 40, 16, 6, 60),
         (23, 17, 32, 1, 200),
@@ -398,8 +402,8 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         let base: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let gl: Vec<u8> = base.iter().enumerate().map(|(i, &v)| if i % 7 == 0 { v } else { v / 2 + 60 }).collect();
         let gr: Vec<u8> = (0..w * h).map(|i| gl[(i + 3) % (w * h)].wrapping_add((next() % 5) as u8)).collect();
-        let vl: Vec<bool> = (0..w * h).map(|_| next() % 23 != 0).collect();
-        let vr: Vec<bool> = (0..w * h).map(|_| next() % 29 != 0).collect();
+        let vl: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(23)).collect();
+        let vr: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(29)).collect();
         for paths in [SgmPaths::Downward, SgmPaths::Cross] {
             let p = SgmParams { max_disparity: nd, p1, p2, paths, ..SgmParams::default() };
             assert!(fast::supports(&p));
@@ -499,13 +503,7 @@ fn the_speckle_filter_removes_exactly_the_small_regions() {
         assert_eq!(b.is_finite(), a.is_finite() && !island, "pixel {i}");
     }
     // random maps against the flood fill: plateaus, ramps, holes
-    let mut seed = 0x2545f4914f6cdd1du64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
+    let mut next = xorshift(0x2545f4914f6cdd1du64);
     for (w, h, size) in [(37, 23, 4), (64, 64, 30), (5, 90, 2), (1, 1, 1), (13, 1, 3)] {
         let d: Vec<f32> = (0..w * h)
             .map(|i| match next() % 9 {
@@ -522,19 +520,14 @@ fn the_speckle_filter_removes_exactly_the_small_regions() {
 #[test]
 fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
     use fisheye_stereo::stereo::cpu::{fast, sgm};
-    let mut seed = 0x9e3779b97f4a7c15u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
+    let mut next = xorshift(0x9e3779b97f4a7c15u64);
     // windows at every border, disparities that put them outside, ∞, and the last rows
     for (w, h) in [(40, 30), (9, 7), (64, 5), (6, 6)] {
         let left: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let right: Vec<u8> = (0..w * h).map(|i| left[(i + 2) % (w * h)].wrapping_add((next() % 7) as u8)).collect();
-        let d: Vec<f32> =
-            (0..w * h).map(|_| if next() % 10 == 0 { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 }).collect();
+        let d: Vec<f32> = (0..w * h)
+            .map(|_| if next().is_multiple_of(10) { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 })
+            .collect();
         for radius in [0, 1, 2, 3] {
             let (mut a, mut b) = (d.clone(), d.clone());
             sgm::refine_on_intensities(&left, &right, w, h, radius, &mut a);

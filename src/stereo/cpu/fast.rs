@@ -602,10 +602,6 @@ mod avx2_costs {
     #[target_feature(enable = "avx2,popcnt")]
     fn costs_avx2(row: &DownwardRow<'_>, x: usize, out: &mut [u8]) {
         let width = row.width;
-        if !row.left_ok[x] {
-            out.fill(24);
-            return;
-        }
         let (nd, stride, k) = (out.len(), width + out.len(), width - 1 - x);
         let table = _mm256_setr_epi8(
             0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
@@ -791,15 +787,11 @@ fn reverse_padded(planes: &[u8], ok: &[bool], width: usize, nd: usize, out: &mut
     inv[width..].fill(48);
 }
 
-/// C(x, 0..D) from the planes (sgm::cost): 24 where the left census is invalid; else the
-/// Hamming distance, 48 where the right pixel is invalid or left of the image.
+/// C(x, 0..D) from the planes (sgm::cost) where the left census is valid: the Hamming
+/// distance, 48 where the right pixel is invalid or left of the image.
 #[inline(always)]
 fn costs_planar(row: &DownwardRow<'_>, x: usize, out: &mut [u8]) {
     let width = row.width;
-    if !row.left_ok[x] {
-        out.fill(24);
-        return;
-    }
     let (nd, stride, k) = (out.len(), width + out.len(), width - 1 - x);
     out.fill(0);
     for j in 0..6 {
@@ -833,7 +825,12 @@ fn downward_paths_body(
     let gray_row = &row.gray[y * width..(y + 1) * width];
     for x in 0..width {
         let c = &mut costs[x * nd..(x + 1) * nd];
-        costs_of_pixel(row, x, c);
+        if row.left_ok[x] {
+            costs_of_pixel(row, x, c);
+        } else {
+            // an invalid left census: 24, paths cross it neutrally (sgm::cost)
+            c.fill(24);
+        }
         let c = &*c;
         step_across(row.gray, width, y, x, 0, prev, cur, c, p);
         step_across(row.gray, width, y, x, 1, prev, cur, c, p);
