@@ -108,7 +108,7 @@ pub struct CalibrationOptions {
     /// `None`: every Table 1 model that can image the observed field, the smallest σ̂0 wins.
     pub model: Option<ProjectionModel>,
     /// `None` (the default): chosen from the data for each model by an F-test at level
-    /// [`significance`](Self::significance) ([`select_terms`]).
+    /// [`significance`](Self::significance) (`select_terms`).
     pub distortion: Option<DistortionTerms>,
     /// Level α of the F-test that chooses the distortion terms: a set is rejected when the
     /// drop of Ω to the largest set has a p-value below α.

@@ -187,7 +187,7 @@ pub fn log_so3(r: DMat3) -> DVec3 {
     axis * angle
 }
 
-/// [v]× such that [v]× u = v × u.
+/// \[v\]× such that \[v\]× u = v × u.
 pub fn skew(v: DVec3) -> DMat3 {
     DMat3::from_cols(DVec3::new(0.0, v.z, -v.y), DVec3::new(-v.z, 0.0, v.x), DVec3::new(v.y, -v.x, 0.0))
 }

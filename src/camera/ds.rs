@@ -1,6 +1,6 @@
 //! The double sphere model (basalt, Kalibr `ds`), INTEROP.md: d = |X|, k = ξd + Z,
-//! d₂ = sqrt(X² + Y² + k²), n = αd₂ + (1 − α)k, x* = X/n, y* = Y/n, with ξ (shape[0]; basalt's
-//! files hold small negative values too) and α ∈ [0, 1] (shape[1]). Domain Z > −w₂ d with
+//! d₂ = sqrt(X² + Y² + k²), n = αd₂ + (1 − α)k, x* = X/n, y* = Y/n, with ξ (shape\[0\]; basalt's
+//! files hold small negative values too) and α ∈ [0, 1] (shape\[1\]). Domain Z > −w₂ d with
 //! w₁ = α/(1 − α) for α ≤ 0.5, (1 − α)/α beyond, w₂ = (w₁ + ξ)/sqrt(2w₁ξ + ξ² + 1).
 
 use super::{Camera, Distortion, ProjectionModel, Shape};

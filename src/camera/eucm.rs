@@ -1,6 +1,6 @@
 //! The enhanced unified camera model (basalt, Kalibr `eucm`), INTEROP.md: with
 //! ρ = sqrt(β(X² + Y²) + Z²) and n = αρ + (1 − α)Z, x* = X/n, y* = Y/n, with α ∈ [0, 1]
-//! (shape[0]) and β > 0 (shape[1]). Domain Z > −wρ, w = α/(1 − α) for α ≤ 0.5, else
+//! (shape\[0\]) and β > 0 (shape\[1\]). Domain Z > −wρ, w = α/(1 − α) for α ≤ 0.5, else
 //! (1 − α)/α.
 
 use super::{Camera, Distortion, ProjectionModel, Shape};

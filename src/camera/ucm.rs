@@ -1,5 +1,5 @@
 //! The unified camera model (Mei; Kalibr `omni`, OpenCV `omnidir`), INTEROP.md: with
-//! d = |X|, x* = X / (Z + ξ d), y* = Y / (Z + ξ d), ξ ≥ 0 (shape[0]). Domain Z > −ξ d for
+//! d = |X|, x* = X / (Z + ξ d), y* = Y / (Z + ξ d), ξ ≥ 0 (shape\[0\]). Domain Z > −ξ d for
 //! ξ ≤ 1, Z > −d/ξ for ξ > 1. ξ = 0 is the perspective model, ξ = 1 the stereographic one.
 
 use super::{Camera, Distortion, ProjectionModel, Shape};

@@ -177,7 +177,7 @@ pub fn read(paths: &[PathBuf], options: &ReadOptions) -> Result<Imported> {
     Ok(Imported { rig, format, notes })
 }
 
-/// How [`write`] writes.
+/// How [`write()`] writes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WriteOptions {
     /// Lengths of formats without a fixed unit (OpenCV).

@@ -1,7 +1,7 @@
 //! The CPU backend's look-up table: per virtual pixel the offset of the top-left source
 //! pixel and 11-bit fixed-point weights, so sampling is integer arithmetic with no
 //! floor, no float conversion and two bounds checks per pixel. It reproduces
-//! [`remap`](super::remap) (the shader's twin) to ±1 grey level: weights are exact to
+//! [`remap`](fn@super::remap) (the shader's twin) to ±1 grey level: weights are exact to
 //! 2⁻¹² px.
 
 use crate::io::image_io::Image8;

@@ -158,7 +158,7 @@ pub fn filter_speckles(disparity: &mut [f32], width: usize, height: usize, size:
     }
 }
 
-/// The pixels (indices, ascending) [`filter_speckles`] removes ([`SpeckleRegions`]).
+/// The pixels (indices, ascending) [`filter_speckles`] removes (`SpeckleRegions`: a union-find in raster order).
 pub fn speckles(disparity: &[f32], width: usize, height: usize, size: usize, range: f32) -> Vec<u32> {
     if size == 0 || width * height == 0 {
         return Vec::new();
