@@ -114,7 +114,9 @@ pub fn run_demo(dir: &Path, backend: Backend, overwrite: bool) -> Result<DemoRep
 
 /// The demo's dense-stereo stage: rectify `images` (of `scene` through `rig`) with `model`,
 /// match, triangulate, and compare with the scene within 3 m. Writes
-/// `stereo-<model>-disparity.png` and `stereo-<model>-points.ply` into `dir`.
+/// `stereo-<model>-disparity.png`, `stereo-<model>-points.ply` and the rectified pair
+/// `stereo-<model>-left.png` / `-right.png` (gray: what any other matcher can be run on)
+/// into `dir`; the files in that order.
 pub fn run_stereo_demo(
     dir: &Path,
     scene: &crate::stereo::scene::Scene,
@@ -138,5 +140,12 @@ pub fn run_stereo_demo(
     side_by_side(&pair.images[0], &crate::stereo::false_colour(&result.disparity, params.max_disparity as f32))
         .save_png(&png, overwrite)?;
     crate::io::write_file(&ply, &crate::stereo::encode_ply(&result.points, &result.sigma), overwrite)?;
-    Ok((acc, secs, vec![png, ply]))
+    let mut files = vec![png, ply];
+    for (side, image) in ["left", "right"].into_iter().zip(&pair.images) {
+        let path = dir.join(format!("stereo-{}-{side}.png", model.name()));
+        let (w, h) = (image.width, image.height);
+        Image8 { width: w, height: h, channels: 1, data: crate::stereo::luma(image) }.save_png(&path, overwrite)?;
+        files.push(path);
+    }
+    Ok((acc, secs, files))
 }

@@ -408,6 +408,10 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
     },
     /// Render a fish-eye pair (> 180° lenses) of a built-in room, rectify it with both epipolar
     /// models, and write the pairs side by side with epipolar rows drawn
+    #[command(after_help = "Then dense stereo on a rendered room with true depth: a table per model (points kept, \
+the fraction of all kept points more than 5 % off the true surface, median error within 3 m), the rectified pairs \
+(stereo-<model>-left.png / -right.png), and the matcher's time next to OpenCV's StereoSGBM MODE_SGBM_3WAY on the \
+same pair, where a python3 with cv2 is found (FISHEYE_PYTHON names another interpreter).")]
     Demo {
         #[arg(long, default_value = "demo")]
         out: PathBuf,
@@ -675,6 +679,72 @@ fn backend_of(b: BackendArg) -> Backend {
 }
 
 /// Run on the GPU, falling back to the CPU with a one-line warning without a wgpu adapter.
+/// OpenCV's StereoSGBM (MODE_SGBM_3WAY, the same range, as many threads as cores) on a
+/// rectified pair, through `python3` (or `$FISHEYE_PYTHON`) with cv2: the median of 5 runs in
+/// ms and OpenCV's version; None where that Python or cv2 is missing.
+const OPENCV_SGBM: &str = r#"
+import sys, time, cv2
+l, r = cv2.imread(sys.argv[1], cv2.IMREAD_GRAYSCALE), cv2.imread(sys.argv[2], cv2.IMREAD_GRAYSCALE)
+cv2.setNumThreads(int(sys.argv[4]))
+s = cv2.StereoSGBM_create(minDisparity=0, numDisparities=int(sys.argv[3]), blockSize=7, P1=8 * 49, P2=32 * 49,
+                          disp12MaxDiff=1, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+s.compute(l, r)
+t = []
+for _ in range(5):
+    a = time.perf_counter()
+    s.compute(l, r)
+    t.append(time.perf_counter() - a)
+print(sorted(t)[2] * 1e3, cv2.__version__)
+"#;
+
+fn opencv_sgbm_ms(
+    left: &std::path::Path,
+    right: &std::path::Path,
+    max_disparity: usize,
+    threads: usize,
+) -> Option<(f64, String)> {
+    let python = std::env::var_os("FISHEYE_PYTHON").unwrap_or_else(|| "python3".into());
+    let out = std::process::Command::new(python)
+        .args(["-c", OPENCV_SGBM])
+        .arg(left)
+        .arg(right)
+        .args([max_disparity.to_string(), threads.to_string()])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    let text = String::from_utf8(out.stdout).ok()?;
+    let mut words = text.split_whitespace();
+    let ms = words.next()?.parse::<f64>().ok().filter(|v| v.is_finite())?;
+    Some((ms, words.next().unwrap_or("?").to_string()))
+}
+
+/// The demo's side-by-side line: `match --backend cpu` (one shot, median of 5) and OpenCV's
+/// MODE_SGBM_3WAY on the same rectified pair and disparity range.
+fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Result<(), Error> {
+    use fisheye_stereo::io::image_io::Image8;
+    let (l, r) = (Image8::load(left)?, Image8::load(right)?);
+    let params = fisheye_stereo::stereo::SgmParams::default();
+    let mut ours = Vec::new();
+    for _ in 0..5 {
+        let t = std::time::Instant::now();
+        fisheye_stereo::stereo::match_images(&l, &r, &params, fisheye_stereo::pipeline::Backend::Cpu)?;
+        ours.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    ours.sort_by(f64::total_cmp);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let what = format!("{}×{}, {} disparities, {threads} cores", l.width, l.height, params.max_disparity);
+    println!("\nmatching alone on the rectified epipolar-equidistant pair ({what}, medians of 5):");
+    println!("  fisheye-stereo (CPU, with its default invalidation): {:.0} ms", ours[2]);
+    match opencv_sgbm_ms(left, right, params.max_disparity, threads) {
+        Some((ms, version)) => println!("  OpenCV {version} StereoSGBM MODE_SGBM_3WAY, {threads} threads: {ms:.0} ms"),
+        None => println!(
+            "  OpenCV: no python3 with cv2 here (pip install opencv-python-headless, or set FISHEYE_PYTHON); \
+             benches/match_vs_opencv.py has the full side-by-side"
+        ),
+    }
+    Ok(())
+}
+
 fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
     match f(backend) {
         Err(Error::NoAdapter(why)) if backend == Backend::Gpu => {
@@ -876,6 +946,10 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             for f in &files {
                 println!("wrote {}", f.display());
+            }
+            // the matcher against OpenCV's, side by side on the rectified equidistant pair
+            if let [_, _, left, right, ..] = &files[..] {
+                match_against_opencv(left, right)?;
             }
         }
         Command::Stereo {
