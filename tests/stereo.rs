@@ -386,6 +386,13 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         );
         assert_eq!(same_bits(&fast, &reference), 0, "{paths:?}");
         assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
+        // the kernels a machine without AVX2 runs
+        let mut portable = fast::FastMatcher::new(w, h, &p).unwrap().portable();
+        assert_eq!(
+            same_bits(portable.match_gray((&gl, &vl), (&gr, &vr)).unwrap(), &reference),
+            0,
+            "{paths:?}, portable"
+        );
     }
 
     // random pairs: odd sizes, a width below the disparity range, other penalties, masks
@@ -410,6 +417,9 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
             let a = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
             let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
             assert_eq!(same_bits(&a, &b), 0, "{paths:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
+            let mut portable = fast::FastMatcher::new(w, h, &p).unwrap().portable();
+            let c = portable.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
+            assert_eq!(same_bits(c, &b), 0, "{paths:?}, portable: {w}×{h}, {nd} disparities");
         }
     }
     let p = SgmParams::default();

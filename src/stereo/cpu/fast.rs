@@ -86,6 +86,7 @@ pub struct FastMatcher {
     width: usize,
     height: usize,
     p: SgmParams,
+    isa: Isa,
     tex: Vec<bool>,
     buffers: Buffers,
     disparity: Vec<f32>,
@@ -138,7 +139,15 @@ impl FastMatcher {
                 }
             }
         };
-        Some(FastMatcher { width, height, p: *p, tex: vec![true; n], buffers, disparity: vec![f32::INFINITY; n] })
+        let (tex, disparity) = (vec![true; n], vec![f32::INFINITY; n]);
+        Some(FastMatcher { width, height, p: *p, isa: Isa::current(), tex, buffers, disparity })
+    }
+
+    /// The same matcher with the portable kernels (what a machine without AVX2 runs: plain
+    /// loops that LLVM vectorises for the baseline set), for tests and comparisons.
+    pub fn portable(mut self) -> Self {
+        self.isa = Isa::Portable;
+        self
     }
 
     /// Match a gray pair with its source masks (false: no source); the left disparities,
@@ -158,12 +167,14 @@ impl FastMatcher {
     }
 
     fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
-        let (width, height, p) = (self.width, self.height, self.p);
+        let (width, height, p, isa) = (self.width, self.height, self.p, self.isa);
         let (tex, disparity) = (&mut self.tex, &mut self.disparity);
+        let refine_on_intensities =
+            |l: &[u8], r: &[u8], w, h, radius, d: &mut [f32]| refine_with(isa, l, r, w, h, radius, d);
         let speckle = (p.speckle_size, p.speckle_range);
         match &mut self.buffers {
             Buffers::Downward { left: lp, left_ok, right: rp } => {
-                let regions = run_downward(left, right, width, height, &p, (lp, left_ok, rp), tex, disparity);
+                let regions = run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, disparity);
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
                 // sizes and the refinement at once
                 let (removed, ()) = rayon::join(
@@ -175,7 +186,7 @@ impl FastMatcher {
                 }
             }
             Buffers::Cross { cl, cr, crr, up, down } => {
-                run_cross(left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity);
+                run_cross(isa, left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity);
                 let pair = Some((left.0, right.0));
                 let radius = p.refine_radius;
                 super::sgm::refine_and_filter(pair, width, height, radius, speckle, disparity, refine_on_intensities);
@@ -189,6 +200,7 @@ impl FastMatcher {
 /// the filter is on.
 #[allow(clippy::too_many_arguments)]
 fn run_downward(
+    isa: Isa,
     left: (&[u8], &[bool]),
     right: (&[u8], &[bool]),
     width: usize,
@@ -198,7 +210,6 @@ fn run_downward(
     tex: &mut [bool],
     disparity: &mut [f32],
 ) -> Option<SpeckleRegions> {
-    let isa = Isa::current();
     let nd = p.max_disparity;
     let gray = left.0;
     let stride = width + nd;
@@ -399,6 +410,7 @@ const SPREAD: usize = 4;
 /// The Cross layout (module docs) into `disparity`, before refinement and speckles.
 #[allow(clippy::too_many_arguments)]
 fn run_cross(
+    isa: Isa,
     left: (&[u8], &[bool]),
     (cl, cr, crr): (&mut [u64], &mut [u64], &mut [u64]),
     width: usize,
@@ -409,7 +421,6 @@ fn run_cross(
     tex: &mut [bool],
     disparity: &mut [f32],
 ) {
-    let isa = Isa::current();
     let p = *p;
     let nd = p.max_disparity;
     let gray = left.0;
@@ -647,7 +658,12 @@ fn costs_tail(row: &DownwardRow<'_>, x: usize, from: usize, out: &mut [u8]) {
 /// sgm::refine_on_intensities, bit for bit: for the default 5×5 window with SSE4.1 (in the
 /// AVX2 build), one window row of 8 lanes per instruction; else the twin itself.
 pub fn refine_on_intensities(left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
-    match Isa::current() {
+    refine_with(Isa::current(), left, right, width, height, radius, d)
+}
+
+/// [`refine_on_intensities`] with the kernels of `isa`.
+fn refine_with(isa: Isa, left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
+    match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found AVX2 (which
         // implies SSE4.1) (Isa::current).
