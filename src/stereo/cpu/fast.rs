@@ -424,13 +424,18 @@ fn run_cross(
     let p = *p;
     let nd = p.max_disparity;
     let gray = left.0;
+    // the byte planes of the downward layout, packed: plane j is bits 47 − 8j..40 − 8j of
+    // census::census (the first comparison in the top bit of both)
     let census = |(gray, valid): (&[u8], &[bool]), out: &mut [u64]| {
-        out.fill(INVALID);
-        if width >= 7 && height >= 7 {
-            out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each(|(y, row)| {
-                isa.census_row(gray, valid, width, y, row);
-            });
-        }
+        out.par_chunks_mut(width).enumerate().for_each_init(
+            || (vec![0u8; 6 * width], vec![false; width]),
+            |(planes, ok), (y, row)| {
+                isa.census_planes_row(gray, valid, width, height, y, planes, ok);
+                for (x, c) in row.iter_mut().enumerate() {
+                    *c = if ok[x] { (0..6).fold(0u64, |a, j| a << 8 | planes[j * width + x] as u64) } else { INVALID };
+                }
+            },
+        );
     };
     rayon::join(
         || rayon::join(|| census(left, cl), || census(right, cr)),
@@ -549,7 +554,6 @@ macro_rules! kernels {
 }
 
 kernels! {
-    census_row(gray: &[u8], valid: &[bool], width: usize, y: usize, row: &mut [u64]) -> () = census_row_body;
     vertical(cl: &[u64], crr: &[u64], gray: &[u8], width: usize, height: usize, p: &SgmParams, upward: bool, out: &mut [u8]) -> () = vertical_body;
     finish_row(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) -> () = finish_row_body;
     downward_finish(row: &FinishRow<'_>, costs: &[u8], partial: &mut [u16], p: &SgmParams, scratch: &mut FinishScratch, lrow: &mut [f32]) -> () = downward_finish_body;
@@ -574,7 +578,6 @@ impl Isa {
             // POPCNT (Isa::current).
             #[allow(unsafe_code)]
             Isa::Avx2 => unsafe { avx2_costs::downward_paths(row, p, prev, cur, costs, partial) },
-
             Isa::Portable => downward_paths_body(row, p, prev, cur, costs, partial, costs_planar),
         }
     }
@@ -991,33 +994,6 @@ fn left_right_check(left_best: &[(u16, f32)], right_best: &[u32], p: &SgmParams,
         let r = right_best[width - 1 - (x - bd as usize)];
         if r != u32::MAX && ((r & 0xffff) as f32 - bd as f32).abs() <= p.lr_tolerance {
             *l = d;
-        }
-    }
-}
-
-/// Row y (3 ≤ y < height − 3) of census::census, each of the 48 comparisons across the row.
-#[inline(always)]
-fn census_row_body(gray: &[u8], valid: &[bool], width: usize, y: usize, row: &mut [u64]) {
-    let n = width - 6;
-    let mut bits = vec![0u64; n];
-    let mut ok = vec![true; n];
-    let centre = &gray[y * width + 3..y * width + 3 + n];
-    for dy in 0..7 {
-        for dx in 0..7 {
-            if dx == 3 && dy == 3 {
-                continue;
-            }
-            let start = (y + dy - 3) * width + dx;
-            let (src, val) = (&gray[start..start + n], &valid[start..start + n]);
-            for i in 0..n {
-                bits[i] = (bits[i] << 1) | u64::from(src[i] < centre[i]);
-                ok[i] &= val[i];
-            }
-        }
-    }
-    for i in 0..n {
-        if ok[i] {
-            row[3 + i] = bits[i];
         }
     }
 }
