@@ -153,4 +153,5 @@ def calibrate(
     refine_target: bool = False,
 ) -> Tuple[Calibration, Dict[str, Any]]:
     """Calibrate from an observations@1 file or from two folders of board images (board
-    e.g. "chessboard:9x6:24.23"), as the `calibrate` command does: (rig, quality)."""
+    e.g. "chessboard:9x6:24.23", or "charuco:11x8:30:22:DICT_5X5_100" whose partial views
+    count), as the `calibrate` command does: (rig, quality)."""

@@ -118,7 +118,9 @@ struct ImageArgs {
     /// Folder of right-camera images
     #[arg(long)]
     right_dir: PathBuf,
-    /// The board: chessboard:COLSxROWS:SQUARE (inner corners; SQUARE in mm, or with a cm/m suffix)
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), or charuco:SXxSY:SQUARE:MARKER:DICT (squares,
+    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100; partial views count); lengths in mm or
+    /// with a cm/m suffix
     #[arg(long)]
     board: fisheye_stereo::detect::Board,
     /// Report the detector's own corner positions instead of refining them
@@ -135,7 +137,9 @@ struct OptionalImageArgs {
     /// Folder of right-camera images
     #[arg(long, requires = "left_dir")]
     right_dir: Option<PathBuf>,
-    /// The board: chessboard:COLSxROWS:SQUARE (inner corners; SQUARE in mm, or with a cm/m suffix)
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), or charuco:SXxSY:SQUARE:MARKER:DICT (squares,
+    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100; partial views count); lengths in mm or
+    /// with a cm/m suffix
     #[arg(long, requires = "left_dir")]
     board: Option<fisheye_stereo::detect::Board>,
     /// Report the detector's own corner positions instead of refining them
@@ -467,12 +471,19 @@ Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.
         #[arg(long)]
         force: bool,
     },
-    /// Find a chessboard's inner corners in folders of left/right images and write observations@1
+    /// Find a chessboard's or ChArUco board's inner corners in folders of left/right images and write observations@1
     #[command(after_help = "Pairs images by the name after each folder's common prefix (left7.jpg ↔ right7.jpg, \
-cam0/0001.png ↔ cam1/0001.png), otherwise by natural order. COLSxROWS counts inner corners (a board of 10×7 squares has \
-9×6); SQUARE is in mm unless it ends in cm or m. Boards with COLS + ROWS odd (e.g. 9×6) are labelled unambiguously \
-from the square colours; point 0 is the inner corner of the black corner cell, points run along COLS first.\n\n\
-Example:\n  fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board chessboard:9x6:24.23 --out obs.json --overlays detections")]
+cam0/0001.png ↔ cam1/0001.png), otherwise by natural order. Lengths are in mm unless they end in cm or m.\n\n\
+chessboard:COLSxROWS:SQUARE counts inner corners (a board of 10×7 squares has 9×6) and needs the whole board in view. \
+Boards with COLS + ROWS odd (e.g. 9×6) are labelled unambiguously from the square colours; point 0 is the inner corner \
+of the black corner cell, points run along COLS first.\n\n\
+charuco:SXxSY:SQUARE:MARKER:DICT counts squares, as OpenCV's CharucoBoard((SX, SY), SQUARE, MARKER, DICT) does (the \
+layout of OpenCV ≥ 4.6: the top-left square black, marker k in the k-th white square); DICT is an OpenCV dictionary \
+name (DICT_4X4_50, DICT_5X5_100, DICT_6X6_250, DICT_APRILTAG_36h11, …). Any part of the board counts, e.g. a view cut \
+by the image circle: point_index is OpenCV's ChArUco corner id (row·(SX − 1) + column), the target points those of \
+getChessboardCorners(). Print one with `fisheye-stereo board`.\n\n\
+Examples:\n  fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board chessboard:9x6:24.23 --out obs.json --overlays detections\n  \
+fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board charuco:11x8:30:22:DICT_5X5_100 --out obs.json --overlays detections")]
     Detect {
         #[command(flatten)]
         images: ImageArgs,
@@ -592,6 +603,28 @@ OpenCV files carry none (--units, default mm).")]
         #[arg(long, default_value_t = fisheye_stereo::interop::refit::DEFAULT_MAX_REFIT_ERROR_PX)]
         max_refit_error: f64,
         /// Replace existing output files
+        #[arg(long)]
+        force: bool,
+    },
+    /// Write a printable board at true scale: a PNG whose resolution (pHYs) makes "print at 100 %" give
+    /// the board's size, with its spec and a 100 mm scale bar in the margin
+    #[command(after_help = "The board is drawn as OpenCV's CharucoBoard::generateImage draws it (OpenCV ≥ 4.6: the \
+top-left square black, marker k centred in the k-th white square in row-major order, one black border cell), so \
+OpenCV and this tool read the same ids from it. Measure the scale bar after printing; give calibrate the measured \
+square size if it differs.\n\n\
+Examples:\n  fisheye-stereo board --board charuco:11x8:30:22:DICT_5X5_100 --out board.png\n  \
+fisheye-stereo board --board chessboard:9x6:25 --dpi 600 --out chessboard.png")]
+    Board {
+        /// chessboard:COLSxROWS:SQUARE or charuco:SXxSY:SQUARE:MARKER:DICT (see `detect --help`)
+        #[arg(long)]
+        board: fisheye_stereo::detect::Board,
+        /// Output PNG
+        #[arg(long)]
+        out: PathBuf,
+        /// Print resolution, dots per inch
+        #[arg(long, default_value_t = fisheye_stereo::detect::printable::DEFAULT_DPI)]
+        dpi: f64,
+        /// Replace an existing output file
         #[arg(long)]
         force: bool,
     },
@@ -1120,6 +1153,19 @@ fn run(cli: Cli) -> Result<(), Error> {
                     println!("wrote {} overlays into {}", files.len(), dir.display());
                 }
             }
+        }
+        Command::Board { board, out, dpi, force } => {
+            let page = fisheye_stereo::detect::printable::render_printable(&board, dpi)?;
+            page.save_png(&out, force)?;
+            println!(
+                "wrote {} ({}×{} px, {:.0} × {:.0} mm at {dpi} dpi): {}",
+                out.display(),
+                page.image.width(),
+                page.image.height(),
+                page.size_mm.0,
+                page.size_mm.1,
+                page.caption
+            );
         }
         Command::Synth {
             out,

@@ -155,9 +155,9 @@ pub fn write_report(dir: &Path, cal: &Calibration, obs: &Observations, overwrite
 /// DejaVu Sans (Bitstream Vera licence, `src/calib/font/LICENSE-DejaVu.txt`): the plots'
 /// text, bundled so that reports look the same on every machine.
 static FONT: &[u8] = include_bytes!("font/DejaVuSans.ttf");
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED
         .get_or_init(|| plotters::style::register_font(FAMILY, plotters::style::FontStyle::Normal, FONT).is_ok());

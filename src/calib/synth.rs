@@ -110,6 +110,25 @@ impl Default for SynthConfig {
     }
 }
 
+/// The rotation R of a board seen in direction `dir` (unit, camera frame): facing the
+/// camera, tilted by up to `max_tilt_deg` about a random axis, spun about its normal at
+/// random; a proper rotation (det +1) whose z axis points away from the camera.
+pub fn facing_board(rng: &mut Rng, dir: DVec3, max_tilt_deg: f64) -> DMat3 {
+    let tilt = DMat3::from_axis_angle(
+        DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize(),
+        rng.range(0.0, max_tilt_deg).to_radians(),
+    );
+    let n = tilt * -dir;
+    let up = if n.y.abs() < 0.9 { DVec3::Y } else { DVec3::X };
+    let bx = up.cross(n).normalize();
+    let by = n.cross(bx);
+    let spin = rng.range(0.0, std::f64::consts::TAU);
+    let (ex, ey) = (bx * spin.cos() + by * spin.sin(), by * spin.cos() - bx * spin.sin());
+    let board = DMat3::from_cols(ey, ex, -n);
+    debug_assert!((board.determinant() - 1.0).abs() < 1e-9);
+    board
+}
+
 /// A generated data set with its truth.
 #[derive(Debug, Clone)]
 pub struct SynthData {
@@ -169,22 +188,7 @@ pub fn generate(cfg: &SynthConfig) -> SynthData {
         let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
         let distance = extent * rng.range(2.0, 5.0);
         let centre = dir * distance;
-        // Board axes: facing the camera, tilted up to 35°.
-        let normal = -dir;
-        let tilt = DMat3::from_axis_angle(
-            DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)).normalize(),
-            rng.range(0.0, 35.0).to_radians(),
-        );
-        let n = tilt * normal;
-        let up = if n.y.abs() < 0.9 { DVec3::Y } else { DVec3::X };
-        let bx = up.cross(n).normalize();
-        let by = n.cross(bx);
-        let spin = rng.range(0.0, std::f64::consts::TAU);
-        let (ex, ey) = (bx * spin.cos() + by * spin.sin(), by * spin.cos() - bx * spin.sin());
-        // a proper rotation (det +1) whose z axis points away from the camera
-        let board = DMat3::from_cols(ey, ex, -n);
-        debug_assert!((board.determinant() - 1.0).abs() < 1e-9);
-        let r = board; // X_CL = R (X_T − t) with R = board, t = centroid − Rᵀ centre
+        let r = facing_board(&mut rng, dir, 35.0); // X_CL = R (X_T − t), t = centroid − Rᵀ centre
         let t = centroid - r.transpose() * centre;
         let mut sides = [Vec::new(), Vec::new()];
         for (i, p) in target.iter().enumerate() {

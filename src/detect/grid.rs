@@ -160,7 +160,7 @@ fn extent(grid: &HashMap<(i32, i32), DVec2>) -> (i32, i32, i32, i32) {
 
 /// Sum over labelled cells of cross(p(u+1, v) − p(u, v), p(u, v+1) − p(u, v)): positive when
 /// the labels turn like the image axes.
-fn handedness(grid: &HashMap<(i32, i32), DVec2>) -> f64 {
+pub(crate) fn handedness(grid: &HashMap<(i32, i32), DVec2>) -> f64 {
     let mut s = 0.0;
     for (&(u, v), &p) in grid {
         if let (Some(a), Some(b)) = (grid.get(&(u + 1, v)), grid.get(&(u, v + 1))) {

@@ -8,13 +8,15 @@
 //! folder/pairing/error handling ([`folders`]).
 
 pub mod board;
+pub mod charuco;
 pub mod folders;
 pub mod grid;
 pub mod overlay;
+pub mod printable;
 pub mod render;
 pub mod subpix;
 
-pub use board::Board;
+pub use board::{Board, Markers};
 pub use folders::{detect_folders, pair_folders, DetectedView, FolderDetection, ImagePair};
 pub use grid::{label_corners, GridCorner, LabelError};
 
@@ -53,13 +55,20 @@ pub struct BoardCorners {
 pub enum Miss {
     NotFound,
     Label(LabelError),
+    /// Chessboard corners were linked, but too few markers agree on where they lie on the
+    /// ChArUco board.
+    Markers,
 }
 
 impl std::fmt::Display for Miss {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Miss::NotFound => write!(f, "no chessboard found"),
+            Miss::NotFound => write!(f, "no board found"),
             Miss::Label(e) => e.fmt(f),
+            Miss::Markers => write!(
+                f,
+                "squares found, but fewer than two of their markers could be read and agree (is it the board and dictionary given?)"
+            ),
         }
     }
 }
@@ -73,6 +82,21 @@ impl std::fmt::Display for Miss {
 pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) -> Result<BoardCorners, Miss> {
     if gray.width() < 16 || gray.height() < 16 {
         return Err(Miss::NotFound);
+    }
+    if board.markers.is_some() {
+        // ChESS on the image upscaled 2×: its ring (radius 5) must fit into the thin white
+        // rim a marker leaves of its square, and at 1× it reads the marker's bits instead.
+        let config = ct::default_chess_config().with_upscale(chess_corners::UpscaleConfig::Fixed(2));
+        let frame = chessboard::detect_corner_frame(&ct::gray_view(gray), &config);
+        let mut corners = charuco::label_charuco(gray, &frame.corners, board)?;
+        if options.refinement == Refinement::Saddle {
+            // a corner the saddle cannot be found at (cut by the image circle or the frame,
+            // a marker's bit taken for it) is left out rather than kept where ChESS put it
+            let refined = subpix::refine_all(gray, &mut corners, board);
+            let mut ok = refined.into_iter();
+            corners.retain(|_| ok.next().unwrap_or(false));
+        }
+        return Ok(BoardCorners { corners, cell_size: 0.0 });
     }
     let frame = chessboard::detect_corner_frame(&ct::gray_view(gray), &ct::default_chess_config());
     let mut configs = ChessboardParams::sweep_default();

@@ -1,6 +1,6 @@
 //! Overlay PNGs: detected corners (green crosses, point 0 and the first row marked so the
-//! labelling can be checked by eye), reprojected corners (red circles) and removed
-//! outliers (magenta).
+//! labelling can be checked by eye; on ChArUco boards every corner's id in yellow),
+//! reprojected corners (red circles) and removed outliers (magenta).
 
 use crate::io::image_io::Image8;
 use glam::DVec2;
@@ -9,6 +9,51 @@ pub const DETECTED: [u8; 3] = [40, 230, 40];
 pub const REPROJECTED: [u8; 3] = [255, 40, 40];
 pub const OUTLIER: [u8; 3] = [255, 0, 255];
 pub const FIRST_ROW: [u8; 3] = [40, 160, 255];
+pub const LABEL: [u8; 3] = [255, 230, 40];
+
+/// 3 × 5 pixel digits, one row of 3 bits per line, top line first.
+const DIGITS: [[u8; 5]; 10] = [
+    [0b111, 0b101, 0b101, 0b101, 0b111],
+    [0b010, 0b110, 0b010, 0b010, 0b111],
+    [0b111, 0b001, 0b111, 0b100, 0b111],
+    [0b111, 0b001, 0b111, 0b001, 0b111],
+    [0b101, 0b101, 0b111, 0b001, 0b001],
+    [0b111, 0b100, 0b111, 0b001, 0b111],
+    [0b111, 0b100, 0b111, 0b101, 0b111],
+    [0b111, 0b001, 0b010, 0b010, 0b010],
+    [0b111, 0b101, 0b111, 0b101, 0b111],
+    [0b111, 0b101, 0b111, 0b001, 0b111],
+];
+
+/// Write the number `n` with its top-left corner at (x, y), each font pixel `scale` image
+/// pixels, on a black shadow so that it reads on white and black squares alike.
+fn number(img: &mut Image8, n: usize, x: i64, y: i64, scale: i64, c: [u8; 3]) {
+    let text = n.to_string();
+    for (pass, colour) in [(0, [0, 0, 0]), (1, c)] {
+        for (k, ch) in text.bytes().enumerate() {
+            let glyph = DIGITS[(ch - b'0') as usize];
+            for (row, bits) in glyph.iter().enumerate() {
+                for col in 0..3 {
+                    if bits >> (2 - col) & 1 == 0 {
+                        continue;
+                    }
+                    let (px, py) = (x + (4 * k as i64 + col) * scale, y + row as i64 * scale);
+                    for dy in 0..scale {
+                        for dx in 0..scale {
+                            if pass == 0 {
+                                for (sx, sy) in [(1, 0), (0, 1), (1, 1), (-1, 0), (0, -1)] {
+                                    put(img, px + dx + sx, py + dy + sy, colour);
+                                }
+                            } else {
+                                put(img, px + dx, py + dy, colour);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
 
 /// What to draw on one image.
 #[derive(Debug, Clone, Default)]
@@ -20,6 +65,9 @@ pub struct Overlay {
     pub outliers: Vec<DVec2>,
     /// Inner corners per board row (to draw the first row).
     pub cols: usize,
+    /// Write each detected corner's point index next to it (ChArUco boards, whose ids come
+    /// from the markers and are worth checking by eye).
+    pub labels: bool,
 }
 
 fn put(img: &mut Image8, x: i64, y: i64, c: [u8; 3]) {
@@ -64,6 +112,19 @@ pub fn draw(image: &Image8, o: &Overlay) -> Image8 {
         cross(&mut img, *p, 3.0, DETECTED);
         if *k == 0 {
             circle(&mut img, *p, 7.0, FIRST_ROW);
+        }
+    }
+    if o.labels {
+        // digits twice as large where the squares leave room for them
+        let mut gaps: Vec<f64> = o
+            .detected
+            .iter()
+            .filter_map(|(k, p)| o.detected.iter().find(|(j, _)| *j == k + 1).map(|(_, q)| (*q - *p).length()))
+            .collect();
+        gaps.sort_by(|a, b| a.total_cmp(b));
+        let scale = if gaps.get(gaps.len() / 2).is_some_and(|g| *g >= 40.0) { 2 } else { 1 };
+        for (k, p) in &o.detected {
+            number(&mut img, *k, p.x.round() as i64 + 2 * scale, p.y.round() as i64 + scale, scale, LABEL);
         }
     }
     for p in &o.reprojected {
@@ -120,6 +181,7 @@ pub fn write_overlays(
                 reprojected: reprojected.get(&key).cloned().unwrap_or_default(),
                 outliers: bad,
                 cols: board.cols,
+                labels: board.markers.is_some(),
             };
             let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let out = dir.join(format!("overlay-{}-{stem}.png", if cam == 0 { "left" } else { "right" }));

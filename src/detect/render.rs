@@ -20,11 +20,22 @@ pub struct RenderOptions {
     pub white: f64,
     pub background: f64,
     pub seed: u64,
+    /// The lens' field: rays further than this off the optical axis (degrees) miss it and
+    /// stay 0, the black outside the image circle.
+    pub field_deg: f64,
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { supersample: 4, noise: 2.0, black: 30.0, white: 220.0, background: 120.0, seed: 1 }
+        RenderOptions {
+            supersample: 4,
+            noise: 2.0,
+            black: 30.0,
+            white: 220.0,
+            background: 120.0,
+            seed: 1,
+            field_deg: 180.0,
+        }
     }
 }
 
@@ -34,7 +45,8 @@ fn board_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
     let (sx, sy) = ((x / s).floor(), (y / s).floor());
     let inside_squares = sx >= -1.0 && sy >= -1.0 && sx <= board.cols as f64 - 1.0 && sy <= board.rows as f64 - 1.0;
     if inside_squares {
-        if (sx as i64 + sy as i64).rem_euclid(2) == 0 {
+        let black_square = (sx as i64 + sy as i64).rem_euclid(2) == 0;
+        if black_square || marker_is_black(board, sx as i64 + 1, sy as i64 + 1, x / s - sx, y / s - sy) {
             o.black
         } else {
             o.white
@@ -54,6 +66,26 @@ fn board_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
     }
 }
 
+/// Whether (fx, fy) ∈ [0, 1)² of white board square (bx, by) falls on a black cell of its
+/// marker (its border or a 1 bit; bit y·n + x of a code is cell (x, y), black = 1, as OpenCV
+/// draws them), centred in the square as OpenCV's `CharucoBoard::generateImage` puts it.
+pub fn marker_is_black(board: &Board, bx: i64, by: i64, fx: f64, fy: f64) -> bool {
+    let Some(m) = &board.markers else { return false };
+    let Some(id) = board.marker_id(bx as usize, by as usize) else { return false };
+    let rel = m.size / board.square;
+    let (mx, my) = ((fx - 0.5) / rel + 0.5, (fy - 0.5) / rel + 0.5);
+    if !(0.0..1.0).contains(&mx) || !(0.0..1.0).contains(&my) {
+        return false;
+    }
+    let n = m.dictionary.marker_size();
+    let cells = n + 2;
+    let (cx, cy) = ((mx * cells as f64) as usize, (my * cells as f64) as usize);
+    if cx == 0 || cy == 0 || cx == cells - 1 || cy == cells - 1 {
+        return true;
+    }
+    (m.dictionary.codes()[id] >> ((cy - 1) * n + cx - 1)) & 1 == 1
+}
+
 /// Render the board seen by `camera` with X_C = rotation · X_board + offset; pixels whose ray
 /// misses the lens's field stay 0. Pixel centres sit at integer coordinates (ERRATA.md).
 pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Board, o: &RenderOptions) -> GrayImage {
@@ -64,7 +96,10 @@ pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Boa
     let (gw, gh) = (w as usize + 1, h as usize + 1);
     let rays: Vec<Option<DVec3>> = (0..gw * gh)
         .into_par_iter()
-        .map(|k| camera.unproject(DVec2::new((k % gw) as f64 - 0.5, (k / gw) as f64 - 0.5)))
+        .map(|k| {
+            let ray = camera.unproject(DVec2::new((k % gw) as f64 - 0.5, (k / gw) as f64 - 0.5))?;
+            (ray.z.clamp(-1.0, 1.0).acos() <= o.field_deg.to_radians()).then_some(ray)
+        })
         .collect();
     let rt = rotation.transpose();
     let centre = -(rt * offset); // camera centre in board coordinates
@@ -84,7 +119,8 @@ pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Boa
                     let lambda = -centre.z / dir.z;
                     sum += if lambda.is_finite() && lambda > 0.0 {
                         let p = centre + dir * lambda;
-                        board_value(board, p.x, p.y, o)
+                        // target coordinates → the squares' frame (inner corner 0 at the origin)
+                        board_value(board, p.x - board.origin_offset(), p.y - board.origin_offset(), o)
                     } else {
                         o.background
                     };
@@ -128,4 +164,73 @@ pub fn view_transforms(rig: &crate::StereoRig, pose: &(DMat3, DVec3)) -> [(DMat3
     let (rl, ol) = (r, -(r * t));
     let rr = rig.relative.rotation;
     [(rl, ol), (rr * rl, rr * (ol - rig.relative.translation))]
+}
+
+/// A test bed of partial views: a 1280×960 equidistant stereo rig (110 mm baseline, mild
+/// radial distortion) whose 200° image circle (radius 560 px) the frame cuts at the top
+/// and the bottom, and board poses X_CL = R (X − t): the first `cut` centred 88–104° off the
+/// axis, so that the image circle cuts them, the others within 60°, 0.4–0.8 m away, facing
+/// the camera within 30°.
+#[derive(Debug, Clone)]
+pub struct RimScene {
+    pub rig: crate::StereoRig,
+    pub poses: Vec<(DMat3, DVec3)>,
+    /// The lens' field, degrees off the axis (render with it as [`RenderOptions::field_deg`]).
+    pub field_deg: f64,
+}
+
+impl RimScene {
+    pub fn new(board: &Board, views: usize, cut: usize, seed: u64) -> RimScene {
+        RimScene::at_distances(board, views, cut, seed, (400.0, 800.0))
+    }
+
+    /// [`RimScene::new`] with the boards' distances (mm) drawn from `near..far`.
+    pub fn at_distances(board: &Board, views: usize, cut: usize, seed: u64, (near, far): (f64, f64)) -> RimScene {
+        use crate::{Distortion, ProjectionModel, RelativeOrientation, StereoRig};
+        let field_deg: f64 = 100.0;
+        let c = 560.0 / field_deg.to_radians();
+        let d = Distortion { k1: 0.01, k2: -0.003, k3: 0.0, k4: 0.0, p1: 0.0, p2: 0.0 };
+        let left = Camera::new(ProjectionModel::Equidistant, [1280, 960], c, c * 1.002, 641.3, 478.2, d);
+        let right = Camera::new(ProjectionModel::Equidistant, [1280, 960], c * 0.997, c, 636.1, 482.9, d);
+        let rotation = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.2).normalize(), 1.5f64.to_radians());
+        let relative = RelativeOrientation { rotation, translation: DVec3::new(110.0, 1.5, -2.0) };
+        let rig = StereoRig::new(left, right, relative);
+        let points = board.points();
+        let centroid = points.iter().copied().sum::<DVec3>() / points.len() as f64;
+        let mut rng = Rng::new(seed);
+        let poses = (0..views)
+            .map(|k| {
+                let phi = if k < cut { rng.range(88.0, 104.0) } else { rng.range(0.0, 60.0) }.to_radians();
+                let alpha = rng.range(0.0, std::f64::consts::TAU);
+                let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
+                let centre = dir * rng.range(near, far);
+                let r = crate::calib::synth::facing_board(&mut rng, dir, 30.0);
+                (r, centroid - r.transpose() * centre)
+            })
+            .collect();
+        RimScene { rig, poses, field_deg }
+    }
+
+    /// Both images of view `k` (noise seeds 2k and 2k + 1).
+    pub fn render(&self, k: usize, board: &Board) -> [GrayImage; 2] {
+        let [(rl, ol), (rr, or)] = view_transforms(&self.rig, &self.poses[k]);
+        let o = |c: u64| RenderOptions { seed: 2 * k as u64 + c, field_deg: self.field_deg, ..Default::default() };
+        [render_board(&self.rig.left, rl, ol, board, &o(0)), render_board(&self.rig.right, rr, or, board, &o(1))]
+    }
+
+    /// The exact image positions of the board's inner corners in view `k`, camera `cam`
+    /// (0 left, 1 right), where they lie in the frame and inside the lens' field.
+    pub fn visible_corners(&self, k: usize, cam: usize, board: &Board) -> Vec<Option<DVec2>> {
+        let (rotation, offset) = view_transforms(&self.rig, &self.poses[k])[cam];
+        let camera = if cam == 0 { &self.rig.left } else { &self.rig.right };
+        board
+            .points()
+            .iter()
+            .map(|p| {
+                let x = rotation * *p + offset;
+                let angle = (x.z / x.length()).clamp(-1.0, 1.0).acos().to_degrees();
+                camera.project(x).filter(|px| camera.contains(*px) && angle < self.field_deg)
+            })
+            .collect()
+    }
 }

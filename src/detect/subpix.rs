@@ -13,7 +13,7 @@ use image::GrayImage;
 use std::collections::HashMap;
 
 /// Bilinear grey value at p (None when the 2×2 neighbourhood leaves the image).
-fn sample(gray: &GrayImage, p: DVec2) -> Option<f64> {
+pub(crate) fn sample(gray: &GrayImage, p: DVec2) -> Option<f64> {
     let (x0, y0) = (p.x.floor(), p.y.floor());
     if x0 < 0.0 || y0 < 0.0 || x0 + 1.0 >= gray.width() as f64 || y0 + 1.0 >= gray.height() as f64 {
         return None;
@@ -66,12 +66,51 @@ pub fn refine(gray: &GrayImage, start: DVec2, half: f64) -> Option<DVec2> {
     Some(q)
 }
 
+/// How far the window around `q` is from the point symmetry of a chessboard corner (every
+/// X-junction looks the same turned by 180°): the mean |I(q + d) − I(q − d)| over the disc of
+/// radius `half`, over the grey range in it. ≈ 0.02 on a clean corner, large where the
+/// "corner" is a junction of the board with the image circle or a marker. None when the
+/// window leaves the image or is flat.
+pub fn asymmetry(gray: &GrayImage, q: DVec2, half: f64) -> Option<f64> {
+    let n = half.ceil() as i32;
+    let (mut diff, mut count, mut lo, mut hi) = (0.0, 0usize, f64::INFINITY, f64::NEG_INFINITY);
+    for dy in -n..=n {
+        for dx in 0..=n {
+            let d = DVec2::new(dx as f64, dy as f64);
+            if d.length_squared() > half * half || (dx == 0 && dy <= 0) {
+                continue;
+            }
+            let (a, b) = (sample(gray, q + d)?, sample(gray, q - d)?);
+            diff += (a - b).abs();
+            count += 1;
+            lo = lo.min(a.min(b));
+            hi = hi.max(a.max(b));
+        }
+    }
+    (count > 0 && hi - lo > 1e-9).then(|| diff / count as f64 / (hi - lo))
+}
+
+/// ChArUco corners less point-symmetric than this are dropped (see [`asymmetry`]).
+pub const MAX_ASYMMETRY: f64 = 0.3;
+
+/// ChArUco corners that move by more than this (px) when the window shrinks to 0.6× are
+/// dropped.
+pub const MAX_WINDOW_SHIFT: f64 = 0.4;
+
 /// Refine every labelled corner, the window set from the distance to its nearest labelled
 /// neighbour on the board; a corner whose refinement fails keeps its detector position.
-pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Board) {
+/// Returns, per corner, whether its refinement succeeded.
+pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Board) -> Vec<bool> {
     let by_index: HashMap<usize, DVec2> = corners.iter().copied().collect();
+    // The window stays inside the squares around the corner: on a ChArUco board the marker
+    // starts (1 − marker/square)/2 squares from each edge, so its nearest point is
+    // 0.71 (1 − marker/square) squares from the corner and its edges must stay outside.
+    let window = match &board.markers {
+        None => 0.4,
+        Some(m) => (0.64 * (1.0 - m.size / board.square)).min(0.4),
+    };
     let cols = board.cols;
-    let refined: Vec<DVec2> = corners
+    let refined: Vec<Option<DVec2>> = corners
         .iter()
         .map(|&(k, p)| {
             let (j, i) = (k % cols, k / cols);
@@ -94,13 +133,29 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
                 .map(|q| (*q - p).length())
                 .fold(f64::INFINITY, f64::min);
             if !spacing.is_finite() {
-                return p;
+                return None;
             }
-            let half = (0.4 * spacing).clamp(1.5, 8.0);
-            refine(gray, p, half).unwrap_or(p)
+            let half = (window * spacing).clamp(1.5, 8.0);
+            let q = refine(gray, p, half)?;
+            if board.markers.is_some() {
+                if asymmetry(gray, q, half)? > MAX_ASYMMETRY {
+                    return None;
+                }
+                // a saddle that moves with the window is pulled by something else in it (the
+                // image circle's edge, a marker): dropped
+                // (below 2 px the smaller window itself is too noisy to tell)
+                let small = 0.6 * half;
+                if small >= 2.0 && refine(gray, q, small).is_none_or(|r| (r - q).length() > MAX_WINDOW_SHIFT) {
+                    return None;
+                }
+            }
+            Some(q)
         })
         .collect();
-    for (c, r) in corners.iter_mut().zip(refined) {
-        c.1 = r;
+    for (c, r) in corners.iter_mut().zip(&refined) {
+        if let Some(r) = r {
+            c.1 = *r;
+        }
     }
+    refined.iter().map(Option::is_some).collect()
 }

@@ -1,0 +1,58 @@
+//! Rendered ChArUco views through a 200° rig, half of them cut by the image circle, with
+//! their exact corners: the data of `benches/charuco_vs_opencv.py` (this detector against
+//! OpenCV's `CharucoDetector` on the same images) and of the README's overlay.
+//!
+//! cargo run --release --example charuco_views -- DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [BOARD]
+//!
+//! Writes DIR/left/left_K.png, DIR/right/right_K.png and DIR/truth.json: the board, the rig
+//! (calibration@1) and, per image, every inner corner that lies in the frame and inside the
+//! lens' field as `[id, x, y]` (pixel centres at integer coordinates, as everywhere here).
+
+use fisheye_stereo::detect::render::RimScene;
+use fisheye_stereo::detect::Board;
+use serde_json::json;
+use std::path::PathBuf;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let dir =
+        PathBuf::from(args.next().ok_or("usage: charuco_views DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [BOARD]")?);
+    let views: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(12);
+    let cut: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(views / 2);
+    let seed: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(7);
+    let near: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(400.0);
+    let far: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(800.0);
+    let board: Board = args.next().unwrap_or_else(|| "charuco:11x8:30:22:DICT_5X5_100".into()).parse()?;
+    let scene = RimScene::at_distances(&board, views, cut, seed, (near, far));
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(dir.join(side))?;
+    }
+    let mut images = Vec::new();
+    for k in 0..views {
+        let pair = scene.render(k, &board);
+        for (cam, side) in ["left", "right"].into_iter().enumerate() {
+            let name = format!("{side}/{side}_{k}.png");
+            pair[cam].save(dir.join(&name))?;
+            let corners: Vec<[f64; 3]> = scene
+                .visible_corners(k, cam, &board)
+                .iter()
+                .enumerate()
+                .filter_map(|(id, p)| p.map(|p| [id as f64, p.x, p.y]))
+                .collect();
+            images.push(json!({ "image": name, "cut": corners.len() < board.len(), "visible": corners }));
+        }
+    }
+    let truth = json!({
+        "board": board.to_string(),
+        "squares": [board.squares().0, board.squares().1],
+        "square_mm": board.square,
+        "marker_mm": board.markers.map(|m| m.size),
+        "field_deg": scene.field_deg,
+        "distance_mm": [near, far],
+        "rig": scene.rig.to_json(),
+        "images": images,
+    });
+    std::fs::write(dir.join("truth.json"), serde_json::to_string_pretty(&truth)?)?;
+    println!("wrote {views} rendered pairs ({cut} cut by the image circle) and truth.json into {}", dir.display());
+    Ok(())
+}
