@@ -10,7 +10,7 @@ whole and cut views. Also checks that our printable board (`fisheye-stereo board
 board OpenCV's CharucoBoard.generateImage draws, pixel for pixel.
 Not a dependency of the project: a measuring tool (pip install opencv-python-headless).
 
-usage: charuco_vs_opencv.py FISHEYE_STEREO_BINARY CHARUCO_VIEWS_BINARY [--views N] [--seed S] [--near MM] [--far MM] [--dir D]
+usage: charuco_vs_opencv.py FISHEYE_STEREO_BINARY CHARUCO_VIEWS_BINARY [--views N] [--seed S] [--near MM] [--far MM] [--model M] [--dir D]
   e.g. cargo build --release --examples && \
        python3 benches/charuco_vs_opencv.py target/release/fisheye-stereo target/release/examples/charuco_views
 """
@@ -69,10 +69,11 @@ def main():
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--near", type=float, default=400.0, help="closest board distance, mm")
     ap.add_argument("--far", type=float, default=800.0, help="farthest board distance, mm")
+    ap.add_argument("--model", default="equidistant", help="the lenses' projection model")
     ap.add_argument("--dir")
     a = ap.parse_args()
     work = Path(a.dir or tempfile.mkdtemp(prefix="charuco-"))
-    subprocess.run([a.views_binary, str(work), str(a.views), str(a.views // 2), str(a.seed), str(a.near), str(a.far)], check=True)
+    subprocess.run([a.views_binary, str(work), str(a.views), str(a.views // 2), str(a.seed), str(a.near), str(a.far), a.model], check=True)
     truth = json.loads((work / "truth.json").read_text())
     spec = truth["board"]
     board, (sx, sy, square) = opencv_board(spec)
@@ -108,7 +109,7 @@ def main():
             hits, wrong, errors = score(found, visible)
             rows[name].append(dict(cut=im["cut"], visible=len(visible), hits=hits, wrong=wrong, errors=errors))
 
-    print(f"{len(truth['images'])} rendered images of {spec} through a {2 * truth['field_deg']:.0f}° rig, boards "
+    print(f"{len(truth['images'])} rendered images of {spec} through a {2 * truth['field_deg']:.0f}° {truth['model']} rig, boards "
           f"{a.near:.0f}–{a.far:.0f} mm away ({sum(im['cut'] for im in truth['images'])} cut), OpenCV {cv2.__version__}\n")
     print("| detector | recall (all) | whole views | cut views | mislabelled | median error (px) | p95 (px) |")
     print("|---|---:|---:|---:|---:|---:|---:|")

@@ -2,7 +2,7 @@
 //! their exact corners: the data of `benches/charuco_vs_opencv.py` (this detector against
 //! OpenCV's `CharucoDetector` on the same images) and of the README's overlay.
 //!
-//! cargo run --release --example charuco_views -- DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [BOARD]
+//! cargo run --release --example charuco_views -- DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [MODEL] [BOARD]
 //!
 //! Writes DIR/left/left_K.png, DIR/right/right_K.png and DIR/truth.json: the board, the rig
 //! (calibration@1) and, per image, every inner corner that lies in the frame and inside the
@@ -15,15 +15,18 @@ use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let dir =
-        PathBuf::from(args.next().ok_or("usage: charuco_views DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [BOARD]")?);
+    let dir = PathBuf::from(
+        args.next().ok_or("usage: charuco_views DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [MODEL] [BOARD]")?,
+    );
     let views: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(12);
     let cut: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(views / 2);
     let seed: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(7);
     let near: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(400.0);
     let far: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(800.0);
+    let name = args.next().unwrap_or_else(|| "equidistant".into());
+    let model = fisheye_stereo::ProjectionModel::from_name(&name).ok_or(format!("unknown model `{name}`"))?;
     let board: Board = args.next().unwrap_or_else(|| "charuco:11x8:30:22:DICT_5X5_100".into()).parse()?;
-    let scene = RimScene::at_distances(&board, views, cut, seed, (near, far));
+    let scene = RimScene::with_model(&board, views, cut, seed, (near, far), model);
     for side in ["left", "right"] {
         std::fs::create_dir_all(dir.join(side))?;
     }
@@ -49,6 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "marker_mm": board.markers.map(|m| m.size),
         "field_deg": scene.field_deg,
         "distance_mm": [near, far],
+        "model": model.name(),
         "rig": scene.rig.to_json(),
         "images": images,
     });

@@ -260,3 +260,34 @@ fn board_writes_a_printable_png_and_keeps_existing_files() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--dpi"), "{}", String::from_utf8_lossy(&bad.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn charuco_corners_through_other_lens_models_beyond_180_degrees() {
+    use fisheye_stereo::ProjectionModel;
+    let board = board();
+    for model in [ProjectionModel::Equisolid, ProjectionModel::Ds] {
+        let scene = RimScene::with_model(&board, 6, 3, 13, (400.0, 700.0), model);
+        let (mut hits, mut visible, mut wrong) = (0, 0, 0);
+        for k in 0..scene.poses.len() {
+            for (cam, img) in scene.render(k, &board).iter().enumerate() {
+                let (rot, off) = fisheye_stereo::detect::render::view_transforms(&scene.rig, &scene.poses[k])[cam];
+                let camera = if cam == 0 { &scene.rig.left } else { &scene.rig.right };
+                let projected: Vec<Option<DVec2>> =
+                    board.points().iter().map(|p| camera.project(rot * *p + off)).collect();
+                let found = detect_board(img, &board, &DetectOptions::default()).map(|d| d.corners).unwrap_or_default();
+                let (h, v, w, _) = score(&found, &scene.visible_corners(k, cam, &board), &projected);
+                (hits, visible, wrong) = (hits + h, visible + v, wrong + w);
+            }
+        }
+        let recall = hits as f64 / visible as f64;
+        eprintln!(
+            "ChArUco through a 200° {model} rig, 12 images (6 cut): recall {:.1} %, {wrong} mislabelled",
+            100.0 * recall
+        );
+        assert_eq!(wrong, 0, "{model}: mislabelled corners");
+        // lower than the equidistant rig: at the rim these lenses squeeze the squares radially
+        // (equisolid by cos 50° = 0.64), and a board whose markers all fall below a pixel per
+        // bit cannot be placed at all
+        assert!(recall >= 0.8, "{model}: recall {recall:.3}");
+    }
+}

@@ -185,13 +185,28 @@ impl RimScene {
     }
 
     /// [`RimScene::new`] with the boards' distances (mm) drawn from `near..far`.
-    pub fn at_distances(board: &Board, views: usize, cut: usize, seed: u64, (near, far): (f64, f64)) -> RimScene {
-        use crate::{Distortion, ProjectionModel, RelativeOrientation, StereoRig};
+    pub fn at_distances(board: &Board, views: usize, cut: usize, seed: u64, distances: (f64, f64)) -> RimScene {
+        RimScene::with_model(board, views, cut, seed, distances, crate::ProjectionModel::Equidistant)
+    }
+
+    /// [`RimScene::at_distances`] with lenses of another model (its default shape), the
+    /// 200° circle again 560 px in radius.
+    pub fn with_model(
+        board: &Board,
+        views: usize,
+        cut: usize,
+        seed: u64,
+        (near, far): (f64, f64),
+        model: crate::ProjectionModel,
+    ) -> RimScene {
+        use crate::{Distortion, RelativeOrientation, StereoRig};
         let field_deg: f64 = 100.0;
-        let c = 560.0 / field_deg.to_radians();
+        let c = 560.0 / model.radius(field_deg.to_radians(), model.default_shape());
         let d = Distortion { k1: 0.01, k2: -0.003, k3: 0.0, k4: 0.0, p1: 0.0, p2: 0.0 };
-        let left = Camera::new(ProjectionModel::Equidistant, [1280, 960], c, c * 1.002, 641.3, 478.2, d);
-        let right = Camera::new(ProjectionModel::Equidistant, [1280, 960], c * 0.997, c, 636.1, 482.9, d);
+        let camera = |cx: f64, cy: f64, xh: f64, yh: f64| {
+            Camera::new(model, [1280, 960], cx, cy, xh, yh, d).with_shape(model.default_shape())
+        };
+        let (left, right) = (camera(c, c * 1.002, 641.3, 478.2), camera(c * 0.997, c, 636.1, 482.9));
         let rotation = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.2).normalize(), 1.5f64.to_radians());
         let relative = RelativeOrientation { rotation, translation: DVec3::new(110.0, 1.5, -2.0) };
         let rig = StereoRig::new(left, right, relative);
