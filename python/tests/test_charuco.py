@@ -53,3 +53,34 @@ def test_cli_and_opencv_read_the_same_ids_and_corners(cli, tmp_path):
         tx, ty = (15 + 30 * (k % 6 + 1)) * 5 - 0.5, (15 + 30 * (k // 6 + 1)) * 5 - 0.5
         assert abs(x - tx) < 0.05 and abs(y - ty) < 0.05, (k, x, y, tx, ty)
         assert abs(theirs[k][0] - tx) < 0.5 and abs(theirs[k][1] - ty) < 0.5
+
+
+def test_python_calibrate_from_charuco_folders_equals_the_cli(cli, tmp_path):
+    """Partial ChArUco views through the bindings: the rendered 200° set of
+    examples/charuco_views.rs (built by `cargo test`), 10 pairs of which 5 are cut."""
+    import os
+    import pathlib
+    import subprocess
+
+    import fisheye_stereo as fs
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    views = pathlib.Path(os.environ.get("FISHEYE_CHARUCO_VIEWS_BIN", root / "target" / "debug" / "examples" / "charuco_views"))
+    assert views.is_file(), f"{views} is not built (cargo test builds it, or set FISHEYE_CHARUCO_VIEWS_BIN)"
+    subprocess.run([str(views), str(tmp_path), "10", "5", "7"], check=True, capture_output=True)
+    board = "charuco:11x8:30:22:DICT_5X5_100"
+    cli("calibrate", "--left-dir", tmp_path / "left", "--right-dir", tmp_path / "right", "--board", board,
+        "--model", "equidistant", "--out", tmp_path / "cli.json")
+    cal, quality = fs.calibrate(left_dir=tmp_path / "left", right_dir=tmp_path / "right", board=board,
+                                model="equidistant")
+    theirs = json.loads((tmp_path / "cli.json").read_text())
+    ours = cal.to_dict()
+    for side in ("left", "right"):
+        for key in ("cx", "cy", "xh", "yh"):
+            assert np.allclose(ours[side][key], theirs[side][key], rtol=1e-9, atol=1e-9), (side, key)
+    assert np.allclose(ours["relative"]["translation"], theirs["relative"]["translation"], rtol=1e-9, atol=1e-9)
+    assert quality["views_used"] == 10
+    truth = json.loads((tmp_path / "truth.json").read_text())["rig"]
+    baseline_error = np.linalg.norm(np.subtract(ours["relative"]["translation"], truth["relative"]["translation"]))
+    print(f"ChArUco folders through the bindings: 10 views (5 cut), baseline error {baseline_error:.3f} mm")
+    assert baseline_error < 1.0

@@ -29,6 +29,32 @@ pub(crate) fn sample(gray: &GrayImage, p: DVec2) -> Option<f64> {
 /// Refine one corner with a window of half-size `half` px; None when it fails (flat
 /// window, leaves the image, or wanders off by more than half the window).
 pub fn refine(gray: &GrayImage, start: DVec2, half: f64) -> Option<DVec2> {
+    refine_in(gray, start, half, None)
+}
+
+/// The part of a ChArUco corner's window that its markers cannot reach. In the local square
+/// frame (`to_squares` maps a pixel offset to (a, b) squares along the board's columns and
+/// rows) the two squares of one diagonal are black and hold nothing; in the two white ones
+/// a marker starts `rim` squares from the edges, so only offsets within `keep` (the rim less
+/// the gradient's reach of 1.5 px) of an edge line are used there.
+#[derive(Debug, Clone, Copy)]
+pub struct MarkerFree {
+    pub to_squares: DMat2,
+    /// Whether the square at (+a, +b) (and so the one at (−a, −b)) is black.
+    pub black_diagonal: bool,
+    pub keep: f64,
+}
+
+impl MarkerFree {
+    fn keeps(&self, d: DVec2) -> bool {
+        let ab = self.to_squares * d;
+        let on_black = (ab.x >= 0.0) == (ab.y >= 0.0);
+        on_black == self.black_diagonal || ab.x.abs().min(ab.y.abs()) < self.keep
+    }
+}
+
+/// [`refine`] over the window's pixels that `mask` keeps (all without one).
+pub fn refine_in(gray: &GrayImage, start: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<DVec2> {
     let n = half.ceil() as i32;
     let sigma2 = (0.5 * half).powi(2).max(0.5);
     let mut q = start;
@@ -37,7 +63,7 @@ pub fn refine(gray: &GrayImage, start: DVec2, half: f64) -> Option<DVec2> {
         for dy in -n..=n {
             for dx in -n..=n {
                 let d = DVec2::new(dx as f64, dy as f64);
-                if d.length_squared() > half * half {
+                if d.length_squared() > half * half || mask.is_some_and(|m| !m.keeps(d)) {
                     continue;
                 }
                 let p = q + d;
@@ -72,12 +98,17 @@ pub fn refine(gray: &GrayImage, start: DVec2, half: f64) -> Option<DVec2> {
 /// "corner" is a junction of the board with the image circle or a marker. None when the
 /// window leaves the image or is flat.
 pub fn asymmetry(gray: &GrayImage, q: DVec2, half: f64) -> Option<f64> {
+    asymmetry_in(gray, q, half, None)
+}
+
+/// [`asymmetry`] over the pixels `mask` keeps (the mask is point-symmetric too).
+pub fn asymmetry_in(gray: &GrayImage, q: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<f64> {
     let n = half.ceil() as i32;
     let (mut diff, mut count, mut lo, mut hi) = (0.0, 0usize, f64::INFINITY, f64::NEG_INFINITY);
     for dy in -n..=n {
         for dx in 0..=n {
             let d = DVec2::new(dx as f64, dy as f64);
-            if d.length_squared() > half * half || (dx == 0 && dy <= 0) {
+            if d.length_squared() > half * half || (dx == 0 && dy <= 0) || mask.is_some_and(|m| !m.keeps(d)) {
                 continue;
             }
             let (a, b) = (sample(gray, q + d)?, sample(gray, q - d)?);
@@ -135,17 +166,40 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
             if !spacing.is_finite() {
                 return None;
             }
-            let half = (window * spacing).clamp(1.5, 8.0);
-            let q = refine(gray, p, half)?;
+            // ChArUco: where the neighbours give the local square frame, the chessboard's
+            // window less what the markers reach; else a window small enough to stay off them
+            let mask = board.markers.as_ref().and_then(|m| {
+                let axis = |step: usize, fwd: bool, back: bool| {
+                    let ahead = if fwd { by_index.get(&(k + step)).map(|q| *q - p) } else { None };
+                    let behind = if back { by_index.get(&(k - step)).map(|q| p - *q) } else { None };
+                    match (ahead, behind) {
+                        (Some(a), Some(b)) => Some(0.5 * (a + b)),
+                        (a, b) => a.or(b),
+                    }
+                };
+                let (ej, ei) = (axis(1, j + 1 < cols, j > 0)?, axis(cols, i + 1 < board.rows, i > 0)?);
+                let frame = DMat2::from_cols(ej, ei);
+                let rim = 0.5 * (1.0 - m.size / board.square);
+                // square (j + 1, i + 1) lies at (+a, +b): black when j + i is even
+                (frame.determinant().abs() > 1e-6).then(|| MarkerFree {
+                    to_squares: frame.inverse(),
+                    black_diagonal: (j + i) % 2 == 0,
+                    keep: rim - 1.5 / spacing,
+                })
+            });
+            let half = (if mask.is_some() { 0.4 } else { window } * spacing).clamp(1.5, 8.0);
+            let q = refine_in(gray, p, half, mask.as_ref())?;
             if board.markers.is_some() {
-                if asymmetry(gray, q, half)? > MAX_ASYMMETRY {
+                if asymmetry_in(gray, q, half, mask.as_ref())? > MAX_ASYMMETRY {
                     return None;
                 }
                 // a saddle that moves with the window is pulled by something else in it (the
                 // image circle's edge, a marker): dropped
                 // (below 2 px the smaller window itself is too noisy to tell)
                 let small = 0.6 * half;
-                if small >= 2.0 && refine(gray, q, small).is_none_or(|r| (r - q).length() > MAX_WINDOW_SHIFT) {
+                if small >= 2.0
+                    && refine_in(gray, q, small, mask.as_ref()).is_none_or(|r| (r - q).length() > MAX_WINDOW_SHIFT)
+                {
                     return None;
                 }
             }
