@@ -151,6 +151,7 @@ def calibrate(
     distortion: Literal["auto", "none", "radial", "radial-k4", "radtan", "radtan-k4"] = "auto",
     significance: float = 0.01,
     refine_target: bool = False,
+    max_outlier_fraction: float = 0.05,
 ) -> Tuple[Calibration, Dict[str, Any]]:
     """Calibrate from an observations@1 file or from two folders of board images (board
     e.g. "chessboard:9x6:24.23", or "charuco:11x8:30:22:DICT_5X5_100" whose partial views

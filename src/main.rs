@@ -532,6 +532,10 @@ fisheye-stereo calibrate --left-dir imgs/left --right-dir imgs/right --board che
         /// Estimate the target points too (they are only approximately known); written to quality.target
         #[arg(long)]
         refine_target: bool,
+        /// A model whose outliers exceed this fraction of the observations does not fit; raise it (e.g.
+        /// 0.1) when few views of small squares at the rim make the corner noise heavy-tailed
+        #[arg(long, default_value_t = fisheye_stereo::calib::calibrate::DEFAULT_MAX_OUTLIER_FRACTION)]
+        max_outlier_fraction: f64,
         /// Output calibration@1 file
         #[arg(long, default_value = "calibration.json")]
         out: PathBuf,
@@ -1087,6 +1091,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             distortion,
             significance,
             refine_target,
+            max_outlier_fraction,
             out,
             report,
             force,
@@ -1129,6 +1134,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 distortion,
                 significance,
                 refine_target,
+                max_outlier_fraction,
                 ..Default::default()
             };
             let start = std::time::Instant::now();

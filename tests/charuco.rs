@@ -153,19 +153,24 @@ fn a_board_of_another_dictionary_gives_no_corner_rather_than_wrong_ids() {
     }
 }
 
+/// Every view of `scene` as dir/left/left_K.png and dir/right/right_K.png.
+fn render_folders(dir: &std::path::Path, scene: &RimScene, board: &Board) {
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(dir.join(side)).unwrap();
+    }
+    for k in 0..scene.poses.len() {
+        let [l, r] = scene.render(k, board);
+        l.save(dir.join("left").join(format!("left_{k}.png"))).unwrap();
+        r.save(dir.join("right").join(format!("right_{k}.png"))).unwrap();
+    }
+}
+
 #[test]
 fn calibrate_uses_the_partial_views_and_recovers_the_rig() {
     let dir = tmp("calibrate");
     let board = board();
     let scene = RimScene::new(&board, 16, 8, 21);
-    for side in ["left", "right"] {
-        std::fs::create_dir_all(dir.join(side)).unwrap();
-    }
-    for k in 0..scene.poses.len() {
-        let [l, r] = scene.render(k, &board);
-        l.save(dir.join("left").join(format!("left_{k}.png"))).unwrap();
-        r.save(dir.join("right").join(format!("right_{k}.png"))).unwrap();
-    }
+    render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let obs = dir.join("observations.json");
     let run = Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
@@ -290,4 +295,42 @@ fn charuco_corners_through_other_lens_models_beyond_180_degrees() {
         // bit cannot be placed at all
         assert!(recall >= 0.8, "{model}: recall {recall:.3}");
     }
+}
+
+#[test]
+fn few_views_of_small_squares_are_refused_by_name_and_fit_with_a_larger_outlier_fraction() {
+    let dir = tmp("few");
+    let board = board();
+    let scene = RimScene::new(&board, 8, 4, 7);
+    render_folders(&dir, &scene, &board);
+    let out = dir.join("calibration.json");
+    let calibrate = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
+            .args(["calibrate", "--left-dir"])
+            .arg(dir.join("left"))
+            .arg("--right-dir")
+            .arg(dir.join("right"))
+            .args(["--board", &board.to_string(), "--model", "equidistant", "--force", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // 5 % of the corners beyond the outlier limit: refused, naming the option
+    let refused = calibrate(&[]);
+    let text = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && text.contains("does not fit") && text.contains("--max-outlier-fraction"),
+        "{text}"
+    );
+    let fitted = calibrate(&["--max-outlier-fraction", "0.1"]);
+    assert!(fitted.status.success(), "{}", String::from_utf8_lossy(&fitted.stderr));
+    let est = fisheye_stereo::StereoRig::load(&out).unwrap();
+    let t_err = (est.relative.translation - scene.rig.relative.translation).length();
+    let c_err = (est.left.cx - scene.rig.left.cx).abs().max((est.right.cy - scene.rig.right.cy).abs());
+    eprintln!("8 ChArUco pairs with --max-outlier-fraction 0.1: t error {t_err:.3} mm, principal distance error {c_err:.3} px");
+    assert!(t_err < 0.3 && c_err < 0.5);
+    let bad = calibrate(&["--max-outlier-fraction", "0.9"]);
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--max-outlier-fraction"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

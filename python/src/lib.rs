@@ -467,10 +467,11 @@ fn triangulate<'py>(
 /// two folders of board images (`left_dir`, `right_dir`, `board` such as
 /// "chessboard:9x6:24.23" or "charuco:11x8:30:22:DICT_5X5_100", whose partial views count). `model`: auto (every model, the smallest σ̂0 wins) or a model
 /// name; `distortion`: auto (chosen by an F-test at level `significance`), none, radial,
-/// radial-k4, radtan, radtan-k4. Returns (Calibration, quality dict); warnings for skipped
-/// views and files.
+/// radial-k4, radtan, radtan-k4; `max_outlier_fraction`: a model with more outliers than
+/// that does not fit. Returns (Calibration, quality dict); warnings for skipped views and
+/// files.
 #[pyfunction]
-#[pyo3(signature = (observations = None, *, left_dir = None, right_dir = None, board = None, model = "auto", distortion = "auto", significance = 0.01, refine_target = false))]
+#[pyo3(signature = (observations = None, *, left_dir = None, right_dir = None, board = None, model = "auto", distortion = "auto", significance = 0.01, refine_target = false, max_outlier_fraction = 0.05))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -482,6 +483,7 @@ fn calibrate(
     distortion: &str,
     significance: f64,
     refine_target: bool,
+    max_outlier_fraction: f64,
 ) -> PyResult<(Calibration, Py<PyAny>)> {
     use fisheye_stereo::detect::{detect_folders, pair_folders, Board, DetectOptions};
     let model = match model {
@@ -497,7 +499,14 @@ fn calibrate(
             value_err("distortion", format!("`{name}`: auto, none, radial, radial-k4, radtan or radtan-k4"))
         })?),
     };
-    let options = CalibrationOptions { model, distortion, significance, refine_target, ..Default::default() };
+    let options = CalibrationOptions {
+        model,
+        distortion,
+        significance,
+        refine_target,
+        max_outlier_fraction,
+        ..Default::default()
+    };
     let (obs, source, skipped, notes) = match (observations, left_dir, right_dir, board) {
         (Some(path), None, None, None) => {
             let obs = py.detach(|| fisheye_stereo::calib::Observations::load(&path)).map_err(py_err)?;

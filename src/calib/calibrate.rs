@@ -122,7 +122,15 @@ pub struct CalibrationOptions {
     /// limit is raised to sqrt(2 ln N) σ̂0 for N observations where that is larger, so that
     /// fewer than one good observation is expected past it.
     pub outlier_sigmas: f64,
+    /// A model whose outliers exceed this fraction of the observations does not fit. 5 %:
+    /// a wrong model loses its periphery; the corners of small boards seen at the rim can
+    /// be that heavy-tailed too (their precision varies with the square size), where a
+    /// larger fraction lets the fit through.
+    pub max_outlier_fraction: f64,
 }
+
+/// The default of [`CalibrationOptions::max_outlier_fraction`].
+pub const DEFAULT_MAX_OUTLIER_FRACTION: f64 = 0.05;
 
 /// The default level of the F-test of `--distortion auto`.
 pub const DEFAULT_SIGNIFICANCE: f64 = 0.01;
@@ -136,6 +144,7 @@ impl Default for CalibrationOptions {
             refine_target: false,
             max_iterations: 100,
             outlier_sigmas: 3.4,
+            max_outlier_fraction: DEFAULT_MAX_OUTLIER_FRACTION,
         }
     }
 }
@@ -244,6 +253,12 @@ fn err(message: impl Into<String>) -> Error {
 pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Calibration> {
     let mut warnings = Vec::new();
     let mut views_skipped = Vec::new();
+    if !(options.max_outlier_fraction > 0.0 && options.max_outlier_fraction <= 0.5) {
+        return Err(Error::InvalidArgument {
+            name: "--max-outlier-fraction".into(),
+            message: format!("{} is not within (0, 0.5]", options.max_outlier_fraction),
+        });
+    }
     if obs.target.len() < 6 {
         return Err(err(format!("the target has {} points; at least 6 are needed", obs.target.len())));
     }
@@ -696,13 +711,16 @@ fn reject_outliers(
         if removed == 0 {
             return Ok(());
         }
-        if outliers.len() * 20 > n_total {
+        if outliers.len() as f64 > ctx.options.max_outlier_fraction * n_total as f64 {
             return Err(format!(
-                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px)",
+                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px), more than {:.0} % \
+(--max-outlier-fraction; corners whose precision varies, e.g. small board squares at the rim, can be that \
+heavy-tailed)",
                 outliers.len(),
                 n_total,
                 limit,
-                fit.sigma0
+                fit.sigma0,
+                100.0 * ctx.options.max_outlier_fraction
             ));
         }
         *kept = next;
