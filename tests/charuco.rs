@@ -165,6 +165,25 @@ fn render_folders(dir: &std::path::Path, scene: &RimScene, board: &Board) {
     }
 }
 
+/// `fisheye-stereo calibrate` on dir/left and dir/right, the equidistant model, writing `out`.
+fn calibrate_folders(
+    dir: &std::path::Path,
+    board: &Board,
+    out: &std::path::Path,
+    extra: &[&std::ffi::OsStr],
+) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
+        .args(["calibrate", "--left-dir"])
+        .arg(dir.join("left"))
+        .arg("--right-dir")
+        .arg(dir.join("right"))
+        .args(["--board", &board.to_string(), "--model", "equidistant", "--force", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn calibrate_uses_the_partial_views_and_recovers_the_rig() {
     let dir = tmp("calibrate");
@@ -173,19 +192,13 @@ fn calibrate_uses_the_partial_views_and_recovers_the_rig() {
     render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let obs = dir.join("observations.json");
-    let run = Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
-        .args(["calibrate", "--left-dir"])
-        .arg(dir.join("left"))
-        .arg("--right-dir")
-        .arg(dir.join("right"))
-        .args(["--board", &board.to_string(), "--model", "equidistant", "--out"])
-        .arg(&out)
-        .arg("--observations-out")
-        .arg(&obs)
-        .arg("--report")
-        .arg(dir.join("report"))
-        .output()
-        .unwrap();
+    let report = dir.join("report");
+    let run = calibrate_folders(
+        &dir,
+        &board,
+        &out,
+        &["--observations-out".as_ref(), obs.as_os_str(), "--report".as_ref(), report.as_os_str()],
+    );
     let text = format!("{}{}", String::from_utf8_lossy(&run.stdout), String::from_utf8_lossy(&run.stderr));
     eprintln!("{text}");
     assert!(run.status.success(), "{text}");
@@ -305,16 +318,8 @@ fn few_views_of_small_squares_are_refused_by_name_and_fit_with_a_larger_outlier_
     render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let calibrate = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_fisheye-stereo"))
-            .args(["calibrate", "--left-dir"])
-            .arg(dir.join("left"))
-            .arg("--right-dir")
-            .arg(dir.join("right"))
-            .args(["--board", &board.to_string(), "--model", "equidistant", "--force", "--out"])
-            .arg(&out)
-            .args(extra)
-            .output()
-            .unwrap()
+        let extra: Vec<&std::ffi::OsStr> = extra.iter().map(|a| a.as_ref()).collect();
+        calibrate_folders(&dir, &board, &out, &extra)
     };
     // 5 % of the corners beyond the outlier limit: refused, naming the option
     let refused = calibrate(&[]);

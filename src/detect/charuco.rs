@@ -36,12 +36,6 @@ use std::collections::HashMap;
 /// The smallest marker cell (one bit of the code) that is worth decoding, in pixels.
 const MIN_BIT_PX: f64 = 1.0;
 
-/// One grid placed on the board: `(point_index, pixel)` of its labelled corners.
-#[derive(Debug, Clone, PartialEq)]
-struct PlacedGrid {
-    corners: Vec<(usize, DVec2)>,
-}
-
 /// The grid → board placement: (j, i) = turn(u, v) + shift.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct Placement {
@@ -180,14 +174,15 @@ fn read_marker(gray: &GrayImage, quad: [DVec2; 4], rel: f64, bits: usize, matche
     matcher.match_code(code)
 }
 
-/// Place one linked grid on the board, or say why not.
+/// Place one linked grid on the board: `(point_index, pixel)` of its labelled corners, or
+/// None when the markers do not place it safely.
 fn place_grid(
     gray: &GrayImage,
     found: &ChessboardDetection,
     board: &Board,
     markers: &Markers,
     matcher: &Matcher,
-) -> Option<PlacedGrid> {
+) -> Option<Vec<(usize, DVec2)>> {
     let mut grid: HashMap<(i32, i32), DVec2> = found
         .corners
         .iter()
@@ -253,7 +248,7 @@ fn place_grid(
     if outside > 2 + grid.len() / 10 {
         return None;
     }
-    Some(PlacedGrid { corners })
+    Some(corners)
 }
 
 /// Label the ChArUco corners of an image from its ChESS corner cloud: `(point_index,
@@ -273,17 +268,17 @@ pub fn label_charuco(gray: &GrayImage, corners: &[ChessCorner], board: &Board) -
         let Ok(detector) = ChessboardDetector::new(params) else { continue };
         let grids = detector.detect_all(corners);
         any_grid |= !grids.is_empty();
-        let placed: Vec<PlacedGrid> =
+        let placed: Vec<Vec<(usize, DVec2)>> =
             grids.iter().filter_map(|g| place_grid(gray, g, board, markers, &matcher)).collect();
         // ids claimed by two grids are dropped from both
         let mut count: HashMap<usize, usize> = HashMap::new();
         for g in &placed {
-            for (k, _) in &g.corners {
+            for (k, _) in g {
                 *count.entry(*k).or_default() += 1;
             }
         }
         let mut labelled: Vec<(usize, DVec2)> =
-            placed.iter().flat_map(|g| g.corners.iter().copied()).filter(|(k, _)| count[k] == 1).collect();
+            placed.iter().flatten().copied().filter(|(k, _)| count[k] == 1).collect();
         if labelled.len() > best.len() {
             labelled.sort_by_key(|c| c.0);
             best = labelled;

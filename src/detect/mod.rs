@@ -46,7 +46,8 @@ pub struct DetectOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoardCorners {
     pub corners: Vec<(usize, DVec2)>,
-    /// Mean spacing of neighbouring corners (px), from the detector.
+    /// Mean spacing of neighbouring corners (px), from the detector (0 for ChArUco boards,
+    /// whose corners come from several grids and the growing step).
     pub cell_size: f64,
 }
 

@@ -48,8 +48,9 @@ pub struct MarkerFree {
 impl MarkerFree {
     fn keeps(&self, d: DVec2) -> bool {
         let ab = self.to_squares * d;
-        let on_black = (ab.x >= 0.0) == (ab.y >= 0.0);
-        on_black == self.black_diagonal || ab.x.abs().min(ab.y.abs()) < self.keep
+        // the (+a, +b) / (−a, −b) diagonal, or the other one
+        let on_first_diagonal = (ab.x >= 0.0) == (ab.y >= 0.0);
+        on_first_diagonal == self.black_diagonal || ab.x.abs().min(ab.y.abs()) < self.keep
     }
 }
 
