@@ -386,14 +386,15 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         );
         assert_eq!(same_bits(&fast, &reference), 0, "{paths:?}");
         assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
-        // the kernels a machine without AVX2 runs
-        let mut portable = fast::FastMatcher::new(w, h, &p).unwrap().portable();
-        assert_eq!(
-            same_bits(portable.match_gray((&gl, &vl), (&gr, &vr)).unwrap(), &reference),
-            0,
-            "{paths:?}, portable"
-        );
+        // every set of kernels this CPU runs (the portable one is what a machine without
+        // AVX2 runs)
+        for kernels in fast::Kernels::available() {
+            let mut m = fast::FastMatcher::new(w, h, &p).unwrap().with_kernels(kernels).unwrap();
+            let d = m.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
+            assert_eq!(same_bits(d, &reference), 0, "{paths:?}, {kernels:?}");
+        }
     }
+    eprintln!("kernels compared: {:?} (detected: {:?})", fast::Kernels::available(), fast::Kernels::detected());
 
     // random pairs: odd sizes, a width below the disparity range, other penalties, masks
     let mut next = xorshift(0x9e3779b97f4a7c15u64);
@@ -405,22 +406,43 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         (40, 30, 1, 6, 60),
         (5, 9, 4, 6, 60),
         (33, 1, 8, 6, 60),
+        // D = 32·K: the register kernels (K = 1..4; 128 with P2 60 does not fit their u16
+        // winners and takes the generic ones), widths beyond and below D
+        (150, 11, 32, 6, 60),
+        (300, 9, 64, 6, 60),
+        (64, 10, 64, 3, 150),
+        (260, 8, 96, 6, 40),
+        (400, 9, 128, 6, 50),
+        (300, 9, 128, 6, 60),
     ] {
         let base: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let gl: Vec<u8> = base.iter().enumerate().map(|(i, &v)| if i % 7 == 0 { v } else { v / 2 + 60 }).collect();
         let gr: Vec<u8> = (0..w * h).map(|i| gl[(i + 3) % (w * h)].wrapping_add((next() % 5) as u8)).collect();
         let vl: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(23)).collect();
         let vr: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(29)).collect();
-        for paths in [SgmPaths::Downward, SgmPaths::Cross] {
-            let p = SgmParams { max_disparity: nd, p1, p2, paths, ..SgmParams::default() };
+        // the defaults (whose speckle filter leaves nothing of such small random pairs), the
+        // uniqueness and texture tests alone, and nothing refused but by the left-right check
+        let defaults = SgmParams { max_disparity: nd, p1, p2, ..SgmParams::default() };
+        let tests_only = SgmParams { speckle_size: 0, ..defaults };
+        let mut matched = 0;
+        for (paths, base) in [SgmPaths::Downward, SgmPaths::Cross]
+            .into_iter()
+            .flat_map(|paths| [defaults, tests_only, defaults.without_invalidation()].map(|b| (paths, b)))
+        {
+            let p = SgmParams { paths, ..base };
             assert!(fast::supports(&p));
             let a = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
             let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
             assert_eq!(same_bits(&a, &b), 0, "{paths:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
-            let mut portable = fast::FastMatcher::new(w, h, &p).unwrap().portable();
-            let c = portable.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
-            assert_eq!(same_bits(c, &b), 0, "{paths:?}, portable: {w}×{h}, {nd} disparities");
+            matched += b.iter().filter(|d| d.is_finite()).count();
+            for kernels in fast::Kernels::available() {
+                let mut m = fast::FastMatcher::new(w, h, &p).unwrap().with_kernels(kernels).unwrap();
+                let c = m.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
+                assert_eq!(same_bits(c, &b), 0, "{paths:?}, {kernels:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
+            }
         }
+        // 3 of 4 rows or columns lie where no census is: tiny pairs may match nothing
+        assert!(matched > 0 || w < 10 || h < 10, "{w}×{h}, {nd} disparities: nothing matched, nothing compared");
     }
     let p = SgmParams::default();
     // penalties beyond a byte: refused, the caller runs the reference

@@ -42,17 +42,25 @@
 //!   disparities): one volume with per-row joins across strips (the pool's wake-ups cost
 //!   more than the rows' work, 440 ms), the same with sequential rows (370 ms, but rows do
 //!   not scale with cores), four byte volumes (420 ms, memory-bound); this layout 370–400 ms.
-//! * Instruction sets: on x86-64 the kernels are compiled twice, for AVX2 + POPCNT (chosen
-//!   at run time by `is_x86_feature_detected!`) and for the baseline (SSE2); other targets
-//!   use the portable build. The crate's only `unsafe` is the call of an AVX2 build after
-//!   that check (a `#[target_feature]` function is unsafe to call from code without it);
-//!   no SIMD crate is needed, as LLVM vectorises the byte loops for either set.
+//! * Instruction sets ([`Kernels`], chosen at run time by `is_x86_feature_detected!`): on
+//!   x86-64 the generic bodies are compiled twice, for AVX2 + POPCNT and for the baseline
+//!   (SSE2); other targets use the portable build. For the downward sweep with D = 32·K
+//!   (K ≤ 4, the defaults' 64 among them) both row kernels are also written with AVX2
+//!   intrinsics (`registers.rs`): each pixel's K registers stay in registers, the → and ←
+//!   predecessors too, with a third of the generic bodies' instructions; there the byte
+//!   popcount is AVX-512 BITALG's one instruction where the CPU has it. The crate's only
+//!   `unsafe` is the call of these builds after that check (a `#[target_feature]` function
+//!   is unsafe to call from code without it); no SIMD crate: `std::arch` has every
+//!   intrinsic used, and LLVM vectorises the generic byte loops for either set.
 #![allow(clippy::needless_range_loop)]
 
 use super::census::INVALID;
 use super::sgm::{p2_for, SgmParams, SgmPaths, SpeckleRegions};
 use rayon::prelude::*;
 use std::sync::mpsc;
+
+#[cfg(target_arch = "x86_64")]
+mod registers;
 
 /// Row buffers in flight between the two threads of the downward sweep.
 pub const RING: usize = 6;
@@ -86,7 +94,7 @@ pub struct FastMatcher {
     width: usize,
     height: usize,
     p: SgmParams,
-    isa: Isa,
+    isa: Kernels,
     tex: Vec<bool>,
     buffers: Buffers,
     disparity: Vec<f32>,
@@ -140,14 +148,21 @@ impl FastMatcher {
             }
         };
         let (tex, disparity) = (vec![true; n], vec![f32::INFINITY; n]);
-        Some(FastMatcher { width, height, p: *p, isa: Isa::current(), tex, buffers, disparity })
+        Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), tex, buffers, disparity })
     }
 
-    /// The same matcher with the portable kernels (what a machine without AVX2 runs: plain
-    /// loops that LLVM vectorises for the baseline set), for tests and comparisons.
-    pub fn portable(mut self) -> Self {
-        self.isa = Isa::Portable;
-        self
+    /// The same matcher with another set of kernels (for tests and comparisons; the
+    /// default is [`Kernels::detected`]), `None` where this CPU does not run it.
+    pub fn with_kernels(mut self, kernels: Kernels) -> Option<Self> {
+        kernels.is_available().then(|| {
+            self.isa = kernels;
+            self
+        })
+    }
+
+    /// The kernels this matcher runs.
+    pub fn kernels(&self) -> Kernels {
+        self.isa
     }
 
     /// Match a gray pair with its source masks (false: no source); the left disparities,
@@ -200,7 +215,7 @@ impl FastMatcher {
 /// the filter is on.
 #[allow(clippy::too_many_arguments)]
 fn run_downward(
-    isa: Isa,
+    isa: Kernels,
     left: (&[u8], &[bool]),
     right: (&[u8], &[bool]),
     width: usize,
@@ -262,7 +277,7 @@ fn run_downward(
             left_ok: &left_ok[width * y..width * (y + 1)],
             tex: &tex[width * y..width * (y + 1)],
         };
-        isa.downward_finish(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
+        isa.finish_downward(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
@@ -410,7 +425,7 @@ const SPREAD: usize = 4;
 /// The Cross layout (module docs) into `disparity`, before refinement and speckles.
 #[allow(clippy::too_many_arguments)]
 fn run_cross(
-    isa: Isa,
+    isa: Kernels,
     left: (&[u8], &[bool]),
     (cl, cr, crr): (&mut [u64], &mut [u64], &mut [u64]),
     width: usize,
@@ -498,43 +513,66 @@ impl RowScratch {
     }
 }
 
-/// The instruction set a parallel body runs with.
-#[derive(Clone, Copy)]
-enum Isa {
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
+/// The instruction sets the fast matcher's kernels are built for, chosen at run time
+/// ([`Kernels::detected`]); all give the same disparities bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Kernels {
+    /// Plain loops that LLVM vectorises for the target's baseline (SSE2 on x86-64).
     Portable,
+    /// AVX2 and POPCNT (x86-64).
+    Avx2,
+    /// AVX2 with AVX-512 BITALG's byte popcount on 256-bit registers (x86-64 with AVX-512
+    /// F, BW, VL and BITALG: Ice Lake, Sapphire Rapids, Zen 4 and later).
+    Avx512Bitalg,
 }
 
-impl Isa {
-    #[inline(always)]
-    fn current() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt") {
-                return Isa::Avx2;
+impl Kernels {
+    /// The fastest set this CPU runs.
+    pub fn detected() -> Kernels {
+        [Kernels::Avx512Bitalg, Kernels::Avx2].into_iter().find(|k| k.is_available()).unwrap_or(Kernels::Portable)
+    }
+
+    /// Whether this CPU runs the set.
+    pub fn is_available(self) -> bool {
+        match self {
+            Kernels::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 => std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt"),
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx512Bitalg => {
+                Kernels::Avx2.is_available()
+                    && std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512bw")
+                    && std::is_x86_feature_detected!("avx512vl")
+                    && std::is_x86_feature_detected!("avx512bitalg")
             }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
         }
-        Isa::Portable
+    }
+
+    /// Every set this CPU runs, the portable one first.
+    pub fn available() -> Vec<Kernels> {
+        [Kernels::Portable, Kernels::Avx2, Kernels::Avx512Bitalg].into_iter().filter(|k| k.is_available()).collect()
     }
 }
 
 /// Each kernel once as a generic body, then an AVX2 and a portable entry point.
 macro_rules! kernels {
     ($($name:ident($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident;)*) => {
-        impl Isa {
+        impl Kernels {
             $(
                 #[inline(always)]
                 #[allow(clippy::too_many_arguments)]
                 fn $name(self, $($arg: $ty),*) -> $ret {
                     match self {
                         #[cfg(target_arch = "x86_64")]
-                        // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found
-                        // AVX2 and POPCNT (Isa::current).
+                        // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available:
+                        // AVX2 and POPCNT for both)
                         #[allow(unsafe_code)]
-                        Isa::Avx2 => unsafe { avx2::$name($($arg),*) },
-
-                        Isa::Portable => $body($($arg),*),
+                        Kernels::Avx2 | Kernels::Avx512Bitalg => unsafe { avx2::$name($($arg),*) },
+                        _ => $body($($arg),*),
                     }
                 }
             )*
@@ -560,7 +598,7 @@ kernels! {
     census_planes_row(gray: &[u8], valid: &[bool], width: usize, height: usize, y: usize, planes: &mut [u8], ok: &mut [bool]) -> () = census_planes_row_body;
 }
 
-impl Isa {
+impl Kernels {
     /// [`downward_paths_body`] with the costs of this instruction set.
     #[inline(always)]
     fn downward_paths(
@@ -574,11 +612,44 @@ impl Isa {
     ) {
         match self {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found AVX2 and
-            // POPCNT (Isa::current).
+            // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available): AVX2
+            // and POPCNT, and for Avx512Bitalg AVX-512 F, BW, VL and BITALG
             #[allow(unsafe_code)]
-            Isa::Avx2 => unsafe { avx2_costs::downward_paths(row, p, prev, cur, costs, partial) },
-            Isa::Portable => downward_paths_body(row, p, prev, cur, costs, partial, costs_planar),
+            Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
+                registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, prev, cur, costs, partial)
+            },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above
+            #[allow(unsafe_code)]
+            Kernels::Avx2 | Kernels::Avx512Bitalg => unsafe {
+                avx2_costs::downward_paths(row, p, prev, cur, costs, partial)
+            },
+            _ => downward_paths_body(row, p, prev, cur, costs, partial, costs_planar),
+        }
+    }
+}
+
+impl Kernels {
+    /// [`downward_finish_body`], in registers where [`registers::takes`] the parameters.
+    #[inline(always)]
+    fn finish_downward(
+        self,
+        row: &FinishRow<'_>,
+        costs: &[u8],
+        partial: &mut [u16],
+        p: &SgmParams,
+        scratch: &mut FinishScratch,
+        lrow: &mut [f32],
+    ) {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available): AVX2
+            // and POPCNT, and for Avx512Bitalg AVX-512 F, BW, VL and BITALG
+            #[allow(unsafe_code)]
+            Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
+                registers::consumer(matches!(self, Kernels::Avx512Bitalg), row, costs, partial, p, scratch, lrow)
+            },
+            _ => self.downward_finish(row, costs, partial, p, scratch, lrow),
         }
     }
 }
@@ -661,17 +732,19 @@ fn costs_tail(row: &DownwardRow<'_>, x: usize, from: usize, out: &mut [u8]) {
 /// sgm::refine_on_intensities, bit for bit: for the default 5×5 window with SSE4.1 (in the
 /// AVX2 build), one window row of 8 lanes per instruction; else the twin itself.
 pub fn refine_on_intensities(left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
-    refine_with(Isa::current(), left, right, width, height, radius, d)
+    refine_with(Kernels::detected(), left, right, width, height, radius, d)
 }
 
 /// [`refine_on_intensities`] with the kernels of `isa`.
-fn refine_with(isa: Isa, left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
+fn refine_with(isa: Kernels, left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: Isa::Avx2 is only made after is_x86_feature_detected! found AVX2 (which
-        // implies SSE4.1) (Isa::current).
+        // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available: AVX2,
+        // which implies SSE4.1)
         #[allow(unsafe_code)]
-        Isa::Avx2 if radius == 2 => unsafe { sse_refine::refine(left, right, width, height, d) },
+        Kernels::Avx2 | Kernels::Avx512Bitalg if radius == 2 => unsafe {
+            sse_refine::refine(left, right, width, height, d)
+        },
         _ => super::sgm::refine_on_intensities(left, right, width, height, radius, d),
     }
 }
@@ -960,15 +1033,7 @@ fn downward_finish_body(
         std::mem::swap(h0, h1);
     }
     if let Some(bits) = narrow {
-        let (first, rest) = scratch.right_narrow.split_at_mut(width + nd);
-        for other in rest.chunks_exact(width + nd) {
-            for (a, &b) in first.iter_mut().zip(other) {
-                *a = (*a).min(b);
-            }
-        }
-        for (r, &v) in scratch.right_best.iter_mut().zip(&*first) {
-            *r = if v == u16::MAX { u32::MAX } else { ((v >> bits) as u32) << 16 | (v & ((1 << bits) - 1)) as u32 };
-        }
+        merge_right_narrow(scratch, width, nd, bits);
     } else {
         let (first, rest) = scratch.right_best.split_at_mut(width + nd);
         for other in rest.chunks_exact(width + nd) {
@@ -979,6 +1044,20 @@ fn downward_finish_body(
     }
     std::mem::swap(&mut scratch.down_left.0, &mut scratch.down_left.1);
     left_right_check(&scratch.left_best, &scratch.right_best, p, lrow);
+}
+
+/// The right winners of a row from the [`SPREAD`] packed arrays into `right_best`.
+#[inline(always)]
+fn merge_right_narrow(scratch: &mut FinishScratch, width: usize, nd: usize, bits: u32) {
+    let (first, rest) = scratch.right_narrow.split_at_mut(width + nd);
+    for other in rest.chunks_exact(width + nd) {
+        for (a, &b) in first.iter_mut().zip(other) {
+            *a = (*a).min(b);
+        }
+    }
+    for (r, &v) in scratch.right_best.iter_mut().zip(&*first) {
+        *r = if v == u16::MAX { u32::MAX } else { ((v >> bits) as u32) << 16 | (v & ((1 << bits) - 1)) as u32 };
+    }
 }
 
 /// The left map of a row from its winners: d where the right winner at x − bd agrees

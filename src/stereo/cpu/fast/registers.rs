@@ -1,0 +1,503 @@
+//! The downward sweep's two row kernels for D = 32·K disparities (K = 1..=4) written with
+//! AVX2 intrinsics, each pixel's K registers held in registers: the same arithmetic as
+//! [`downward_paths_body`] and [`downward_finish_body`] (bit for bit: tests/stereo.rs), with
+//! a third of their instructions. The generic bodies spent most of theirs on what is not
+//! lane arithmetic — slice bounds, loop set-up per disparity loop, spills — and the
+//! horizontal paths went through memory: a pixel read its predecessor one byte beside
+//! where that was just stored, which no store can forward. Here the → and ← predecessors
+//! stay in registers, their d ± 1 neighbours made by two lane shifts each; the u16 sums
+//! are widened in registers; the left winner, the uniqueness test and the right winners
+//! share one packed (S << bits | d) per lane.
+//!
+//! Only for the fast path's own parameters ([`takes`]): D a multiple of 32 up to 128, and
+//! the winners in u16 lanes ([`narrow_shift`]); anything else runs the generic bodies.
+
+use super::*;
+use std::arch::x86_64::*;
+
+/// Whether these kernels take `p` (D = 32·K with K ≤ 4, S and d in one u16).
+pub(super) fn takes(p: &SgmParams) -> bool {
+    p.max_disparity.is_multiple_of(32) && (32..=128).contains(&p.max_disparity) && narrow_shift(p).is_some()
+}
+
+/// The byte popcount a set of kernels is compiled with: AVX2's two table look-ups, or
+/// AVX-512 BITALG's one instruction (on 256-bit registers: VL).
+macro_rules! row_kernels {
+    ($module:ident, $features:literal, $popcount:ident) => {
+        pub(super) mod $module {
+            use super::super::*;
+            use super::{hmin, hmin16, shift_down, shift_up, step_regs, widen, $popcount, Penalties, AHEAD};
+            use std::arch::x86_64::*;
+
+            /// [`downward_paths_body`] for D = 32·K.
+            #[target_feature(enable = $features)]
+            pub(in super::super) fn producer<const K: usize>(
+                row: &DownwardRow<'_>,
+                p: &SgmParams,
+                prev: &PathRow,
+                cur: &mut PathRow,
+                costs: &mut [u8],
+                partial: &mut [u16],
+            ) {
+                // lengths known at compile time, so that the loads below need no bounds checks
+                let nd = 32 * K;
+                let slot = nd + 2;
+                debug_assert_eq!(p.max_disparity, nd);
+                let (width, y) = (row.width, row.y);
+                let stride = width + nd;
+                let p1 = _mm256_set1_epi8(p.p1 as i8);
+                let penalties = Penalties::new(p);
+                let here = &row.gray[y * width..(y + 1) * width];
+                let above = &row.gray[y.saturating_sub(1) * width..][..width];
+                let right: [&[u8]; 7] = std::array::from_fn(|j| &row.right[j * stride..(j + 1) * stride]);
+                let left: [&[u8]; 6] = std::array::from_fn(|j| &row.left[j * width..(j + 1) * width]);
+                let [down, down_right, _] = &mut cur.paths;
+                let [down_min, down_right_min, _] = &mut cur.mins;
+                let mut forward = [_mm256_setzero_si256(); K];
+                let mut forward_min = 0u8;
+                let outputs = costs
+                    .chunks_exact_mut(nd)
+                    .zip(partial.chunks_exact_mut(nd))
+                    .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
+                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()))
+                    .take(width);
+                for (x, (((cost_out, partial_out), (down_out, down_right_out)), (down_m, down_right_m))) in
+                    outputs.enumerate()
+                {
+                    // C(x, ·) (costs_planar)
+                    let mut c = [_mm256_set1_epi8(24); K];
+                    if row.left_ok[x] {
+                        let k = width - 1 - x;
+                        let mut acc = [_mm256_setzero_si256(); K];
+                        for (plane, left) in right.iter().zip(&left) {
+                            let (r, l) = (&plane[k..k + nd], _mm256_set1_epi8(left[x] as i8));
+                            for (i, acc) in acc.iter_mut().enumerate() {
+                                let v = _mm256_xor_si256(load(&r[32 * i..]), l);
+                                *acc = _mm256_add_epi8(*acc, $popcount(v));
+                            }
+                        }
+                        let invalid = &right[6][k..k + nd];
+                        for (i, c) in c.iter_mut().enumerate() {
+                            *c = _mm256_max_epu8(acc[i], load(&invalid[32 * i..]));
+                        }
+                    }
+                    for (i, &v) in c.iter().enumerate() {
+                        store(&mut cost_out[32 * i..], v);
+                    }
+                    // ↓ and ↘ from the row above (step_across)
+                    let (d, dm) = if y == 0 {
+                        (c, hmin(&c))
+                    } else {
+                        let s = &prev.paths[0][x * slot..][..slot];
+                        step_slot(s, prev.mins[0][x], &c, p1, penalties.between(here[x], above[x]))
+                    };
+                    let (dr, drm) = if y == 0 || x == 0 {
+                        (c, hmin(&c))
+                    } else {
+                        let s = &prev.paths[1][(x - 1) * slot..][..slot];
+                        step_slot(s, prev.mins[1][x - 1], &c, p1, penalties.between(here[x], above[x - 1]))
+                    };
+                    for i in 0..K {
+                        store(&mut down_out[1 + 32 * i..], d[i]);
+                        store(&mut down_right_out[1 + 32 * i..], dr[i]);
+                    }
+                    (*down_m, *down_right_m) = (dm, drm);
+                    // → from the previous pixel, in registers
+                    (forward, forward_min) = if x == 0 {
+                        (c, hmin(&c))
+                    } else {
+                        let (lo, hi) = (shift_up(&forward), shift_down(&forward));
+                        step_regs(&lo, &forward, &hi, forward_min, &c, p1, penalties.between(here[x], here[x - 1]))
+                    };
+                    for i in 0..K {
+                        let [a0, a1] = widen(d[i]);
+                        let [b0, b1] = widen(dr[i]);
+                        let [f0, f1] = widen(forward[i]);
+                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(_mm256_add_epi16(a0, b0), f0));
+                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(_mm256_add_epi16(a1, b1), f1));
+                    }
+                }
+            }
+
+            /// [`downward_finish_body`] for D = 32·K.
+            #[target_feature(enable = $features)]
+            pub(in super::super) fn consumer<const K: usize>(
+                row: &FinishRow<'_>,
+                costs: &[u8],
+                partial: &mut [u16],
+                p: &SgmParams,
+                scratch: &mut FinishScratch,
+                lrow: &mut [f32],
+            ) {
+                let nd = p.max_disparity;
+                debug_assert_eq!(nd, 32 * K);
+                let width = row.gray.len();
+                let slot = nd + 2;
+                let bits = narrow_shift(p).expect("takes() checked it");
+                let shift = _mm_cvtsi32_si128(bits as i32);
+                let p1 = _mm256_set1_epi8(p.p1 as i8);
+                let index: [[__m256i; 2]; K] =
+                    std::array::from_fn(|i| [0, 1].map(|h| load16(&INDEX[32 * i + 16 * h..])));
+                scratch.right_narrow.fill(u16::MAX);
+                let (above, this) = (&scratch.down_left.0, &mut scratch.down_left.1);
+                let mut backward = [_mm256_setzero_si256(); K];
+                let mut backward_min = 0u8;
+                for x in (0..width).rev() {
+                    if x >= AHEAD {
+                        let q = (x - AHEAD) * nd;
+                        _mm_prefetch::<_MM_HINT_T0>(partial[q..].as_ptr() as *const i8);
+                        _mm_prefetch::<_MM_HINT_T0>(partial[q + nd - 1..].as_ptr() as *const i8);
+                        _mm_prefetch::<_MM_HINT_T0>(costs[q..].as_ptr() as *const i8);
+                        _mm_prefetch::<_MM_HINT_T0>(costs[q + nd - 1..].as_ptr() as *const i8);
+                    }
+                    let cost_row = &costs[x * nd..(x + 1) * nd];
+                    let mut c = [_mm256_setzero_si256(); K];
+                    for (i, c) in c.iter_mut().enumerate() {
+                        *c = load(&cost_row[32 * i..]);
+                    }
+                    // ← from the pixel on the right, in registers
+                    (backward, backward_min) = if x == width - 1 {
+                        (c, hmin(&c))
+                    } else {
+                        let p2 = p2_between(row.gray, x, x + 1, p);
+                        let (lo, hi) = (shift_up(&backward), shift_down(&backward));
+                        step_regs(&lo, &backward, &hi, backward_min, &c, p1, p2)
+                    };
+                    // ↙ from the row above (step_across, path 2)
+                    let xp = x + 1;
+                    let (down_left, least) = if row.y == 0 || xp >= width {
+                        (c, hmin(&c))
+                    } else {
+                        let here = row.y * width + x;
+                        let p2 = p2_between(row.image, here, here - width + 1, p);
+                        step_slot(&above.paths[2][xp * slot..(xp + 1) * slot], above.mins[2][xp], &c, p1, p2)
+                    };
+                    let dst = &mut this.paths[2][x * slot + 1..x * slot + 1 + nd];
+                    for (i, &v) in down_left.iter().enumerate() {
+                        store(&mut dst[32 * i..], v);
+                    }
+                    this.mins[2][x] = least;
+                    // S, and (S << bits | d)
+                    let part = &partial[x * nd..(x + 1) * nd];
+                    let mut sum = [[_mm256_setzero_si256(); 2]; K];
+                    let mut packed = [[_mm256_setzero_si256(); 2]; K];
+                    for i in 0..K {
+                        let (b, e) = (widen(backward[i]), widen(down_left[i]));
+                        for h in 0..2 {
+                            let s = _mm256_add_epi16(load16(&part[32 * i + 16 * h..]), _mm256_add_epi16(b[h], e[h]));
+                            sum[i][h] = s;
+                            packed[i][h] = _mm256_or_si256(_mm256_sll_epi16(s, shift), index[i][h]);
+                        }
+                    }
+                    let textured = row.left_ok[x] && row.tex[x];
+                    if x + 1 < nd {
+                        // fewer than D disparities inside the image: as the generic body
+                        let n = x + 1;
+                        let s = &mut scratch.sum[..nd];
+                        for i in 0..K {
+                            store16(&mut s[32 * i..], sum[i][0]);
+                            store16(&mut s[32 * i + 16..], sum[i][1]);
+                        }
+                        let k = (x % SPREAD) * (width + nd) + width - 1 - x;
+                        let sum = &mut s[..n];
+                        for (b, (&v, &d)) in scratch.right_narrow[k..k + n].iter_mut().zip(sum.iter().zip(&INDEX[..n]))
+                        {
+                            *b = (*b).min(v << bits | d);
+                        }
+                        scratch.left_best[x] = if textured { best_of_narrow(sum, bits, p) } else { (0, f32::INFINITY) };
+                        continue;
+                    }
+                    // the right winners: a minimum over the run from width − 1 − x
+                    let k = (x % SPREAD) * (width + nd) + width - 1 - x;
+                    let right = &mut scratch.right_narrow[k..k + nd];
+                    for i in 0..K {
+                        for h in 0..2 {
+                            let r = &mut right[32 * i + 16 * h..];
+                            store16(r, _mm256_min_epu16(load16(r), packed[i][h]));
+                        }
+                    }
+                    scratch.left_best[x] = if textured {
+                        best_packed(&packed, &sum, &index, bits, p, &mut scratch.sum)
+                    } else {
+                        (0, f32::INFINITY)
+                    };
+                }
+                merge_right_narrow(scratch, width, nd, bits);
+                std::mem::swap(&mut scratch.down_left.0, &mut scratch.down_left.1);
+                left_right_check(&scratch.left_best, &scratch.right_best, p, lrow);
+            }
+
+            /// [`best_of_narrow`] of a pixel with all D disparities, from its packed lanes.
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn best_packed<const K: usize>(
+                packed: &[[__m256i; 2]; K],
+                sum: &[[__m256i; 2]; K],
+                index: &[[__m256i; 2]; K],
+                bits: u32,
+                p: &SgmParams,
+                spill: &mut [u16],
+            ) -> (u16, f32) {
+                let nd = 32 * K;
+                let mut least = packed[0][0];
+                for (i, v) in packed.iter().enumerate() {
+                    for (h, &v) in v.iter().enumerate() {
+                        if i + h > 0 {
+                            least = _mm256_min_epu16(least, v);
+                        }
+                    }
+                }
+                let packed_min = hmin16(least);
+                let (best, bd) = (packed_min >> bits, (packed_min & ((1 << bits) - 1)) as usize);
+                if p.uniqueness > 0 {
+                    // the minimum with bd − 1..=bd + 1 set aside: lanes with bd − 2 < d < bd + 2
+                    let (below, above) = (_mm256_set1_epi16(bd as i16 - 2), _mm256_set1_epi16(bd as i16 + 2));
+                    let mut second = _mm256_set1_epi16(-1);
+                    for (v, d) in packed.iter().zip(index) {
+                        for h in 0..2 {
+                            let near =
+                                _mm256_and_si256(_mm256_cmpgt_epi16(d[h], below), _mm256_cmpgt_epi16(above, d[h]));
+                            second = _mm256_min_epu16(second, _mm256_or_si256(v[h], near));
+                        }
+                    }
+                    let second = hmin16(second) >> bits;
+                    let has_second = bd >= 2 || bd + 2 < nd;
+                    if has_second && 100 * (second as u32) < (100 + p.uniqueness as u32) * (best as u32) {
+                        return (bd as u16, f32::INFINITY);
+                    }
+                }
+                for (i, s) in sum.iter().enumerate() {
+                    store16(&mut spill[32 * i..], s[0]);
+                    store16(&mut spill[32 * i + 16..], s[1]);
+                }
+                (bd as u16, crate::stereo::cpu::sgm::subpixel(&spill[..nd], bd))
+            }
+
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn load(v: &[u8]) -> __m256i {
+                bytemuck::pod_read_unaligned(&v[..32])
+            }
+
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn load16(v: &[u16]) -> __m256i {
+                bytemuck::pod_read_unaligned(bytemuck::cast_slice(&v[..16]))
+            }
+
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn store(v: &mut [u8], a: __m256i) {
+                v[..32].copy_from_slice(bytemuck::bytes_of(&a));
+            }
+
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn store16(v: &mut [u16], a: __m256i) {
+                bytemuck::cast_slice_mut::<u16, u8>(&mut v[..16]).copy_from_slice(bytemuck::bytes_of(&a));
+            }
+
+            /// A step from a padded slot of the row above (n + 2 bytes, 255 at both ends).
+            #[inline]
+            #[target_feature(enable = $features)]
+            fn step_slot<const K: usize>(s: &[u8], m: u8, c: &[__m256i; K], p1: __m256i, p2: u8) -> ([__m256i; K], u8) {
+                let s = &s[..32 * K + 2];
+                let (mut lo, mut mid, mut hi) =
+                    ([_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K]);
+                for i in 0..K {
+                    lo[i] = load(&s[32 * i..]);
+                    mid[i] = load(&s[32 * i + 1..]);
+                    hi[i] = load(&s[32 * i + 2..]);
+                }
+                step_regs(&lo, &mid, &hi, m, c, p1, p2)
+            }
+        }
+    };
+}
+
+/// [`downward_paths_body`] in registers; `bitalg`: with AVX-512 BITALG's popcount.
+///
+/// # Safety
+/// The CPU has AVX2 and POPCNT, and with `bitalg` AVX-512 F, BW, VL and BITALG.
+#[allow(unsafe_code)]
+pub(super) unsafe fn producer(
+    bitalg: bool,
+    row: &DownwardRow<'_>,
+    p: &SgmParams,
+    prev: &PathRow,
+    cur: &mut PathRow,
+    costs: &mut [u8],
+    partial: &mut [u16],
+) {
+    macro_rules! by_k {
+        ($($k:literal)*) => {
+            match (bitalg, p.max_disparity / 32) {
+                $(
+                    (false, $k) => unsafe { avx2::producer::<$k>(row, p, prev, cur, costs, partial) },
+                    (true, $k) => unsafe { bitalg::producer::<$k>(row, p, prev, cur, costs, partial) },
+                )*
+                _ => unreachable!("takes() allows D = 32·K, K ≤ 4"),
+            }
+        };
+    }
+    by_k!(1 2 3 4)
+}
+
+/// [`downward_finish_body`] in registers; `bitalg` as for [`producer`].
+///
+/// # Safety
+/// As for [`producer`].
+#[allow(unsafe_code)]
+pub(super) unsafe fn consumer(
+    bitalg: bool,
+    row: &FinishRow<'_>,
+    costs: &[u8],
+    partial: &mut [u16],
+    p: &SgmParams,
+    scratch: &mut FinishScratch,
+    lrow: &mut [f32],
+) {
+    macro_rules! by_k {
+        ($($k:literal)*) => {
+            match (bitalg, p.max_disparity / 32) {
+                $(
+                    (false, $k) => unsafe { avx2::consumer::<$k>(row, costs, partial, p, scratch, lrow) },
+                    (true, $k) => unsafe { bitalg::consumer::<$k>(row, costs, partial, p, scratch, lrow) },
+                )*
+                _ => unreachable!("takes() allows D = 32·K, K ≤ 4"),
+            }
+        };
+    }
+    by_k!(1 2 3 4)
+}
+
+const AHEAD: usize = 8;
+
+/// P2 between two neighbours as sgm::p2_for gives it (a byte: [`supports`]).
+#[derive(Clone, Copy)]
+struct Penalties {
+    flat: u8,
+    edge: u8,
+}
+
+impl Penalties {
+    fn new(p: &SgmParams) -> Self {
+        let (a, b) = (p2_for(&[0, 0], 0, 1, p.p1, p.p2), p2_for(&[0, 255], 0, 1, p.p1, p.p2));
+        Penalties { flat: a as u8, edge: b as u8 }
+    }
+
+    #[inline(always)]
+    fn between(self, a: u8, b: u8) -> u8 {
+        if a.abs_diff(b) > 16 {
+            self.edge
+        } else {
+            self.flat
+        }
+    }
+}
+
+/// The byte popcount with AVX2: two 16-entry table look-ups per byte.
+#[inline]
+#[target_feature(enable = "avx2,popcnt")]
+fn popcount_avx2(v: __m256i) -> __m256i {
+    let table = _mm256_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
+    );
+    let low = _mm256_set1_epi8(0x0f);
+    let lo = _mm256_shuffle_epi8(table, _mm256_and_si256(v, low));
+    let hi = _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16::<4>(v), low));
+    _mm256_add_epi8(lo, hi)
+}
+
+/// The byte popcount of AVX-512 BITALG.
+#[inline]
+#[target_feature(enable = "avx2,popcnt,avx512f,avx512bw,avx512vl,avx512bitalg")]
+fn popcount_bitalg(v: __m256i) -> __m256i {
+    _mm256_popcnt_epi8(v)
+}
+
+row_kernels!(avx2, "avx2,popcnt", popcount_avx2);
+row_kernels!(bitalg, "avx2,popcnt,avx512f,avx512bw,avx512vl,avx512bitalg", popcount_bitalg);
+
+/// One path step on registers (sgm::step): out = C + min(mid, lo + P1, hi + P1, m + P2) − m
+/// with lo, mid, hi the predecessor at d − 1, d, d + 1 (255 outside); its minimum.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn step_regs<const K: usize>(
+    lo: &[__m256i; K],
+    mid: &[__m256i; K],
+    hi: &[__m256i; K],
+    m: u8,
+    c: &[__m256i; K],
+    p1: __m256i,
+    p2: u8,
+) -> ([__m256i; K], u8) {
+    let jump = _mm256_set1_epi8(m.wrapping_add(p2) as i8);
+    let m = _mm256_set1_epi8(m as i8);
+    let mut out = [_mm256_setzero_si256(); K];
+    for (i, out) in out.iter_mut().enumerate() {
+        let best = _mm256_min_epu8(
+            _mm256_min_epu8(mid[i], jump),
+            _mm256_min_epu8(_mm256_adds_epu8(lo[i], p1), _mm256_adds_epu8(hi[i], p1)),
+        );
+        *out = _mm256_add_epi8(c[i], _mm256_sub_epi8(best, m));
+    }
+    (out, hmin(&out))
+}
+
+/// The smallest byte of K registers.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmin<const K: usize>(v: &[__m256i; K]) -> u8 {
+    let mut a = v[0];
+    for &b in &v[1..] {
+        a = _mm256_min_epu8(a, b);
+    }
+    let x = _mm_min_epu8(_mm256_castsi256_si128(a), _mm256_extracti128_si256::<1>(a));
+    // each u16 the smaller of its bytes, its high byte 0; then the u16 minimum
+    let x = _mm_min_epu8(x, _mm_srli_epi16::<8>(x));
+    _mm_cvtsi128_si32(_mm_minpos_epu16(x)) as u8
+}
+
+/// The smallest u16 of a register.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmin16(v: __m256i) -> u16 {
+    let x = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+    _mm_cvtsi128_si32(_mm_minpos_epu16(x)) as u16
+}
+
+/// The K registers' bytes moved one disparity up: lane d holds d − 1, lane 0 255.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn shift_up<const K: usize>(a: &[__m256i; K]) -> [__m256i; K] {
+    let mut out = [_mm256_setzero_si256(); K];
+    for (i, out) in out.iter_mut().enumerate() {
+        let below = if i == 0 { _mm256_set1_epi8(-1) } else { a[i - 1] };
+        // [below's high half, a's low half], then per 128-bit lane one byte in from it
+        let t = _mm256_permute2x128_si256::<0x03>(a[i], below);
+        *out = _mm256_alignr_epi8::<15>(a[i], t);
+    }
+    out
+}
+
+/// The K registers' bytes moved one disparity down: lane d holds d + 1, the last 255.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn shift_down<const K: usize>(a: &[__m256i; K]) -> [__m256i; K] {
+    let mut out = [_mm256_setzero_si256(); K];
+    for (i, out) in out.iter_mut().enumerate() {
+        let next = if i + 1 == K { _mm256_set1_epi8(-1) } else { a[i + 1] };
+        // [a's high half, next's low half]
+        let t = _mm256_permute2x128_si256::<0x21>(a[i], next);
+        *out = _mm256_alignr_epi8::<1>(t, a[i]);
+    }
+    out
+}
+
+/// A register's 32 bytes as two registers of u16: disparities 0..16 and 16..32.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn widen(v: __m256i) -> [__m256i; 2] {
+    [_mm256_cvtepu8_epi16(_mm256_castsi256_si128(v)), _mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(v))]
+}
