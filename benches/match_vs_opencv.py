@@ -9,7 +9,9 @@ time it prints is the matching alone, without reading and writing files; with th
 downward paths and with `--paths cross`) and cv2.StereoSGBM compute() in MODE_SGBM_3WAY and
 MODE_SGBM (64 disparities, 7×7 block, 2 threads), plain and with the invalidation ours runs by
 default (uniquenessRatio 10, speckle filter 100 px / 1 px: what `match` does unless told
-otherwise).
+otherwise). Ours twice: the one-shot time of a fresh process (its buffers made and first
+touched in the timed call), and, with `--repeat`, the 3 frames after it with the matcher
+kept; OpenCV's objects are warmed up once before timing and then timed 3 times per run.
 Prints the medians and each matcher's peak memory (the CLI's maximum resident set, from
 wait4 of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
@@ -27,6 +29,9 @@ import cv2
 args = [a for a in sys.argv[1:] if not a.startswith("--")]
 binary = args[0] if args else "target/release/fisheye-stereo"
 runs = int(sys.argv[sys.argv.index("--runs") + 1]) if "--runs" in sys.argv else 7
+# frames matched again by each `match --repeat` process after its first (one-shot) frame,
+# the matcher kept: like OpenCV's, whose StereoSGBM object is warmed up once before timing
+KEPT = 3
 work = tempfile.mkdtemp(prefix="match-vs-opencv-")
 subprocess.run([binary, "bench", "--stereo", "--cpu-only", "--runs", "1", "--inputs-out", work],
                check=True, capture_output=True)
@@ -48,8 +53,10 @@ for s in sgbm.values():
     s.compute(l, r)  # warm up
 opencv_rss_mb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss_before) / 1024
 
-ours = {"fisheye-stereo match --backend cpu": [], "fisheye-stereo match --backend cpu --paths cross": ["--paths", "cross"]}
-times = {**{n: [] for n in ours}, **{f"OpenCV {n}": [] for n in sgbm}}
+ours = {"fisheye-stereo match --backend cpu": ["--repeat", str(KEPT + 1)],
+        "fisheye-stereo match --backend cpu --paths cross": ["--paths", "cross"]}
+KEPT_NAME = "fisheye-stereo match --backend cpu, matcher kept (--repeat)"
+times = {**{n: [] for n in ours}, KEPT_NAME: [], **{f"OpenCV {n}": [] for n in sgbm}}
 ours_rss = {n: 0 for n in ours}
 for run in range(runs):
     for name, extra in ours.items():
@@ -63,15 +70,19 @@ for run in range(runs):
         ours_rss[name] = max(ours_rss[name], usage.ru_maxrss)
         ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
         times[name].append(ms)
+        kept = re.search(r"with the matcher kept: ([\d., ]+) ms", out)
+        if kept:
+            times[KEPT_NAME] += [float(t) for t in kept.group(1).split(", ")]
     for name, s in sgbm.items():
-        start = time.perf_counter()
-        s.compute(l, r)
-        times[f"OpenCV {name}"].append(1e3 * (time.perf_counter() - start))
+        for _ in range(KEPT):
+            start = time.perf_counter()
+            s.compute(l, r)
+            times[f"OpenCV {name}"].append(1e3 * (time.perf_counter() - start))
 
 print("\n| matcher | median ms | min ms | peak memory |")
 print("|---|---:|---:|---:|")
 for name, t in times.items():
     t = sorted(t)
     mem = (f"{ours_rss[name] / 1024:.0f} MB (process)" if name in ours
-           else f"+{opencv_rss_mb:.0f} MB (all modes)")
+           else "as above" if name == KEPT_NAME else f"+{opencv_rss_mb:.0f} MB (all modes)")
     print(f"| {name} | {t[len(t) // 2]:.0f} | {t[0]:.0f} | {mem} |")

@@ -573,6 +573,11 @@ pixels of the rectified pair have none."
         backend: BackendArg,
         #[command(flatten)]
         invalidation: InvalidationArgs,
+        /// Match the pair this many times with one matcher and print each time: the first
+        /// includes making the matcher's buffers, the others are what a real-time caller
+        /// keeping a matcher (fisheye_stereo::stereo::PairMatcher) gets per frame
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        repeat: u32,
         /// Replace existing output files
         #[arg(long)]
         force: bool,
@@ -838,7 +843,7 @@ fn run(cli: Cli) -> Result<(), Error> {
                 println!("wrote {}", f.display());
             }
         }
-        Command::Match { left, right, max_disparity, out, backend, invalidation, force } => {
+        Command::Match { left, right, max_disparity, out, backend, invalidation, repeat, force } => {
             fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
             let files = [out.join("disparity.pfm"), out.join("disparity.png")];
             if !force {
@@ -848,9 +853,20 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
             let params = invalidation.params(max_disparity)?;
+            if (l.width, l.height) != (r.width, r.height) {
+                return Err(Error::InvalidArgument {
+                    name: "--left/--right".into(),
+                    message: format!(
+                        "a rectified pair has one size; the left is {}×{}, the right {}×{}",
+                        l.width, l.height, r.width, r.height
+                    ),
+                });
+            }
             let t = std::time::Instant::now();
-            let disparity =
-                with_fallback(backend_of(backend), |b| fisheye_stereo::stereo::match_images(&l, &r, &params, b))?;
+            let mut matcher = with_fallback(backend_of(backend), |b| {
+                fisheye_stereo::stereo::PairMatcher::new(l.width, l.height, &params, b)
+            })?;
+            let disparity = matcher.match_images(&l, &r)?;
             let secs = t.elapsed().as_secs_f64();
             let known = disparity.data.iter().filter(|d| d.is_finite()).count();
             println!(
@@ -860,6 +876,21 @@ fn run(cli: Cli) -> Result<(), Error> {
                 100.0 * known as f64 / disparity.data.len().max(1) as f64,
                 secs * 1e3
             );
+            if repeat > 1 {
+                let mut times = Vec::new();
+                for _ in 1..repeat {
+                    let t = std::time::Instant::now();
+                    matcher.match_images(&l, &r)?;
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+                let list: Vec<String> = times.iter().map(|t| format!("{t:.1}")).collect();
+                times.sort_by(f64::total_cmp);
+                println!(
+                    "then, with the matcher kept: {} ms (median {:.1} ms)",
+                    list.join(", "),
+                    times[times.len() / 2]
+                );
+            }
             std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
             let label = files[0].display().to_string();
             fisheye_stereo::io::write_file(&files[0], &fisheye_stereo::io::pfm::encode(&disparity, &label)?, true)?;

@@ -474,6 +474,15 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     assert!(near.count() * 10 >= inside.len() * 9, "--paths cross");
     let (ok, _, stderr) = run(&mut args(&["--paths", "up", "--force"]));
     assert!(!ok && stderr.contains("--paths"), "{stderr}");
+    // --repeat: the same map from a kept matcher, each later frame timed; 0 refused
+    let (ok, stdout, stderr) = run(&mut args(&["--repeat", "3", "--force"]));
+    assert!(ok, "{stderr}");
+    let kept = stdout.lines().find_map(|l| l.strip_prefix("then, with the matcher kept: ")).expect("kept times");
+    assert_eq!(kept.split(" ms (median").next().unwrap().split(", ").count(), 2, "{stdout}");
+    let again = pfm::decode(&std::fs::read(out.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
+    assert!(again.data.iter().zip(&d.data).all(|(a, b)| a.to_bits() == b.to_bits()), "--repeat changed the map");
+    let (ok, _, stderr) = run(&mut args(&["--repeat", "0", "--force"]));
+    assert!(!ok && stderr.contains("--repeat"), "{stderr}");
     // no overwrite without --force; a pair of two sizes names the flags
     let (ok, _, stderr) = run(&mut args(&[]));
     assert!(!ok && stderr.contains("exists already"), "{stderr}");

@@ -571,3 +571,38 @@ fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
         }
     }
 }
+
+#[test]
+fn a_kept_pair_matcher_gives_each_frame_what_a_fresh_one_does() {
+    use fisheye_stereo::stereo::{match_images, PairMatcher};
+    use fisheye_stereo::Image8;
+    // two different pairs, matched A, B, A by one matcher: no state of one frame may leak
+    // into the next (the fast matcher reuses its census, texture, label and row buffers)
+    let mut next = xorshift(0x51f15e5b2a0f3c47u64);
+    let (w, h) = (300u32, 48u32);
+    let pair = |shift: usize, next: &mut dyn FnMut() -> u64| {
+        let mut left = Image8::new(w, h, 1);
+        for v in left.data.iter_mut() {
+            *v = (next() % 200) as u8 + 20;
+        }
+        let mut right = Image8::new(w, h, 1);
+        for (i, v) in right.data.iter_mut().enumerate() {
+            let (x, y) = (i % w as usize, i / w as usize);
+            *v = left.data[y * w as usize + (x + shift).min(w as usize - 1)];
+        }
+        (left, right)
+    };
+    let (a, b) = (pair(9, &mut next), pair(23, &mut next));
+    let p = SgmParams { max_disparity: 64, ..SgmParams::default() };
+    let mut kept = PairMatcher::new(w, h, &p, Backend::Cpu).unwrap();
+    for (l, r) in [&a, &b, &a] {
+        let fresh = match_images(l, r, &p, Backend::Cpu).unwrap();
+        let again = kept.match_images(l, r).unwrap();
+        assert_eq!(same_bits(&fresh.data, &again.data), 0);
+        assert!(fresh.data.iter().filter(|d| d.is_finite()).count() > (w * h / 2) as usize);
+    }
+    // a pair of another size is named, not matched
+    let small = Image8::new(w / 2, h, 1);
+    let err = kept.match_images(&small, &a.1).unwrap_err().to_string();
+    assert!(err.contains("--left") && err.contains("150×48"), "{err}");
+}

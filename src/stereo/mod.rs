@@ -39,18 +39,23 @@ pub struct StereoResult {
     pub sigma: Vec<f32>,
 }
 
-/// Luma (BT.601) of a gray, RGB or RGBA image.
+/// Luma (BT.601) of a gray, RGB or RGBA image (gray: the first channel).
 pub fn luma(img: &Image8) -> Vec<u8> {
-    img.data
-        .chunks_exact(img.channels as usize)
-        .map(|p| {
-            if p.len() < 3 {
-                p[0]
-            } else {
-                ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8
-            }
-        })
-        .collect()
+    use rayon::prelude::*;
+    let c = img.channels as usize;
+    if c < 3 {
+        return img.data.chunks_exact(c.max(1)).map(|p| p[0]).collect();
+    }
+    // in blocks of pixels on all cores: a frame's conversion would otherwise cost as much
+    // as a tenth of its matching
+    const BLOCK: usize = 1 << 14;
+    let mut out = vec![0u8; img.data.len() / c];
+    out.par_chunks_mut(BLOCK).zip(img.data.par_chunks(BLOCK * c)).for_each(|(out, src)| {
+        for (o, p) in out.iter_mut().zip(src.chunks_exact(c)) {
+            *o = ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8;
+        }
+    });
+    out
 }
 
 /// Match a rectified pair (same size as `rect`) on the CPU; `maps` say which virtual pixels
@@ -92,22 +97,7 @@ fn disparities_on(
     params: &SgmParams,
     backend: crate::backend::Backend,
 ) -> Result<Vec<f32>> {
-    Ok(match backend {
-        crate::backend::Backend::Cpu => {
-            if let Some(d) = cpu::fast::disparities(left, right, w, h, params) {
-                return Ok(d);
-            }
-            // penalties beyond the fast path's bytes: the reference twin
-            let cl = cpu::census::census(left.0, left.1, w, h);
-            let cr = cpu::census::census(right.0, right.1, w, h);
-            let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, params);
-            cpu::sgm::disparities(&s, &cl, (left.0, right.0), w, h, params).0
-        }
-        crate::backend::Backend::Gpu => {
-            let (matcher, _ctx) = crate::gpu::StereoMatcher::headless(w as u32, h as u32, params)?;
-            matcher.match_gray((left.0, left.1), (right.0, right.1))?
-        }
-    })
+    Engine::new(w as u32, h as u32, params, backend)?.disparities(left, right, w, h)
 }
 
 /// The disparity range the matchers take: 2 to 1024 pixels (`--max-disparity`).
@@ -124,7 +114,7 @@ pub fn check_max_disparity(max_disparity: usize) -> Result<()> {
 /// Match a pair rectified elsewhere (e.g. by a [`crate::gpu::StereoRectifier`] in the
 /// user's app), given as images only: every pixel counts as having a source. The disparity
 /// (x_L − x_R in pixels, ∞ where unknown); an error naming `--left`/`--right` where the
-/// sizes differ.
+/// sizes differ. One call, one [`PairMatcher`]: a caller with a stream of pairs keeps one.
 pub fn match_images(
     left: &Image8,
     right: &Image8,
@@ -140,11 +130,87 @@ pub fn match_images(
             ),
         });
     }
-    check_max_disparity(params.max_disparity)?;
-    let (w, h) = (left.width as usize, left.height as usize);
-    let all = vec![true; w * h];
-    let disp = disparities_on((&luma(left), &all), (&luma(right), &all), w, h, params, backend)?;
-    Ok(FloatImage::new(left.width, left.height, disp))
+    PairMatcher::new(left.width, left.height, params, backend)?.match_images(left, right)
+}
+
+/// A matcher for pairs of one size whose buffers (on the CPU) or device resources (on the
+/// GPU) are made once: what a real-time caller keeps from frame to frame.
+pub struct PairMatcher {
+    width: u32,
+    height: u32,
+    /// Every pixel counts as having a source.
+    all: Vec<bool>,
+    engine: Engine,
+}
+
+enum Engine {
+    Fast(cpu::fast::FastMatcher),
+    /// Penalties beyond the fast path's bytes: the reference twin.
+    Reference(SgmParams),
+    Gpu {
+        matcher: Box<crate::gpu::StereoMatcher>,
+        _device: Box<crate::gpu::GpuContext>,
+    },
+}
+
+impl Engine {
+    fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
+        Ok(match backend {
+            crate::backend::Backend::Cpu => {
+                match cpu::fast::FastMatcher::new(width as usize, height as usize, params) {
+                    Some(m) => Engine::Fast(m),
+                    None => Engine::Reference(*params),
+                }
+            }
+            crate::backend::Backend::Gpu => {
+                let (matcher, ctx) = crate::gpu::StereoMatcher::headless(width, height, params)?;
+                Engine::Gpu { matcher: Box::new(matcher), _device: Box::new(ctx) }
+            }
+        })
+    }
+
+    fn disparities(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool]), w: usize, h: usize) -> Result<Vec<f32>> {
+        Ok(match self {
+            Engine::Fast(m) => m.match_gray(left, right)?.to_vec(),
+            Engine::Reference(p) => {
+                let cl = cpu::census::census(left.0, left.1, w, h);
+                let cr = cpu::census::census(right.0, right.1, w, h);
+                let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, p);
+                cpu::sgm::disparities(&s, &cl, (left.0, right.0), w, h, p).0
+            }
+            Engine::Gpu { matcher, .. } => matcher.match_gray(left, right)?,
+        })
+    }
+}
+
+impl PairMatcher {
+    /// A matcher for `width × height` pairs on `backend` (the GPU one on a headless device
+    /// of its own).
+    pub fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
+        check_max_disparity(params.max_disparity)?;
+        let engine = Engine::new(width, height, params, backend)?;
+        Ok(PairMatcher { width, height, all: vec![true; width as usize * height as usize], engine })
+    }
+
+    /// The left disparity map of a rectified pair (gray or colour) of the matcher's size; an
+    /// error naming `--left`/`--right` where a size differs.
+    pub fn match_images(&mut self, left: &Image8, right: &Image8) -> Result<FloatImage> {
+        for (name, image) in [("left", left), ("right", right)] {
+            if (image.width, image.height) != (self.width, self.height) {
+                return Err(crate::Error::InvalidArgument {
+                    name: format!("--{name}"),
+                    message: format!(
+                        "{}×{}, the matcher was made for {}×{} pairs",
+                        image.width, image.height, self.width, self.height
+                    ),
+                });
+            }
+        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (gl, gr) = (luma(left), luma(right));
+        let disp = self.engine.disparities((&gl, &self.all), (&gr, &self.all), w, h)?;
+        Ok(FloatImage::new(self.width, self.height, disp))
+    }
 }
 
 /// Depth, its σ and coloured points of every finite disparity (∞ where the rays do not meet

@@ -19,11 +19,18 @@
 //!   Two threads pipeline the rows through a ring of [`RING`] row buffers: the producer
 //!   computes a row's costs and its ↓ ↘ → paths (the first two need the row above), the
 //!   consumer its ↙ and ← paths, S, both winner-takes-alls, the left-right check and the
-//!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order). That split
-//!   was measured to balance the two (≈ 75 and 70 ms of a 1184×1206×64 frame). The result
-//!   does not depend on the threads: each row is computed in one fixed order. After the
-//!   sweep the regions' sizes and the intensity refinement (an SSE4.1 twin of
-//!   `sgm::refine_on_intensities`) run at once. Peak ≈ 14·w·h bytes of census planes +
+//!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order); with the
+//!   register kernels (`registers.rs`) ↙ moves to the producer and the consumer refines
+//!   the odd rows on the intensities as it finishes them (a pixel's refinement needs its own
+//!   disparity only; speckles are labelled before it, on the map as matched). Those splits
+//!   were measured to balance the two threads (1184×1206×64, 2 cores: ≈ 45 ms each on a
+//!   quiet machine; `match --repeat` and benches/match_vs_opencv.py time them). The
+//!   consumer prefetches its costs and sums 8 pixels ahead (they were written on the other
+//!   core; without it the frame took 84.6 instead of 64.8 ms at best, and RING 3 or 12 no
+//!   faster than 6). The result does not depend on the threads: each row is computed in one
+//!   fixed order. After the sweep the regions' sizes and the remaining refinement (an AVX2
+//!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once.
+//!   Peak ≈ 14·w·h bytes of census planes +
 //!   [`RING`]·3·w·D row buffers + 4·w·h of labels: 73 MB for the whole `match` process on
 //!   1184×1206×64 (PNGs and outputs included), against 248 MB with `--paths cross`.
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
@@ -191,10 +198,14 @@ impl FastMatcher {
             Buffers::Downward { left: lp, left_ok, right: rp } => {
                 let regions = run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, disparity);
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
-                // sizes and the refinement at once
+                // sizes and the even rows' refinement at once (the odd rows' was in the sweep)
                 let (removed, ()) = rayon::join(
                     || regions.map_or_else(Vec::new, |r| r.small(p.speckle_size)),
-                    || refine_on_intensities(left.0, right.0, width, height, p.refine_radius, disparity),
+                    || {
+                        disparity.par_chunks_mut(width).enumerate().step_by(2).for_each(|(y, row)| {
+                            refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row)
+                        })
+                    },
                 );
                 for i in removed {
                     disparity[i as usize] = f32::INFINITY;
@@ -281,6 +292,11 @@ fn run_downward(
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
+        }
+        // the odd rows' refinement here (speckles are found on the map as matched), the even
+        // rows' after the sweep: this thread's share then matches the producer's
+        if y % 2 == 1 {
+            refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, lrow);
         }
     };
     let mut paths = (PathRow::new(width, nd), PathRow::new(width, nd));
@@ -729,77 +745,107 @@ fn costs_tail(row: &DownwardRow<'_>, x: usize, from: usize, out: &mut [u8]) {
     }
 }
 
-/// sgm::refine_on_intensities, bit for bit: for the default 5×5 window with SSE4.1 (in the
-/// AVX2 build), one window row of 8 lanes per instruction; else the twin itself.
+/// sgm::refine_on_intensities, bit for bit: for the default 5×5 window with AVX2, two
+/// window rows of 8 lanes per instruction; else the twin itself.
 pub fn refine_on_intensities(left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
     refine_with(Kernels::detected(), left, right, width, height, radius, d)
 }
 
 /// [`refine_on_intensities`] with the kernels of `isa`.
 fn refine_with(isa: Kernels, left: &[u8], right: &[u8], width: usize, height: usize, radius: usize, d: &mut [f32]) {
+    d.par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(y, row)| refine_row(isa, left, right, (width, height), radius, y, row));
+}
+
+/// Row y of [`refine_with`].
+fn refine_row(
+    isa: Kernels,
+    left: &[u8],
+    right: &[u8],
+    (width, height): (usize, usize),
+    radius: usize,
+    y: usize,
+    row: &mut [f32],
+) {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available: AVX2,
-        // which implies SSE4.1)
+        // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available: AVX2)
         #[allow(unsafe_code)]
         Kernels::Avx2 | Kernels::Avx512Bitalg if radius == 2 => unsafe {
-            sse_refine::refine(left, right, width, height, d)
+            avx2_refine::refine_row(left, right, width, height, y, row)
         },
-        _ => super::sgm::refine_on_intensities(left, right, width, height, radius, d),
+        _ => super::sgm::refine_row_on_intensities(left, right, width, height, radius, y, row),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-mod sse_refine {
+mod avx2_refine {
     use super::super::sgm::{refine_window, refined};
-    use rayon::prelude::*;
     use std::arch::x86_64::*;
 
-    /// Eight bytes from `v` (at least 8 long) as i16 lanes.
+    /// Eight bytes of `v` (at least 8 long).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn widen(v: &[u8]) -> __m128i {
-        let bytes: [u8; 8] = v[..8].try_into().expect("8 bytes");
-        _mm_cvtepu8_epi16(_mm_cvtsi64_si128(i64::from_le_bytes(bytes)))
+    fn eight(v: &[u8]) -> i64 {
+        i64::from_le_bytes(v[..8].try_into().expect("8 bytes"))
     }
 
+    /// Eight bytes of each of two rows as the i16 lanes of one register (row `a` low).
+    #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn refine(left: &[u8], right: &[u8], width: usize, height: usize, disparity: &mut [f32]) {
+    fn two_rows(a: &[u8], b: &[u8]) -> __m256i {
+        _mm256_cvtepu8_epi16(_mm_set_epi64x(eight(b), eight(a)))
+    }
+
+    /// Row y of sgm::refine_on_intensities for the 5×5 window: the SSDs at the three right
+    /// shifts, two window rows per instruction (rows y − 2, y − 1 | y, y + 1, then y + 2
+    /// alone in the low half).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn refine_row(left: &[u8], right: &[u8], width: usize, height: usize, y: usize, row: &mut [f32]) {
         const R: usize = 2;
-        let five = _mm_setr_epi16(-1, -1, -1, -1, -1, 0, 0, 0);
-        let n = left.len().min(right.len());
-        disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-            for (x, d) in row.iter_mut().enumerate() {
-                let Some((k0, first)) = refine_window(width, height, R, x, y, *d) else {
-                    continue;
-                };
-                // 8-byte loads of the last window row must stay in the images
-                let last = (y + R) * width;
-                if last + x - R + 8 > n || last + first + 16 > n {
-                    *d = super::super::sgm::refined(k0, ssd_scalar(left, right, width, x, y, first), *d);
-                    continue;
-                }
-                let mut acc = [_mm_setzero_si128(); 3];
-                for yy in y - R..=y + R {
-                    let base = yy * width;
-                    // lanes 5..7 belong to the next pixels: masked out
-                    let a = _mm_and_si128(widen(&left[base + x - R..]), five);
-                    // right columns first..first + 10 as i16, and shifted by one and two lanes
-                    let lo = widen(&right[base + first..]);
-                    let hi = widen(&right[base + first + 8..]);
-                    let shifted = [lo, _mm_alignr_epi8::<2>(hi, lo), _mm_alignr_epi8::<4>(hi, lo)];
-                    for (acc, b) in acc.iter_mut().zip(shifted) {
-                        let e = _mm_sub_epi16(a, _mm_and_si128(b, five));
-                        *acc = _mm_add_epi32(*acc, _mm_madd_epi16(e, e));
-                    }
-                }
-                let ssd = acc.map(|v| {
-                    let [a, b, c, d] = bytemuck::cast::<__m128i, [i32; 4]>(v);
-                    a + b + c + d
-                });
-                *d = refined(k0, ssd, *d);
+        // lanes 0..4 of each row; 5..7 are the next pixels'
+        let five = _mm256_setr_epi16(-1, -1, -1, -1, -1, 0, 0, 0, -1, -1, -1, -1, -1, 0, 0, 0);
+        let five_low = _mm256_setr_epi16(-1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+        if y < R || y + R >= height {
+            return; // refine_window takes no pixel of these rows
+        }
+        // the window's rows, each `width` long: the loads below need one bounds check
+        let (left_rows, right_rows) = (window_rows(left, width, y), window_rows(right, width, y));
+        for (x, d) in row.iter_mut().enumerate() {
+            let Some((k0, first)) = refine_window(width, height, R, x, y, *d) else {
+                continue;
+            };
+            // 8-byte loads must stay in the row
+            if x - R + 8 > width || first + 8 > width {
+                *d = refined(k0, ssd_scalar(left, right, width, x, y, first), *d);
+                continue;
             }
-        });
+            let (l, r) = (x - R, first);
+            let mut acc = [_mm256_setzero_si256(); 3];
+            for ((j, k), mask) in [(0, 1), (2, 3), (4, 4)].into_iter().zip([five, five, five_low]) {
+                let a = two_rows(&left_rows[j][l..l + 8], &left_rows[k][l..l + 8]);
+                let b = two_rows(&right_rows[j][r..r + 8], &right_rows[k][r..r + 8]);
+                // right columns first + i + s for s = 0, 1, 2: shifts within each row's half
+                let shifted = [b, _mm256_srli_si256::<2>(b), _mm256_srli_si256::<4>(b)];
+                for (acc, b) in acc.iter_mut().zip(shifted) {
+                    let e = _mm256_and_si256(_mm256_sub_epi16(a, b), mask);
+                    *acc = _mm256_add_epi32(*acc, _mm256_madd_epi16(e, e));
+                }
+            }
+            // [s0, s1, s2, s2] in each half, then the halves added
+            let t = _mm256_hadd_epi32(acc[0], acc[1]);
+            let u = _mm256_hadd_epi32(acc[2], acc[2]);
+            let v = _mm256_hadd_epi32(t, u);
+            let sums = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+            let [s0, s1, s2, _] = bytemuck::cast::<__m128i, [i32; 4]>(sums);
+            *d = refined(k0, [s0, s1, s2], *d);
+        }
+    }
+
+    /// Rows y − 2..=y + 2 of an image.
+    fn window_rows(image: &[u8], width: usize, y: usize) -> [&[u8]; 5] {
+        [0, 1, 2, 3, 4].map(|j| &image[(y + j - 2) * width..][..width])
     }
 
     /// The SSDs as sgm::refine_on_intensities sums them (at the end of the images).

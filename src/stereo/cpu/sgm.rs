@@ -198,29 +198,35 @@ impl SpeckleRegions {
         i
     }
 
-    fn join(&mut self, a: u32, b: u32) {
-        let (ra, rb) = (self.root(a), self.root(b));
-        if ra != rb {
-            self.parent[ra.max(rb) as usize] = ra.min(rb);
-        }
-    }
-
     /// Row y of the map, after rows 0..y (`above` is row y − 1).
     pub(crate) fn add_row(&mut self, y: usize, row: &[f32], above: Option<&[f32]>) {
         let (width, range) = (self.width, self.range);
+        let base = (y * width) as u32;
+        // the root of the previous pixel's region, u32::MAX where it has none: joining the
+        // left neighbour needs no search
+        let mut left_root = u32::MAX;
+        let mut previous = f32::INFINITY;
         for (x, &d) in row.iter().enumerate() {
+            let i = base + x as u32;
             if !d.is_finite() {
+                (left_root, previous) = (u32::MAX, d);
                 continue;
             }
-            let i = (y * width + x) as u32;
-            self.parent[i as usize] = i;
             // ∞ − d is never ≤ range: the finite test of the neighbour is in the difference
-            if x > 0 && (row[x - 1] - d).abs() <= range {
-                self.join(i, i - 1);
-            }
+            let mut r = if (previous - d).abs() <= range { left_root } else { i };
             if above.is_some_and(|a| (a[x] - d).abs() <= range) {
-                self.join(i, i - width as u32);
+                let ra = self.root(i - width as u32);
+                if ra != r {
+                    // roots are the smallest index of their region: i is larger than both
+                    let (small, large) = (ra.min(r), ra.max(r));
+                    if large != i {
+                        self.parent[large as usize] = small;
+                    }
+                    r = small;
+                }
             }
+            self.parent[i as usize] = r;
+            (left_root, previous) = (r, d);
         }
     }
 
@@ -506,28 +512,45 @@ pub fn refine_on_intensities(
     if radius == 0 {
         return;
     }
+    disparity
+        .par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(y, row)| refine_row_on_intensities(left, right, width, height, radius, y, row));
+}
+
+/// Row y of [`refine_on_intensities`] (each pixel needs its own disparity only).
+pub(crate) fn refine_row_on_intensities(
+    left: &[u8],
+    right: &[u8],
+    width: usize,
+    height: usize,
+    radius: usize,
+    y: usize,
+    row: &mut [f32],
+) {
     let r = radius;
-    disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        for (x, d) in row.iter_mut().enumerate() {
-            let Some((k0, first)) = refine_window(width, height, r, x, y, *d) else {
-                continue;
-            };
-            // SSDs at k0 + 1, k0, k0 − 1: right columns first + i, + 1, + 2 for left x − r + i
-            let mut ssd = [0i32; 3];
-            for yy in y - r..=y + r {
-                let base = yy * width;
-                let a = &left[base + x - r..base + x + r + 1];
-                let b = &right[base + first..base + first + 2 * r + 3];
-                for (i, &a) in a.iter().enumerate() {
-                    for (s, &b) in ssd.iter_mut().zip(&b[i..i + 3]) {
-                        let e = a as i32 - b as i32;
-                        *s += e * e;
-                    }
+    if r == 0 {
+        return;
+    }
+    for (x, d) in row.iter_mut().enumerate() {
+        let Some((k0, first)) = refine_window(width, height, r, x, y, *d) else {
+            continue;
+        };
+        // SSDs at k0 + 1, k0, k0 − 1: right columns first + i, + 1, + 2 for left x − r + i
+        let mut ssd = [0i32; 3];
+        for yy in y - r..=y + r {
+            let base = yy * width;
+            let a = &left[base + x - r..base + x + r + 1];
+            let b = &right[base + first..base + first + 2 * r + 3];
+            for (i, &a) in a.iter().enumerate() {
+                for (s, &b) in ssd.iter_mut().zip(&b[i..i + 3]) {
+                    let e = a as i32 - b as i32;
+                    *s += e * e;
                 }
             }
-            *d = refined(k0, ssd, *d);
         }
-    });
+        *d = refined(k0, ssd, *d);
+    }
 }
 
 /// The nearest whole disparity k0 of a finite `d` at (x, y) and the first right column

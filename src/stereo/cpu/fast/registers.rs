@@ -51,18 +51,24 @@ macro_rules! row_kernels {
                 let above = &row.gray[y.saturating_sub(1) * width..][..width];
                 let right: [&[u8]; 7] = std::array::from_fn(|j| &row.right[j * stride..(j + 1) * stride]);
                 let left: [&[u8]; 6] = std::array::from_fn(|j| &row.left[j * width..(j + 1) * width]);
-                let [down, down_right, _] = &mut cur.paths;
-                let [down_min, down_right_min, _] = &mut cur.mins;
+                let [down, down_right, down_left] = &mut cur.paths;
+                let [down_min, down_right_min, down_left_min] = &mut cur.mins;
                 let mut forward = [_mm256_setzero_si256(); K];
                 let mut forward_min = 0u8;
                 let outputs = costs
                     .chunks_exact_mut(nd)
                     .zip(partial.chunks_exact_mut(nd))
                     .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
-                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()))
+                    .zip(down_left.chunks_exact_mut(slot))
+                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()).zip(down_left_min.iter_mut()))
                     .take(width);
-                for (x, (((cost_out, partial_out), (down_out, down_right_out)), (down_m, down_right_m))) in
-                    outputs.enumerate()
+                for (
+                    x,
+                    (
+                        (((cost_out, partial_out), (down_out, down_right_out)), down_left_out),
+                        ((down_m, down_right_m), down_left_m),
+                    ),
+                ) in outputs.enumerate()
                 {
                     // C(x, ·) (costs_planar)
                     let mut c = [_mm256_set1_epi8(24); K];
@@ -97,11 +103,18 @@ macro_rules! row_kernels {
                         let s = &prev.paths[1][(x - 1) * slot..][..slot];
                         step_slot(s, prev.mins[1][x - 1], &c, p1, penalties.between(here[x], above[x - 1]))
                     };
+                    let (dl, dlm) = if y == 0 || x + 1 == width {
+                        (c, hmin(&c))
+                    } else {
+                        let s = &prev.paths[2][(x + 1) * slot..][..slot];
+                        step_slot(s, prev.mins[2][x + 1], &c, p1, penalties.between(here[x], above[x + 1]))
+                    };
                     for i in 0..K {
                         store(&mut down_out[1 + 32 * i..], d[i]);
                         store(&mut down_right_out[1 + 32 * i..], dr[i]);
+                        store(&mut down_left_out[1 + 32 * i..], dl[i]);
                     }
-                    (*down_m, *down_right_m) = (dm, drm);
+                    (*down_m, *down_right_m, *down_left_m) = (dm, drm, dlm);
                     // → from the previous pixel, in registers
                     (forward, forward_min) = if x == 0 {
                         (c, hmin(&c))
@@ -112,9 +125,11 @@ macro_rules! row_kernels {
                     for i in 0..K {
                         let [a0, a1] = widen(d[i]);
                         let [b0, b1] = widen(dr[i]);
+                        let [e0, e1] = widen(dl[i]);
                         let [f0, f1] = widen(forward[i]);
-                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(_mm256_add_epi16(a0, b0), f0));
-                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(_mm256_add_epi16(a1, b1), f1));
+                        let (s0, s1) = (_mm256_add_epi16(a0, b0), _mm256_add_epi16(a1, b1));
+                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(s0, _mm256_add_epi16(e0, f0)));
+                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(s1, _mm256_add_epi16(e1, f1)));
                     }
                 }
             }
@@ -132,14 +147,12 @@ macro_rules! row_kernels {
                 let nd = p.max_disparity;
                 debug_assert_eq!(nd, 32 * K);
                 let width = row.gray.len();
-                let slot = nd + 2;
                 let bits = narrow_shift(p).expect("takes() checked it");
                 let shift = _mm_cvtsi32_si128(bits as i32);
                 let p1 = _mm256_set1_epi8(p.p1 as i8);
                 let index: [[__m256i; 2]; K] =
                     std::array::from_fn(|i| [0, 1].map(|h| load16(&INDEX[32 * i + 16 * h..])));
                 scratch.right_narrow.fill(u16::MAX);
-                let (above, this) = (&scratch.down_left.0, &mut scratch.down_left.1);
                 let mut backward = [_mm256_setzero_si256(); K];
                 let mut backward_min = 0u8;
                 for x in (0..width).rev() {
@@ -163,28 +176,14 @@ macro_rules! row_kernels {
                         let (lo, hi) = (shift_up(&backward), shift_down(&backward));
                         step_regs(&lo, &backward, &hi, backward_min, &c, p1, p2)
                     };
-                    // ↙ from the row above (step_across, path 2)
-                    let xp = x + 1;
-                    let (down_left, least) = if row.y == 0 || xp >= width {
-                        (c, hmin(&c))
-                    } else {
-                        let here = row.y * width + x;
-                        let p2 = p2_between(row.image, here, here - width + 1, p);
-                        step_slot(&above.paths[2][xp * slot..(xp + 1) * slot], above.mins[2][xp], &c, p1, p2)
-                    };
-                    let dst = &mut this.paths[2][x * slot + 1..x * slot + 1 + nd];
-                    for (i, &v) in down_left.iter().enumerate() {
-                        store(&mut dst[32 * i..], v);
-                    }
-                    this.mins[2][x] = least;
                     // S, and (S << bits | d)
                     let part = &partial[x * nd..(x + 1) * nd];
                     let mut sum = [[_mm256_setzero_si256(); 2]; K];
                     let mut packed = [[_mm256_setzero_si256(); 2]; K];
                     for i in 0..K {
-                        let (b, e) = (widen(backward[i]), widen(down_left[i]));
+                        let b = widen(backward[i]);
                         for h in 0..2 {
-                            let s = _mm256_add_epi16(load16(&part[32 * i + 16 * h..]), _mm256_add_epi16(b[h], e[h]));
+                            let s = _mm256_add_epi16(load16(&part[32 * i + 16 * h..]), b[h]);
                             sum[i][h] = s;
                             packed[i][h] = _mm256_or_si256(_mm256_sll_epi16(s, shift), index[i][h]);
                         }
@@ -223,7 +222,6 @@ macro_rules! row_kernels {
                     };
                 }
                 merge_right_narrow(scratch, width, nd, bits);
-                std::mem::swap(&mut scratch.down_left.0, &mut scratch.down_left.1);
                 left_right_check(&scratch.left_best, &scratch.right_best, p, lrow);
             }
 
