@@ -40,7 +40,11 @@
 //! * Tried and dropped (measured, 2 cores): AVX-512 builds of the same loops (LLVM's 512-bit
 //!   code was slower for the consumer, no faster for the producer on this machine); loop
 //!   lengths fixed at compile time for D = 32, 64, 96, 128 (no gain, the consumer 2× slower);
-//!   the → path as bytes instead of added to the u16 sums (slower).
+//!   the → path as bytes instead of added to the u16 sums (slower); the generic bodies with
+//!   BITALG's popcount alone (no faster: their time went to bounds checks and spills, which
+//!   the register kernels removed); the census planes in AVX2 intrinsics (88 → 82 M
+//!   instructions a frame, not worth a second body); ↙ in the consumer with the register
+//!   kernels, or all refinement in it or after the sweep (each slower in alternating runs).
 //! * [`SgmPaths::Cross`] (the GPU's set): the two vertical paths are byte volumes (w·h·D
 //!   each, computed at once on two threads), their costs computed on the way; then each row,
 //!   in parallel, recomputes its costs, runs the two horizontal paths, sums S in a row buffer
