@@ -368,6 +368,9 @@ struct PathRow {
     mins: [Vec<u8>; 3],
     /// The → path's slots (previous pixel, this one), in the producer.
     forward: [Vec<u8>; 2],
+    /// The row's P2 per pixel for ↓ ↘ ↙ → (the register kernels compute them for the whole
+    /// row first, in vector loops).
+    penalties: Vec<[u8; 4]>,
 }
 
 impl PathRow {
@@ -377,6 +380,7 @@ impl PathRow {
             paths: [slots(), slots(), slots()],
             mins: [vec![0; width], vec![0; width], vec![0; width]],
             forward: [vec![u8::MAX; nd + 2], vec![u8::MAX; nd + 2]],
+            penalties: vec![[0; 4]; width],
         }
     }
 }

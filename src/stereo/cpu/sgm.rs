@@ -312,9 +312,13 @@ fn step(prev: &[u16], costs: &[u16], p1: u16, p2: u16, out: &mut [u16]) {
     }
 }
 
+/// The intensity step (grey levels) beyond which P2 is divided by 3 ([`p2_for`]; the same
+/// in shaders/sgm.wgsl).
+pub(crate) const P2_EDGE: u32 = 16;
+
 pub(crate) fn p2_for(gray: &[u8], a: usize, b: usize, p1: u16, p2: u16) -> u16 {
     let g = (gray[a] as i32 - gray[b] as i32).unsigned_abs();
-    if g > 16 {
+    if g > P2_EDGE {
         (p2 / 3).max(p1 + 1)
     } else {
         p2

@@ -10,7 +10,10 @@
 //! share one packed (S << bits | d) per lane.
 //!
 //! Only for the fast path's own parameters ([`takes`]): D a multiple of 32 up to 128, and
-//! the winners in u16 lanes ([`narrow_shift`]); anything else runs the generic bodies.
+//! the winners in u16 lanes ([`narrow_shift`]); anything else runs the generic bodies. The
+//! rows split between the threads differently (↙ in the producer, whose row also starts
+//! with its P2 values in vector loops; module docs of `fast`), so producer and consumer
+//! always come from the same set.
 
 use super::*;
 use std::arch::x86_64::*;
@@ -51,6 +54,8 @@ macro_rules! row_kernels {
                 let above = &row.gray[y.saturating_sub(1) * width..][..width];
                 let right: [&[u8]; 7] = std::array::from_fn(|j| &row.right[j * stride..(j + 1) * stride]);
                 let left: [&[u8]; 6] = std::array::from_fn(|j| &row.left[j * width..(j + 1) * width]);
+                // P2 of the row's four predecessors, in vector loops (outside the image: any)
+                penalties.row(here, above, &mut cur.penalties);
                 let [down, down_right, down_left] = &mut cur.paths;
                 let [down_min, down_right_min, down_left_min] = &mut cur.mins;
                 let mut forward = [_mm256_setzero_si256(); K];
@@ -61,12 +66,16 @@ macro_rules! row_kernels {
                     .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
                     .zip(down_left.chunks_exact_mut(slot))
                     .zip(down_min.iter_mut().zip(down_right_min.iter_mut()).zip(down_left_min.iter_mut()))
+                    .zip(&cur.penalties)
                     .take(width);
                 for (
                     x,
                     (
-                        (((cost_out, partial_out), (down_out, down_right_out)), down_left_out),
-                        ((down_m, down_right_m), down_left_m),
+                        (
+                            (((cost_out, partial_out), (down_out, down_right_out)), down_left_out),
+                            ((down_m, down_right_m), down_left_m),
+                        ),
+                        &[p2_down, p2_down_right, p2_down_left, p2_forward],
                     ),
                 ) in outputs.enumerate()
                 {
@@ -95,19 +104,19 @@ macro_rules! row_kernels {
                         (c, hmin(&c))
                     } else {
                         let s = &prev.paths[0][x * slot..][..slot];
-                        step_slot(s, prev.mins[0][x], &c, p1, penalties.between(here[x], above[x]))
+                        step_slot(s, prev.mins[0][x], &c, p1, p2_down)
                     };
                     let (dr, drm) = if y == 0 || x == 0 {
                         (c, hmin(&c))
                     } else {
                         let s = &prev.paths[1][(x - 1) * slot..][..slot];
-                        step_slot(s, prev.mins[1][x - 1], &c, p1, penalties.between(here[x], above[x - 1]))
+                        step_slot(s, prev.mins[1][x - 1], &c, p1, p2_down_right)
                     };
                     let (dl, dlm) = if y == 0 || x + 1 == width {
                         (c, hmin(&c))
                     } else {
                         let s = &prev.paths[2][(x + 1) * slot..][..slot];
-                        step_slot(s, prev.mins[2][x + 1], &c, p1, penalties.between(here[x], above[x + 1]))
+                        step_slot(s, prev.mins[2][x + 1], &c, p1, p2_down_left)
                     };
                     for i in 0..K {
                         store(&mut down_out[1 + 32 * i..], d[i]);
@@ -120,7 +129,7 @@ macro_rules! row_kernels {
                         (c, hmin(&c))
                     } else {
                         let (lo, hi) = (shift_up(&forward), shift_down(&forward));
-                        step_regs(&lo, &forward, &hi, forward_min, &c, p1, penalties.between(here[x], here[x - 1]))
+                        step_regs(&lo, &forward, &hi, forward_min, &c, p1, p2_forward)
                     };
                     for i in 0..K {
                         let [a0, a1] = widen(d[i]);
@@ -380,16 +389,39 @@ struct Penalties {
 
 impl Penalties {
     fn new(p: &SgmParams) -> Self {
+        // sgm::p2_for of a flat pair and of an edge
         let (a, b) = (p2_for(&[0, 0], 0, 1, p.p1, p.p2), p2_for(&[0, 255], 0, 1, p.p1, p.p2));
         Penalties { flat: a as u8, edge: b as u8 }
     }
 
     #[inline(always)]
     fn between(self, a: u8, b: u8) -> u8 {
-        if a.abs_diff(b) > 16 {
+        if a.abs_diff(b) as u32 > super::super::sgm::P2_EDGE {
             self.edge
         } else {
             self.flat
+        }
+    }
+
+    /// P2 of each pixel of a row towards ↓ ↘ ↙ → (above[x], above[x − 1], above[x + 1],
+    /// here[x − 1]); where a predecessor leaves the image the value is not used.
+    #[inline(always)]
+    fn row(self, here: &[u8], above: &[u8], out: &mut [[u8; 4]]) {
+        let w = here.len();
+        if w == 0 {
+            return;
+        }
+        for (o, (&a, &b)) in out.iter_mut().zip(here.iter().zip(above)) {
+            o[0] = self.between(a, b);
+        }
+        for (o, (&a, &b)) in out[1..].iter_mut().zip(here[1..].iter().zip(&above[..w - 1])) {
+            o[1] = self.between(a, b);
+        }
+        for (o, (&a, &b)) in out[..w - 1].iter_mut().zip(here[..w - 1].iter().zip(&above[1..])) {
+            o[2] = self.between(a, b);
+        }
+        for (o, (&a, &b)) in out[1..].iter_mut().zip(here[1..].iter().zip(&here[..w - 1])) {
+            o[3] = self.between(a, b);
         }
     }
 }
