@@ -31,7 +31,7 @@
 //!   fixed order. After the sweep the regions' sizes and the remaining refinement (an AVX2
 //!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once.
 //!   Peak ≈ 14·w·h bytes of census planes +
-//!   [`RING`]·3·w·D row buffers + 4·w·h of labels: 73 MB for the whole `match` process on
+//!   [`RING`]·3·w·D row buffers + 4·w·h of labels: 74 MB for the whole `match` process on
 //!   1184×1206×64 (PNGs and outputs included), against 248 MB with `--paths cross`.
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
 //!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
