@@ -853,15 +853,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
             let params = invalidation.params(max_disparity)?;
-            if (l.width, l.height) != (r.width, r.height) {
-                return Err(Error::InvalidArgument {
-                    name: "--left/--right".into(),
-                    message: format!(
-                        "a rectified pair has one size; the left is {}×{}, the right {}×{}",
-                        l.width, l.height, r.width, r.height
-                    ),
-                });
-            }
+            fisheye_stereo::stereo::check_pair_size(&l, &r)?;
             let t = std::time::Instant::now();
             let mut matcher = with_fallback(backend_of(backend), |b| {
                 fisheye_stereo::stereo::PairMatcher::new(l.width, l.height, &params, b)

@@ -361,6 +361,29 @@ fn same_bits(a: &[f32], b: &[f32]) -> usize {
     a.iter().zip(b).filter(|(x, y)| x.to_bits() != y.to_bits()).count()
 }
 
+/// Each set of the fast matcher's kernels this CPU runs gives `expected` bit for bit.
+fn assert_every_kernel_set_gives(
+    expected: &[f32],
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    w: usize,
+    h: usize,
+    p: &SgmParams,
+) {
+    use fisheye_stereo::stereo::cpu::fast::{FastMatcher, Kernels};
+    for kernels in Kernels::available() {
+        let mut m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
+        let d = m.match_gray(left, right).unwrap();
+        let (nd, p1, p2) = (p.max_disparity, p.p1, p.p2);
+        assert_eq!(
+            same_bits(d, expected),
+            0,
+            "{:?}, {kernels:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}",
+            p.paths
+        );
+    }
+}
+
 #[test]
 fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     use fisheye_stereo::stereo::cpu::fast;
@@ -388,11 +411,7 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         assert!(fast.iter().filter(|d| d.is_finite()).count() > w * h / 3);
         // every set of kernels this CPU runs (the portable one is what a machine without
         // AVX2 runs)
-        for kernels in fast::Kernels::available() {
-            let mut m = fast::FastMatcher::new(w, h, &p).unwrap().with_kernels(kernels).unwrap();
-            let d = m.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
-            assert_eq!(same_bits(d, &reference), 0, "{paths:?}, {kernels:?}");
-        }
+        assert_every_kernel_set_gives(&reference, (&gl, &vl), (&gr, &vr), w, h, &p);
     }
     eprintln!("kernels compared: {:?} (detected: {:?})", fast::Kernels::available(), fast::Kernels::detected());
 
@@ -435,11 +454,7 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
             let b = reference_disparities((&gl, &vl), (&gr, &vr), w, h, &p);
             assert_eq!(same_bits(&a, &b), 0, "{paths:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
             matched += b.iter().filter(|d| d.is_finite()).count();
-            for kernels in fast::Kernels::available() {
-                let mut m = fast::FastMatcher::new(w, h, &p).unwrap().with_kernels(kernels).unwrap();
-                let c = m.match_gray((&gl, &vl), (&gr, &vr)).unwrap();
-                assert_eq!(same_bits(c, &b), 0, "{paths:?}, {kernels:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}");
-            }
+            assert_every_kernel_set_gives(&b, (&gl, &vl), (&gr, &vr), w, h, &p);
         }
         // 3 of 4 rows or columns lie where no census is: tiny pairs may match nothing
         assert!(matched > 0 || w < 10 || h < 10, "{w}×{h}, {nd} disparities: nothing matched, nothing compared");

@@ -46,8 +46,7 @@ pub fn luma(img: &Image8) -> Vec<u8> {
     if c < 3 {
         return img.data.chunks_exact(c.max(1)).map(|p| p[0]).collect();
     }
-    // in blocks of pixels on all cores: a frame's conversion would otherwise cost as much
-    // as a tenth of its matching
+    // in blocks of pixels on all cores: `match` converts its pair inside the timed call
     const BLOCK: usize = 1 << 14;
     let mut out = vec![0u8; img.data.len() / c];
     out.par_chunks_mut(BLOCK).zip(img.data.par_chunks(BLOCK * c)).for_each(|(out, src)| {
@@ -121,6 +120,12 @@ pub fn match_images(
     params: &SgmParams,
     backend: crate::backend::Backend,
 ) -> Result<FloatImage> {
+    check_pair_size(left, right)?;
+    PairMatcher::new(left.width, left.height, params, backend)?.match_images(left, right)
+}
+
+/// An error naming `--left/--right` where a rectified pair's images differ in size.
+pub fn check_pair_size(left: &Image8, right: &Image8) -> Result<()> {
     if (left.width, left.height) != (right.width, right.height) {
         return Err(crate::Error::InvalidArgument {
             name: "--left/--right".into(),
@@ -130,7 +135,7 @@ pub fn match_images(
             ),
         });
     }
-    PairMatcher::new(left.width, left.height, params, backend)?.match_images(left, right)
+    Ok(())
 }
 
 /// A matcher for pairs of one size whose buffers (on the CPU) or device resources (on the

@@ -789,7 +789,7 @@ fn refine_row(
 
 #[cfg(target_arch = "x86_64")]
 mod avx2_refine {
-    use super::super::sgm::{refine_window, refined};
+    use super::super::sgm::{refine_window, refined, window_ssds};
     use std::arch::x86_64::*;
 
     /// Eight bytes of `v` (at least 8 long).
@@ -826,7 +826,7 @@ mod avx2_refine {
             };
             // 8-byte loads must stay in the row
             if x - R + 8 > width || first + 8 > width {
-                *d = refined(k0, ssd_scalar(left, right, width, x, y, first), *d);
+                *d = refined(k0, window_ssds(left, right, width, R, (x, y), first), *d);
                 continue;
             }
             let (l, r) = (x - R, first);
@@ -854,22 +854,6 @@ mod avx2_refine {
     /// Rows y − 2..=y + 2 of an image.
     fn window_rows(image: &[u8], width: usize, y: usize) -> [&[u8]; 5] {
         [0, 1, 2, 3, 4].map(|j| &image[(y + j - 2) * width..][..width])
-    }
-
-    /// The SSDs as sgm::refine_on_intensities sums them (at the end of the images).
-    fn ssd_scalar(left: &[u8], right: &[u8], width: usize, x: usize, y: usize, first: usize) -> [i32; 3] {
-        const R: usize = 2;
-        let mut ssd = [0i32; 3];
-        for yy in y - R..=y + R {
-            let base = yy * width;
-            for (i, &a) in left[base + x - R..base + x + R + 1].iter().enumerate() {
-                for (s, &b) in ssd.iter_mut().zip(&right[base + first + i..base + first + i + 3]) {
-                    let e = a as i32 - b as i32;
-                    *s += e * e;
-                }
-            }
-        }
-        ssd
     }
 }
 

@@ -540,21 +540,33 @@ pub(crate) fn refine_row_on_intensities(
         let Some((k0, first)) = refine_window(width, height, r, x, y, *d) else {
             continue;
         };
-        // SSDs at k0 + 1, k0, k0 − 1: right columns first + i, + 1, + 2 for left x − r + i
-        let mut ssd = [0i32; 3];
-        for yy in y - r..=y + r {
-            let base = yy * width;
-            let a = &left[base + x - r..base + x + r + 1];
-            let b = &right[base + first..base + first + 2 * r + 3];
-            for (i, &a) in a.iter().enumerate() {
-                for (s, &b) in ssd.iter_mut().zip(&b[i..i + 3]) {
-                    let e = a as i32 - b as i32;
-                    *s += e * e;
-                }
+        *d = refined(k0, window_ssds(left, right, width, r, (x, y), first), *d);
+    }
+}
+
+/// The SSDs of the (2r + 1)² window at (x, y) against the right image at k0 + 1, k0, k0 − 1:
+/// right columns first + i, + 1, + 2 for left column x − r + i ([`refine_window`]).
+pub(crate) fn window_ssds(
+    left: &[u8],
+    right: &[u8],
+    width: usize,
+    r: usize,
+    (x, y): (usize, usize),
+    first: usize,
+) -> [i32; 3] {
+    let mut ssd = [0i32; 3];
+    for yy in y - r..=y + r {
+        let base = yy * width;
+        let a = &left[base + x - r..base + x + r + 1];
+        let b = &right[base + first..base + first + 2 * r + 3];
+        for (i, &a) in a.iter().enumerate() {
+            for (s, &b) in ssd.iter_mut().zip(&b[i..i + 3]) {
+                let e = a as i32 - b as i32;
+                *s += e * e;
             }
         }
-        *d = refined(k0, ssd, *d);
     }
+    ssd
 }
 
 /// The nearest whole disparity k0 of a finite `d` at (x, y) and the first right column

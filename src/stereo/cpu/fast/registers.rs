@@ -322,6 +322,23 @@ macro_rules! row_kernels {
     };
 }
 
+/// A kernel's instance for K = D / 32 from the set `bitalg` picks.
+macro_rules! by_k {
+    ($bitalg:expr, $p:expr, $kernel:ident($($arg:expr),*)) => {
+        match ($bitalg, $p.max_disparity / 32) {
+            (false, 1) => unsafe { avx2::$kernel::<1>($($arg),*) },
+            (false, 2) => unsafe { avx2::$kernel::<2>($($arg),*) },
+            (false, 3) => unsafe { avx2::$kernel::<3>($($arg),*) },
+            (false, 4) => unsafe { avx2::$kernel::<4>($($arg),*) },
+            (true, 1) => unsafe { bitalg::$kernel::<1>($($arg),*) },
+            (true, 2) => unsafe { bitalg::$kernel::<2>($($arg),*) },
+            (true, 3) => unsafe { bitalg::$kernel::<3>($($arg),*) },
+            (true, 4) => unsafe { bitalg::$kernel::<4>($($arg),*) },
+            _ => unreachable!("takes() allows D = 32·K, K ≤ 4"),
+        }
+    };
+}
+
 /// [`downward_paths_body`] in registers; `bitalg`: with AVX-512 BITALG's popcount.
 ///
 /// # Safety
@@ -336,18 +353,7 @@ pub(super) unsafe fn producer(
     costs: &mut [u8],
     partial: &mut [u16],
 ) {
-    macro_rules! by_k {
-        ($($k:literal)*) => {
-            match (bitalg, p.max_disparity / 32) {
-                $(
-                    (false, $k) => unsafe { avx2::producer::<$k>(row, p, prev, cur, costs, partial) },
-                    (true, $k) => unsafe { bitalg::producer::<$k>(row, p, prev, cur, costs, partial) },
-                )*
-                _ => unreachable!("takes() allows D = 32·K, K ≤ 4"),
-            }
-        };
-    }
-    by_k!(1 2 3 4)
+    by_k!(bitalg, p, producer(row, p, prev, cur, costs, partial))
 }
 
 /// [`downward_finish_body`] in registers; `bitalg` as for [`producer`].
@@ -364,20 +370,11 @@ pub(super) unsafe fn consumer(
     scratch: &mut FinishScratch,
     lrow: &mut [f32],
 ) {
-    macro_rules! by_k {
-        ($($k:literal)*) => {
-            match (bitalg, p.max_disparity / 32) {
-                $(
-                    (false, $k) => unsafe { avx2::consumer::<$k>(row, costs, partial, p, scratch, lrow) },
-                    (true, $k) => unsafe { bitalg::consumer::<$k>(row, costs, partial, p, scratch, lrow) },
-                )*
-                _ => unreachable!("takes() allows D = 32·K, K ≤ 4"),
-            }
-        };
-    }
-    by_k!(1 2 3 4)
+    by_k!(bitalg, p, consumer(row, costs, partial, p, scratch, lrow))
 }
 
+/// How many pixels ahead the consumer prefetches its costs and sums (the other core wrote
+/// them; module docs of `fast`).
 const AHEAD: usize = 8;
 
 /// P2 between two neighbours as sgm::p2_for gives it (a byte: [`supports`]).
