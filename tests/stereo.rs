@@ -373,6 +373,9 @@ fn assert_every_kernel_set_gives(
     use fisheye_stereo::stereo::cpu::fast::{FastMatcher, Kernels};
     for kernels in Kernels::available() {
         let mut m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
+        // a kept matcher (its buffers and labels from another frame: the pair swapped) gives
+        // what a fresh one does
+        m.match_gray(right, left).unwrap();
         let d = m.match_gray(left, right).unwrap();
         let (nd, p1, p2) = (p.max_disparity, p.p1, p.p2);
         assert_eq!(

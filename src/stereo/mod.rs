@@ -41,20 +41,29 @@ pub struct StereoResult {
 
 /// Luma (BT.601) of a gray, RGB or RGBA image (gray: the first channel).
 pub fn luma(img: &Image8) -> Vec<u8> {
+    let mut out = Vec::new();
+    luma_into(img, &mut out);
+    out
+}
+
+/// [`luma`] into a buffer that a caller keeps from frame to frame.
+pub fn luma_into(img: &Image8, out: &mut Vec<u8>) {
     use rayon::prelude::*;
-    let c = img.channels as usize;
-    if c < 3 {
-        return img.data.chunks_exact(c.max(1)).map(|p| p[0]).collect();
-    }
+    let c = (img.channels as usize).max(1);
+    out.resize(img.data.len() / c, 0);
     // in blocks of pixels on all cores: `match` converts its pair inside the timed call
     const BLOCK: usize = 1 << 14;
-    let mut out = vec![0u8; img.data.len() / c];
     out.par_chunks_mut(BLOCK).zip(img.data.par_chunks(BLOCK * c)).for_each(|(out, src)| {
-        for (o, p) in out.iter_mut().zip(src.chunks_exact(c)) {
-            *o = ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8;
+        if c < 3 {
+            for (o, p) in out.iter_mut().zip(src.chunks_exact(c)) {
+                *o = p[0];
+            }
+        } else {
+            for (o, p) in out.iter_mut().zip(src.chunks_exact(c)) {
+                *o = ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8;
+            }
         }
     });
-    out
 }
 
 /// Match a rectified pair (same size as `rect`) on the CPU; `maps` say which virtual pixels
@@ -145,6 +154,8 @@ pub struct PairMatcher {
     height: u32,
     /// Every pixel counts as having a source.
     all: Vec<bool>,
+    /// The pair's luma where it comes in colour (kept from frame to frame).
+    luma: [Vec<u8>; 2],
     engine: Engine,
 }
 
@@ -194,7 +205,8 @@ impl PairMatcher {
     pub fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
         check_max_disparity(params.max_disparity)?;
         let engine = Engine::new(width, height, params, backend)?;
-        Ok(PairMatcher { width, height, all: vec![true; width as usize * height as usize], engine })
+        let all = vec![true; width as usize * height as usize];
+        Ok(PairMatcher { width, height, all, luma: [Vec::new(), Vec::new()], engine })
     }
 
     /// The left disparity map of a rectified pair (gray or colour) of the matcher's size; an
@@ -212,8 +224,16 @@ impl PairMatcher {
             }
         }
         let (w, h) = (self.width as usize, self.height as usize);
-        let (gl, gr) = (luma(left), luma(right));
-        let disp = self.engine.disparities((&gl, &self.all), (&gr, &self.all), w, h)?;
+        // a gray image is its own luma
+        for (image, buffer) in [left, right].into_iter().zip(&mut self.luma) {
+            if image.channels != 1 {
+                luma_into(image, buffer);
+            }
+        }
+        let [gl, gr] = [left, right].map(|image| image.channels == 1);
+        let gl: &[u8] = if gl { &left.data } else { &self.luma[0] };
+        let gr: &[u8] = if gr { &right.data } else { &self.luma[1] };
+        let disp = self.engine.disparities((gl, &self.all), (gr, &self.all), w, h)?;
         Ok(FloatImage::new(self.width, self.height, disp))
     }
 }

@@ -98,9 +98,9 @@ pub fn disparities(
 }
 
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
-/// (downward paths: 14·w·h bytes; cross paths: 2·w·h·D + 29·w·h bytes); per frame only
-/// row buffers are allocated (downward: [`RING`]·3·w·D + 7·w·D bytes; cross: ≈ 6·w·D
-/// bytes per thread).
+/// (downward paths: 14·w·h bytes of census planes, 8·w·h of speckle labels and the
+/// sweep's [`RING`]·3·w·D + 7·w·D bytes of row buffers, all kept from frame to frame;
+/// cross paths: 2·w·h·D + 29·w·h bytes, and per frame ≈ 6·w·D bytes per thread).
 pub struct FastMatcher {
     width: usize,
     height: usize,
@@ -120,6 +120,8 @@ enum Buffers {
         /// The right census reversed and padded, [y][j][k] over 7 planes of w + D: planes
         /// 0..6 at k = w − 1 − x, plane 6 is 48 where the pixel is invalid (or k ≥ w), else 0.
         right: Vec<u8>,
+        /// The sweep's row buffers and labels, kept from frame to frame.
+        sweep: Box<SweepState>,
     },
     Cross {
         cl: Vec<u64>,
@@ -144,6 +146,7 @@ impl FastMatcher {
                 left: vec![0; 6 * n],
                 left_ok: vec![false; n],
                 right: vec![0; 7 * (width + p.max_disparity) * height],
+                sweep: Box::new(SweepState::new(width, height, p)),
             },
             SgmPaths::Cross => {
                 let volume = n * p.max_disparity;
@@ -199,8 +202,9 @@ impl FastMatcher {
             |l: &[u8], r: &[u8], w, h, radius, d: &mut [f32]| refine_with(isa, l, r, w, h, radius, d);
         let speckle = (p.speckle_size, p.speckle_range);
         match &mut self.buffers {
-            Buffers::Downward { left: lp, left_ok, right: rp } => {
-                let regions = run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, disparity);
+            Buffers::Downward { left: lp, left_ok, right: rp, sweep } => {
+                run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, sweep, disparity);
+                let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
                 // sizes and the even rows' refinement at once (the odd rows' was in the sweep)
                 let (removed, ()) = rayon::join(
@@ -225,9 +229,34 @@ impl FastMatcher {
     }
 }
 
+/// What the downward sweep keeps from frame to frame: its row buffers in flight, the rows
+/// of paths across rows, the consumer's scratch and the speckle labels (no frame allocates
+/// or clears them: every row overwrites what it reads).
+struct SweepState {
+    jobs: Vec<RowJob>,
+    paths: (PathRow, PathRow),
+    scratch: FinishScratch,
+    regions: Option<SpeckleRegions>,
+    /// The row above the consumer's, as matched (for the speckle labels).
+    above: Vec<f32>,
+}
+
+impl SweepState {
+    fn new(width: usize, height: usize, p: &SgmParams) -> Self {
+        let nd = p.max_disparity;
+        SweepState {
+            jobs: (0..RING).map(|_| RowJob::new(width * nd)).collect(),
+            paths: (PathRow::new(width, nd), PathRow::new(width, nd)),
+            scratch: FinishScratch::new(width, nd),
+            regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
+            above: vec![f32::INFINITY; width],
+        }
+    }
+}
+
 /// The downward sweep (module docs) into `disparity`, before refinement and speckles; the
-/// speckle regions of the map (as matched), labelled row by row as the rows finish, where
-/// the filter is on.
+/// speckle regions of the map (as matched) in `state.regions`, labelled row by row as the
+/// rows finish, where the filter is on.
 #[allow(clippy::too_many_arguments)]
 fn run_downward(
     isa: Kernels,
@@ -238,8 +267,9 @@ fn run_downward(
     p: &SgmParams,
     (lp, left_ok, rp): (&mut [u8], &mut [bool], &mut [u8]),
     tex: &mut [bool],
+    state: &mut SweepState,
     disparity: &mut [f32],
-) -> Option<SpeckleRegions> {
+) {
     let nd = p.max_disparity;
     let gray = left.0;
     let stride = width + nd;
@@ -266,7 +296,9 @@ fn run_downward(
     );
     let (lp, left_ok, rp, tex) = (&*lp, &*left_ok, &*rp, &*tex);
     let plane = width * nd;
-    let new_job = || RowJob { y: 0, costs: vec![0; plane], partial: vec![0; plane] };
+    let SweepState { jobs, paths, scratch, regions, above } = state;
+    // a sweep that stopped early may have kept buffers in flight: make them again
+    jobs.resize_with(RING, || RowJob::new(plane));
     let produce = |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
         let (prev, cur) = (&paths.0, &mut paths.1);
         let inputs = DownwardRow {
@@ -281,8 +313,6 @@ fn run_downward(
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
     };
-    let mut regions = (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range));
-    let mut above = vec![f32::INFINITY; width];
     let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, lrow: &mut [f32]| {
         let y = job.y;
         let rows = FinishRow {
@@ -303,41 +333,44 @@ fn run_downward(
             refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, lrow);
         }
     };
-    let mut paths = (PathRow::new(width, nd), PathRow::new(width, nd));
-    let mut scratch = FinishScratch::new(width, nd);
     let rows = disparity.chunks_exact_mut(width);
     if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
-        let mut job = new_job();
+        let job = &mut jobs[0];
         for (y, lrow) in rows.enumerate() {
-            produce(&mut paths, &mut job, y);
-            consume(&mut scratch, &mut job, lrow);
+            produce(paths, job, y);
+            consume(scratch, job, lrow);
         }
-        return regions;
+        return;
     }
     // the producer (costs, ↓ ↘ ↙) on a thread of its own, the rest here; buffers go round
     let (full_tx, full_rx) = mpsc::sync_channel::<RowJob>(RING);
     let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
-    for _ in 0..RING {
-        free_tx.send(new_job()).expect("the receiver is alive");
+    for job in jobs.drain(..) {
+        free_tx.send(job).expect("the receiver is alive");
     }
     std::thread::scope(|scope| {
-        scope.spawn(move || {
+        let producer = scope.spawn(move || {
             for y in 0..height {
-                let Some(mut job) = receive(&free_rx) else { return };
-                produce(&mut paths, &mut job, y);
+                let Some(mut job) = receive(&free_rx) else { break };
+                produce(paths, &mut job, y);
                 if full_tx.send(job).is_err() {
-                    return;
+                    break;
                 }
             }
+            // the buffers come back to it: the next frame uses them again
+            free_rx
         });
         for lrow in rows {
-            let Some(mut job) = receive(&full_rx) else { return };
-            consume(&mut scratch, &mut job, lrow);
-            // the producer may have finished and dropped its end: nothing to hand back then
+            let Some(mut job) = receive(&full_rx) else { break };
+            consume(scratch, &mut job, lrow);
+            // the producer may have stopped and dropped its end: nothing to hand back then
             let _ = free_tx.send(job);
         }
+        match producer.join() {
+            Ok(free_rx) => jobs.extend(free_rx.try_iter()),
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
     });
-    regions
 }
 
 /// A message's next buffer, spinning a while before sleeping: a row takes tens of
@@ -358,6 +391,12 @@ struct RowJob {
     y: usize,
     costs: Vec<u8>,
     partial: Vec<u16>,
+}
+
+impl RowJob {
+    fn new(plane: usize) -> Self {
+        RowJob { y: 0, costs: vec![0; plane], partial: vec![0; plane] }
+    }
 }
 
 /// A row of the downward paths across rows ([`ACROSS`]) with their minima per pixel; each
@@ -416,6 +455,8 @@ struct FinishScratch {
     right_best: Vec<u32>,
     /// The right winners as (S << bits | d) where [`narrow_shift`] allows it.
     right_narrow: Vec<u16>,
+    /// The ← path's P2 per pixel of the row (the register kernels).
+    backward_p2: Vec<u8>,
 }
 
 impl FinishScratch {
@@ -427,6 +468,7 @@ impl FinishScratch {
             left_best: vec![(0, f32::INFINITY); width],
             right_best: vec![0; SPREAD * (width + nd)],
             right_narrow: vec![0; SPREAD * (width + nd)],
+            backward_p2: vec![0; width],
         }
     }
 }

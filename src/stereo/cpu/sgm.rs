@@ -182,11 +182,15 @@ pub(crate) struct SpeckleRegions {
     /// u32::MAX where there is no disparity; else parent[i] = i for roots and parent[i] < i
     /// otherwise (a root is the smallest index of its region)
     parent: Vec<u32>,
+    /// The size of each region at its root (other entries are not read): [`Self::small`].
+    count: Vec<u32>,
 }
 
 impl SpeckleRegions {
+    /// Regions of `width × height` maps; one is labelled again from row 0 without being
+    /// cleared (every row added overwrites its labels), so a matcher keeps it.
     pub(crate) fn new(width: usize, height: usize, range: f32) -> Self {
-        SpeckleRegions { width, range, parent: vec![u32::MAX; width * height] }
+        SpeckleRegions { width, range, parent: vec![u32::MAX; width * height], count: vec![0; width * height] }
     }
 
     fn root(&mut self, mut i: u32) -> u32 {
@@ -209,6 +213,7 @@ impl SpeckleRegions {
         for (x, &d) in row.iter().enumerate() {
             let i = base + x as u32;
             if !d.is_finite() {
+                self.parent[i as usize] = u32::MAX;
                 (left_root, previous) = (u32::MAX, d);
                 continue;
             }
@@ -231,19 +236,24 @@ impl SpeckleRegions {
     }
 
     /// The pixels of regions of fewer than `size` pixels, ascending.
-    pub(crate) fn small(mut self, size: usize) -> Vec<u32> {
+    pub(crate) fn small(&mut self, size: usize) -> Vec<u32> {
         let n = self.parent.len();
-        let mut count = vec![0u32; n];
+        let count = &mut self.count;
         for i in 0..n {
             let p = self.parent[i];
             if p != u32::MAX {
-                // parent[i] ≤ i, and every smaller index points at its root already
+                // parent[i] ≤ i, and every smaller index points at its root already; a root
+                // is its region's first pixel, so its count starts there (no clearing)
                 let r = self.parent[p as usize];
                 self.parent[i] = r;
-                count[r as usize] += 1;
+                if r as usize == i {
+                    count[i] = 1;
+                } else {
+                    count[r as usize] += 1;
+                }
             }
         }
-        let parent = &self.parent;
+        let (parent, count) = (&self.parent, &self.count);
         (0..n)
             .filter(|&i| parent[i] != u32::MAX && (count[parent[i] as usize] as usize) < size)
             .map(|i| i as u32)
@@ -592,5 +602,45 @@ pub(crate) fn refined(k0: i64, ssd: [i32; 3], d: f32) -> f32 {
         (k0 as f64 + 0.5 * (a - c) / denom) as f32
     } else {
         d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SpeckleRegions;
+
+    fn label(regions: &mut SpeckleRegions, d: &[f32], width: usize, size: usize) -> Vec<u32> {
+        for (y, row) in d.chunks_exact(width).enumerate() {
+            regions.add_row(y, row, (y > 0).then(|| &d[(y - 1) * width..y * width]));
+        }
+        regions.small(size)
+    }
+
+    /// Regions kept from another map (as a matcher keeps them) find what fresh ones find:
+    /// labels of pixels without a disparity now are not left over from before.
+    #[test]
+    fn kept_regions_equal_fresh_ones() {
+        let (w, h) = (9, 7);
+        // one plane everywhere, then a lone pixel among holes: the old plane's labels must
+        // not count towards it
+        let plane = vec![5.0f32; w * h];
+        let mut lone = vec![f32::INFINITY; w * h];
+        lone[0] = 5.0;
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let noisy: Vec<f32> =
+            (0..w * h).map(|_| if next() % 3 == 0 { f32::INFINITY } else { (next() % 4) as f32 }).collect();
+        for (first, second) in [(&plane, &lone), (&noisy, &plane), (&plane, &noisy), (&noisy, &lone)] {
+            let mut kept = SpeckleRegions::new(w, h, 1.0);
+            label(&mut kept, first, w, 3);
+            let fresh = label(&mut SpeckleRegions::new(w, h, 1.0), second, w, 3);
+            assert_eq!(label(&mut kept, second, w, 3), fresh);
+        }
+        assert_eq!(label(&mut SpeckleRegions::new(w, h, 1.0), &lone, w, 3), vec![0]);
     }
 }

@@ -29,7 +29,10 @@ macro_rules! row_kernels {
     ($module:ident, $features:literal, $popcount:ident) => {
         pub(super) mod $module {
             use super::super::*;
-            use super::{hmin, hmin16, shift_down, shift_up, step_regs, widen, $popcount, Penalties, AHEAD};
+            use super::{
+                hmin, hmin16, pair_sums, shift_down, shift_up, step_regs, $popcount, Penalties, AHEAD, NEAR,
+                NEAR_CENTRE,
+            };
             use std::arch::x86_64::*;
 
             /// [`downward_paths_body`] for D = 32·K.
@@ -131,14 +134,13 @@ macro_rules! row_kernels {
                         let (lo, hi) = (shift_up(&forward), shift_down(&forward));
                         step_regs(&lo, &forward, &hi, forward_min, &c, p1, p2_forward)
                     };
+                    // the four paths' sum as u16 in the interleaved order of [`PARTIAL_ORDER`]:
+                    // two paths' bytes side by side, each pair added by one multiply-add
                     for i in 0..K {
-                        let [a0, a1] = widen(d[i]);
-                        let [b0, b1] = widen(dr[i]);
-                        let [e0, e1] = widen(dl[i]);
-                        let [f0, f1] = widen(forward[i]);
-                        let (s0, s1) = (_mm256_add_epi16(a0, b0), _mm256_add_epi16(a1, b1));
-                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(s0, _mm256_add_epi16(e0, f0)));
-                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(s1, _mm256_add_epi16(e1, f1)));
+                        let [a0, a1] = pair_sums(d[i], dr[i]);
+                        let [b0, b1] = pair_sums(dl[i], forward[i]);
+                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(a0, b0));
+                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(a1, b1));
                     }
                 }
             }
@@ -162,6 +164,10 @@ macro_rules! row_kernels {
                 let index: [[__m256i; 2]; K] =
                     std::array::from_fn(|i| [0, 1].map(|h| load16(&INDEX[32 * i + 16 * h..])));
                 scratch.right_narrow.fill(u16::MAX);
+                // P2 towards the pixel on the right, in a vector loop (the last one: any)
+                let backward_p2 = &mut scratch.backward_p2[..width];
+                Penalties::new(p).towards_right(row.gray, backward_p2);
+                let zero = _mm256_setzero_si256();
                 let mut backward = [_mm256_setzero_si256(); K];
                 let mut backward_min = 0u8;
                 for x in (0..width).rev() {
@@ -181,20 +187,21 @@ macro_rules! row_kernels {
                     (backward, backward_min) = if x == width - 1 {
                         (c, hmin(&c))
                     } else {
-                        let p2 = p2_between(row.gray, x, x + 1, p);
                         let (lo, hi) = (shift_up(&backward), shift_down(&backward));
-                        step_regs(&lo, &backward, &hi, backward_min, &c, p1, p2)
+                        step_regs(&lo, &backward, &hi, backward_min, &c, p1, backward_p2[x])
                     };
                     // S, and (S << bits | d)
                     let part = &partial[x * nd..(x + 1) * nd];
                     let mut sum = [[_mm256_setzero_si256(); 2]; K];
                     let mut packed = [[_mm256_setzero_si256(); 2]; K];
                     for i in 0..K {
-                        let b = widen(backward[i]);
+                        // in the producer's interleaved order, then back to d = 0..16, 16..32
+                        let b = [_mm256_unpacklo_epi8(backward[i], zero), _mm256_unpackhi_epi8(backward[i], zero)];
+                        let s0 = _mm256_add_epi16(load16(&part[32 * i..]), b[0]);
+                        let s1 = _mm256_add_epi16(load16(&part[32 * i + 16..]), b[1]);
+                        sum[i] = [_mm256_permute2x128_si256::<0x20>(s0, s1), _mm256_permute2x128_si256::<0x31>(s0, s1)];
                         for h in 0..2 {
-                            let s = _mm256_add_epi16(load16(&part[32 * i + 16 * h..]), b[h]);
-                            sum[i][h] = s;
-                            packed[i][h] = _mm256_or_si256(_mm256_sll_epi16(s, shift), index[i][h]);
+                            packed[i][h] = _mm256_or_si256(_mm256_sll_epi16(sum[i][h], shift), index[i][h]);
                         }
                     }
                     let textured = row.left_ok[x] && row.tex[x];
@@ -225,7 +232,7 @@ macro_rules! row_kernels {
                         }
                     }
                     scratch.left_best[x] = if textured {
-                        best_packed(&packed, &sum, &index, bits, p, &mut scratch.sum)
+                        best_packed(&packed, &sum, bits, p, &mut scratch.sum)
                     } else {
                         (0, f32::INFINITY)
                     };
@@ -240,7 +247,6 @@ macro_rules! row_kernels {
             fn best_packed<const K: usize>(
                 packed: &[[__m256i; 2]; K],
                 sum: &[[__m256i; 2]; K],
-                index: &[[__m256i; 2]; K],
                 bits: u32,
                 p: &SgmParams,
                 spill: &mut [u16],
@@ -257,14 +263,13 @@ macro_rules! row_kernels {
                 let packed_min = hmin16(least);
                 let (best, bd) = (packed_min >> bits, (packed_min & ((1 << bits) - 1)) as usize);
                 if p.uniqueness > 0 {
-                    // the minimum with bd − 1..=bd + 1 set aside: lanes with bd − 2 < d < bd + 2
-                    let (below, above) = (_mm256_set1_epi16(bd as i16 - 2), _mm256_set1_epi16(bd as i16 + 2));
+                    // the minimum with bd − 1..=bd + 1 set aside (all ones there: NEAR)
+                    let near = &NEAR[NEAR_CENTRE - bd..][..nd];
                     let mut second = _mm256_set1_epi16(-1);
-                    for (v, d) in packed.iter().zip(index) {
+                    for (i, v) in packed.iter().enumerate() {
                         for h in 0..2 {
-                            let near =
-                                _mm256_and_si256(_mm256_cmpgt_epi16(d[h], below), _mm256_cmpgt_epi16(above, d[h]));
-                            second = _mm256_min_epu16(second, _mm256_or_si256(v[h], near));
+                            let v = _mm256_or_si256(v[h], load16(&near[32 * i + 16 * h..]));
+                            second = _mm256_min_epu16(second, v);
                         }
                     }
                     let second = hmin16(second) >> bits;
@@ -373,6 +378,18 @@ pub(super) unsafe fn consumer(
     by_k!(bitalg, p, consumer(row, costs, partial, p, scratch, lrow))
 }
 
+/// All ones at NEAR_CENTRE − 1..=NEAR_CENTRE + 1, else 0: lanes d of
+/// `NEAR[NEAR_CENTRE − bd..]` are all ones where |d − bd| ≤ 1 (the uniqueness test's
+/// neighbours of the winner bd, for bd < D ≤ 128).
+static NEAR: [u16; 2 * NEAR_CENTRE] = {
+    let mut near = [0; 2 * NEAR_CENTRE];
+    near[NEAR_CENTRE - 1] = u16::MAX;
+    near[NEAR_CENTRE] = u16::MAX;
+    near[NEAR_CENTRE + 1] = u16::MAX;
+    near
+};
+const NEAR_CENTRE: usize = 128;
+
 /// How many pixels ahead the consumer prefetches its costs and sums (the other core wrote
 /// them; module docs of `fast`).
 const AHEAD: usize = 8;
@@ -397,6 +414,15 @@ impl Penalties {
             self.edge
         } else {
             self.flat
+        }
+    }
+
+    /// P2 of each pixel of a row towards its right neighbour (the ← path's predecessor);
+    /// the last pixel's is not used.
+    #[inline(always)]
+    fn towards_right(self, here: &[u8], out: &mut [u8]) {
+        for (o, w) in out.iter_mut().zip(here.windows(2)) {
+            *o = self.between(w[0], w[1]);
         }
     }
 
@@ -522,9 +548,68 @@ fn shift_down<const K: usize>(a: &[__m256i; K]) -> [__m256i; K] {
     out
 }
 
-/// A register's 32 bytes as two registers of u16: disparities 0..16 and 16..32.
+/// The order of the u16 sums that the producer leaves in `partial` for each 32 disparities:
+/// entry j of the first 16 holds d = j for j < 8 and 8 + j above (0..8, 16..24), of the
+/// second 16 d = 8..16, 24..32 — the order of AVX2's in-lane byte unpacks, which widen
+/// without crossing 128-bit lanes; the consumer restores 0..32 with two lane permutes.
+#[cfg_attr(not(test), allow(dead_code))]
+const PARTIAL_ORDER: [usize; 32] = {
+    let mut order = [0; 32];
+    let mut j = 0;
+    while j < 32 {
+        let (h, k) = (j / 16, j % 16);
+        order[j] = 8 * h + if k < 8 { k } else { k + 8 };
+        j += 1;
+    }
+    order
+};
+
+/// a + b per byte lane as u16, in [`PARTIAL_ORDER`]: the two registers' bytes interleaved,
+/// each pair added by a multiply-add with ones (≤ 510: no saturation).
 #[inline]
 #[target_feature(enable = "avx2")]
-fn widen(v: __m256i) -> [__m256i; 2] {
-    [_mm256_cvtepu8_epi16(_mm256_castsi256_si128(v)), _mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(v))]
+fn pair_sums(a: __m256i, b: __m256i) -> [__m256i; 2] {
+    let ones = _mm256_set1_epi8(1);
+    [_mm256_maddubs_epi16(_mm256_unpacklo_epi8(a, b), ones), _mm256_maddubs_epi16(_mm256_unpackhi_epi8(a, b), ones)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The producer's pair sums land in PARTIAL_ORDER, and the consumer's two permutes
+    /// (and its unpacks of the ← path with zero) give 0..32 back.
+    #[test]
+    #[allow(unsafe_code)]
+    fn pair_sums_follow_the_partial_order_and_the_permutes_undo_it() {
+        if !is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the register kernels do not run here");
+            return;
+        }
+        let a: [u8; 32] = std::array::from_fn(|d| 200 + d as u8);
+        let b: [u8; 32] = std::array::from_fn(|d| 3 * d as u8 + 1);
+        let (va, vb) = (bytemuck::pod_read_unaligned(&a), bytemuck::pod_read_unaligned(&b));
+        // SAFETY: AVX2 was detected above
+        let (sums, zero_padded, natural) = unsafe { sums_both_ways(va, vb) };
+        for (j, &d) in PARTIAL_ORDER.iter().enumerate() {
+            assert_eq!(sums[j], a[d] as u16 + b[d] as u16, "lane {j}");
+            assert_eq!(zero_padded[j], a[d] as u16, "lane {j}");
+        }
+        for d in 0..32 {
+            assert_eq!(natural[d], a[d] as u16 + b[d] as u16, "d {d}");
+        }
+        let mut seen = PARTIAL_ORDER;
+        seen.sort_unstable();
+        assert_eq!(seen, std::array::from_fn(|d| d));
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn sums_both_ways(a: __m256i, b: __m256i) -> ([u16; 32], [u16; 32], [u16; 32]) {
+        let [s0, s1] = pair_sums(a, b);
+        let zero = _mm256_setzero_si256();
+        let (z0, z1) = (_mm256_unpacklo_epi8(a, zero), _mm256_unpackhi_epi8(a, zero));
+        let (n0, n1) = (_mm256_permute2x128_si256::<0x20>(s0, s1), _mm256_permute2x128_si256::<0x31>(s0, s1));
+        let lanes = |x: __m256i, y: __m256i| -> [u16; 32] { bytemuck::cast([x, y]) };
+        (lanes(s0, s1), lanes(z0, z1), lanes(n0, n1))
+    }
 }
