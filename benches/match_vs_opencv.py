@@ -4,7 +4,8 @@
 usage: python3 benches/match_vs_opencv.py [BINARY] [--runs N]
 
 Writes the rectified demo pair (1184×1206, epipolar-equidistant) with `bench --stereo
---inputs-out`, then alternates, N times: `fisheye-stereo match` on it (64 disparities; the
+--inputs-out`, converts it to gray once with OpenCV (both matchers get the same gray pixels:
+ours as gray PNGs), then alternates, N times: `fisheye-stereo match` on it (64 disparities; the
 time it prints is the matching alone, without reading and writing files; with the default
 downward paths and with `--paths cross`) and cv2.StereoSGBM compute() in MODE_SGBM_3WAY and
 MODE_SGBM (64 disparities, 7×7 block, 2 threads), plain and with the invalidation ours runs by
@@ -35,8 +36,13 @@ KEPT = 3
 work = tempfile.mkdtemp(prefix="match-vs-opencv-")
 subprocess.run([binary, "bench", "--stereo", "--cpu-only", "--runs", "1", "--inputs-out", work],
                check=True, capture_output=True)
-left, right = os.path.join(work, "rectified_left.png"), os.path.join(work, "rectified_right.png")
-l, r = cv2.imread(left, cv2.IMREAD_GRAYSCALE), cv2.imread(right, cv2.IMREAD_GRAYSCALE)
+colour = [os.path.join(work, f"rectified_{side}.png") for side in ("left", "right")]
+l, r = (cv2.imread(path, cv2.IMREAD_GRAYSCALE) for path in colour)
+# both matchers get the same gray pair: OpenCV's arrays, and ours as gray PNGs of them (a
+# colour PNG would add our own luma conversion to our time, which OpenCV's does not include)
+left, right = os.path.join(work, "gray_left.png"), os.path.join(work, "gray_right.png")
+cv2.imwrite(left, l)
+cv2.imwrite(right, r)
 cv2.setNumThreads(2)
 print(f"pair {l.shape[1]}×{l.shape[0]}, 64 disparities; OpenCV {cv2.__version__} with {cv2.getNumThreads()} threads; "
       f"{os.cpu_count()} cores")

@@ -440,8 +440,10 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         let base: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let gl: Vec<u8> = base.iter().enumerate().map(|(i, &v)| if i % 7 == 0 { v } else { v / 2 + 60 }).collect();
         let gr: Vec<u8> = (0..w * h).map(|i| gl[(i + 3) % (w * h)].wrapping_add((next() % 5) as u8)).collect();
-        let vl: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(23)).collect();
-        let vr: Vec<bool> = (0..w * h).map(|_| !next().is_multiple_of(29)).collect();
+        // masks with holes, and for D = 64 none (a pair rectified elsewhere: `match`), where
+        // the AVX2 census skips gathering the validity
+        let vl: Vec<bool> = (0..w * h).map(|_| nd == 64 || !next().is_multiple_of(23)).collect();
+        let vr: Vec<bool> = (0..w * h).map(|_| nd == 64 || !next().is_multiple_of(29)).collect();
         // the defaults (whose speckle filter leaves nothing of such small random pairs), the
         // uniqueness and texture tests alone, and nothing refused but by the left-right check
         let defaults = SgmParams { max_disparity: nd, p1, p2, ..SgmParams::default() };

@@ -21,18 +21,20 @@
 //!   consumer its ↙ and ← paths, S, both winner-takes-alls, the left-right check and the
 //!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order); with the
 //!   register kernels (`registers.rs`) ↙ moves to the producer and the consumer refines
-//!   the odd rows on the intensities as it finishes them (a pixel's refinement needs its own
+//!   3 rows of 8 on the intensities as it finishes them (a pixel's refinement needs its own
 //!   disparity only; speckles are labelled before it, on the map as matched). Those splits
-//!   were measured to balance the two threads (1184×1206×64, 2 cores: ≈ 45 ms each on a
+//!   were measured to balance the two threads (1184×1206×64, 2 cores: ≈ 32 ms each on a
 //!   quiet machine; `match --repeat` and benches/match_vs_opencv.py time them). The
 //!   consumer prefetches its costs and sums 8 pixels ahead (they were written on the other
 //!   core; without it the frame took 84.6 instead of 64.8 ms at best, and RING 3 or 12 no
 //!   faster than 6). The result does not depend on the threads: each row is computed in one
 //!   fixed order. After the sweep the regions' sizes and the remaining refinement (an AVX2
 //!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once.
-//!   Peak ≈ 14·w·h bytes of census planes +
-//!   [`RING`]·3·w·D row buffers + 4·w·h of labels: 74 MB for the whole `match` process on
-//!   1184×1206×64 (PNGs and outputs included), against 248 MB with `--paths cross`.
+//!   The matcher keeps all of it from frame to frame ([`FastMatcher`]): ≈ 14·w·h bytes of
+//!   census planes + [`RING`]·3·w·D row buffers + 8·w·h of labels: 74 MB for the whole
+//!   `match` process on 1184×1206×64 (PNGs and outputs included), against 248 MB with
+//!   `--paths cross`. The census planes are made 32 pixels a block with each plane in a
+//!   register (AVX2: 71 M → 31 M instructions a frame).
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
 //!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
 //!   uniqueness test is one more minimum with d − 1..=d + 1 set aside; the right winners
@@ -42,9 +44,10 @@
 //!   lengths fixed at compile time for D = 32, 64, 96, 128 (no gain, the consumer 2× slower);
 //!   the → path as bytes instead of added to the u16 sums (slower); the generic bodies with
 //!   BITALG's popcount alone (no faster: their time went to bounds checks and spills, which
-//!   the register kernels removed); the census planes in AVX2 intrinsics (88 → 82 M
-//!   instructions a frame, not worth a second body); ↙ in the consumer with the register
-//!   kernels, or all refinement in it or after the sweep (each slower in alternating runs).
+//!   the register kernels removed); ↙ in the consumer with the register kernels, or all
+//!   refinement in it or after the sweep (each slower in alternating runs); the
+//!   refinement on window rows widened to u16 once per row (loads instead of lane shifts:
+//!   the widening cost more than it saved: consumer 34.5 → 37.2 ms).
 //! * [`SgmPaths::Cross`] (the GPU's set): the two vertical paths are byte volumes (w·h·D
 //!   each, computed at once on two threads), their costs computed on the way; then each row,
 //!   in parallel, recomputes its costs, runs the two horizontal paths, sums S in a row buffer
@@ -206,13 +209,13 @@ impl FastMatcher {
                 run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, sweep, disparity);
                 let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
-                // sizes and the even rows' refinement at once (the odd rows' was in the sweep)
+                // sizes and the refinement of the rows the sweep left (refined_in_sweep) at once
                 let (removed, ()) = rayon::join(
                     || regions.map_or_else(Vec::new, |r| r.small(p.speckle_size)),
                     || {
-                        disparity.par_chunks_mut(width).enumerate().step_by(2).for_each(|(y, row)| {
-                            refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row)
-                        })
+                        disparity.par_chunks_mut(width).enumerate().filter(|(y, _)| !refined_in_sweep(*y)).for_each(
+                            |(y, row)| refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row),
+                        )
                     },
                 );
                 for i in removed {
@@ -327,9 +330,9 @@ fn run_downward(
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
         }
-        // the odd rows' refinement here (speckles are found on the map as matched), the even
-        // rows' after the sweep: this thread's share then matches the producer's
-        if y % 2 == 1 {
+        // 3 rows of 8 refined here (speckles are found on the map as matched), the others
+        // after the sweep: this thread's share then matches the producer's
+        if refined_in_sweep(y) {
             refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, lrow);
         }
     };
@@ -371,6 +374,13 @@ fn run_downward(
             Err(panic) => std::panic::resume_unwind(panic),
         }
     });
+}
+
+/// Whether the consumer refines row y as it finishes it (3 rows of 8: the others after the
+/// sweep, on all cores, while the speckle regions are sized): the split measured to balance
+/// the two threads of the sweep.
+fn refined_in_sweep(y: usize) -> bool {
+    y % 2 == 1 && y % 8 != 7
 }
 
 /// A message's next buffer, spinning a while before sleeping: a row takes tens of
@@ -661,7 +671,32 @@ kernels! {
     vertical(cl: &[u64], crr: &[u64], gray: &[u8], width: usize, height: usize, p: &SgmParams, upward: bool, out: &mut [u8]) -> () = vertical_body;
     finish_row(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) -> () = finish_row_body;
     downward_finish(row: &FinishRow<'_>, costs: &[u8], partial: &mut [u16], p: &SgmParams, scratch: &mut FinishScratch, lrow: &mut [f32]) -> () = downward_finish_body;
-    census_planes_row(gray: &[u8], valid: &[bool], width: usize, height: usize, y: usize, planes: &mut [u8], ok: &mut [bool]) -> () = census_planes_row_body;
+}
+
+impl Kernels {
+    /// [`census_planes_row_body`], 32 pixels a block in registers with AVX2.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn census_planes_row(
+        self,
+        gray: &[u8],
+        valid: &[bool],
+        width: usize,
+        height: usize,
+        y: usize,
+        planes: &mut [u8],
+        ok: &mut [bool],
+    ) {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a matcher only holds kernels this CPU runs (Kernels::is_available: AVX2)
+            #[allow(unsafe_code)]
+            Kernels::Avx2 | Kernels::Avx512Bitalg => unsafe {
+                avx2_census::census_planes_row(gray, valid, width, height, y, planes, ok)
+            },
+            _ => census_planes_row_body(gray, valid, width, height, y, planes, ok),
+        }
+    }
 }
 
 impl Kernels {
@@ -830,6 +865,101 @@ fn refine_row(
 }
 
 #[cfg(target_arch = "x86_64")]
+mod avx2_census {
+    use super::census_planes_range;
+    use std::arch::x86_64::*;
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load(v: &[u8]) -> __m256i {
+        bytemuck::pod_read_unaligned(&v[..32])
+    }
+
+    /// Eight comparisons of a block shifted into one plane register, first in the top bit:
+    /// all ones (−1) where the neighbour is below the centre, subtracted after doubling.
+    macro_rules! bits {
+        ($window:ident, $c:ident, $bias:ident, $(($dy:literal, $dx:literal)),*) => {{
+            let mut plane = _mm256_setzero_si256();
+            $(
+                let s = _mm256_xor_si256(load(&$window[$dy][$dx..]), $bias);
+                plane = _mm256_sub_epi8(_mm256_add_epi8(plane, plane), _mm256_cmpgt_epi8($c, s));
+            )*
+            plane
+        }};
+    }
+
+    /// [`super::census_planes_row_body`] in blocks of 32 pixels, each plane and the
+    /// validity held in a register across its comparisons, the 48 window offsets constants
+    /// (the generic body passes over the row once per comparison, loading and storing the
+    /// plane each time: 71 M → 31 M instructions a frame for both images). The last block
+    /// overlaps the one before; rows narrower than 38 pixels go as in the generic body.
+    /// Where rows y − 3..=y + 3 are valid throughout (a pair without masks), the validity
+    /// is not gathered.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn census_planes_row(
+        gray: &[u8],
+        valid: &[bool],
+        width: usize,
+        height: usize,
+        y: usize,
+        planes: &mut [u8],
+        ok: &mut [bool],
+    ) {
+        planes.fill(0);
+        ok.fill(false);
+        if width < 7 || y < 3 || y + 3 >= height {
+            return;
+        }
+        let n = width - 6;
+        if n < 32 {
+            return census_planes_range(gray, valid, width, y, planes, ok, 0..n);
+        }
+        let blocks = n.div_ceil(32);
+        let bytes: &[u8] = bytemuck::cast_slice(valid);
+        let all_valid = !bytes[(y - 3) * width..(y + 4) * width].contains(&0);
+        // unsigned s < c as a signed comparison of both with the top bit flipped
+        let bias = _mm256_set1_epi8(i8::MIN);
+        let centre = &gray[y * width + 3..][..n];
+        let rows: [&[u8]; 7] = std::array::from_fn(|dy| &gray[(y + dy - 3) * width..][..width]);
+        let valid_rows: [&[u8]; 7] = std::array::from_fn(|dy| &bytes[(y + dy - 3) * width..][..width]);
+        for b in 0..blocks {
+            // the last block ends at the row's end, overlapping the one before: each pixel's
+            // planes depend on its window only
+            let x = (32 * b).min(n - 32);
+            let c = _mm256_xor_si256(load(&centre[x..]), bias);
+            // the block's window: 32 + 6 bytes of each row (x + 38 ≤ width)
+            let window: [&[u8; 38]; 7] = rows.map(|r| r[x..x + 38].try_into().expect("38 bytes"));
+            let mut good = _mm256_set1_epi8(1);
+            if !all_valid {
+                for (dy, v) in valid_rows.iter().enumerate() {
+                    let v: &[u8; 38] = v[x..x + 38].try_into().expect("38 bytes");
+                    for dx in (0..7).filter(|&dx| (dy, dx) != (3, 3)) {
+                        good = _mm256_and_si256(good, load(&v[dx..]));
+                    }
+                }
+            }
+            // the 48 comparisons written out (constant offsets: no bounds checks, the
+            // planes in registers)
+            let plane: [__m256i; 6] = [
+                bits!(window, c, bias, (0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (0, 6), (1, 0)),
+                bits!(window, c, bias, (1, 1), (1, 2), (1, 3), (1, 4), (1, 5), (1, 6), (2, 0), (2, 1)),
+                bits!(window, c, bias, (2, 2), (2, 3), (2, 4), (2, 5), (2, 6), (3, 0), (3, 1), (3, 2)),
+                bits!(window, c, bias, (3, 4), (3, 5), (3, 6), (4, 0), (4, 1), (4, 2), (4, 3), (4, 4)),
+                bits!(window, c, bias, (4, 5), (4, 6), (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5)),
+                bits!(window, c, bias, (5, 6), (6, 0), (6, 1), (6, 2), (6, 3), (6, 4), (6, 5), (6, 6)),
+            ];
+            for (j, p) in plane.iter().enumerate() {
+                planes[j * width + 3 + x..][..32].copy_from_slice(bytemuck::bytes_of(p));
+            }
+            let good: [u8; 32] = bytemuck::cast(good);
+            for (o, &g) in ok[3 + x..][..32].iter_mut().zip(&good) {
+                *o = g != 0;
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
 mod avx2_refine {
     use super::super::sgm::{refine_window, refined, window_ssds};
     use std::arch::x86_64::*;
@@ -917,29 +1047,52 @@ fn census_planes_row_body(
     if width < 7 || y < 3 || y + 3 >= height {
         return;
     }
-    let n = width - 6;
-    let good = &mut ok[3..3 + n];
+    census_planes_range(gray, valid, width, y, planes, ok, 0..width - 6);
+}
+
+/// Pixels x + 3 for x in `range` of [`census_planes_row_body`] (planes and `ok` cleared
+/// there), one comparison at a time across the range.
+#[inline(always)]
+fn census_planes_range(
+    gray: &[u8],
+    valid: &[bool],
+    width: usize,
+    y: usize,
+    planes: &mut [u8],
+    ok: &mut [bool],
+    range: std::ops::Range<usize>,
+) {
+    let centre = &gray[y * width + 3 + range.start..y * width + 3 + range.end];
+    let good = &mut ok[3 + range.start..3 + range.end];
     good.fill(true);
-    let centre = &gray[y * width + 3..y * width + 3 + n];
-    let mut bit = 0;
-    for dy in 0..7 {
-        for dx in 0..7 {
-            if dx == 3 && dy == 3 {
-                continue;
-            }
-            let start = (y + dy - 3) * width + dx;
-            let (src, val) = (&gray[start..start + n], &valid[start..start + n]);
-            let plane = &mut planes[(bit / 8) * width + 3..(bit / 8) * width + 3 + n];
-            for ((b, &s), &c) in plane.iter_mut().zip(src).zip(centre) {
-                *b = (*b << 1) | u8::from(s < c);
-            }
-            for (g, &v) in good.iter_mut().zip(val) {
-                *g &= v;
-            }
-            bit += 1;
+    for (bit, &(dy, dx)) in NEIGHBOURS.iter().enumerate() {
+        let start = (y + dy - 3) * width + dx;
+        let (src, val) =
+            (&gray[start + range.start..start + range.end], &valid[start + range.start..start + range.end]);
+        let plane = &mut planes[(bit / 8) * width + 3 + range.start..(bit / 8) * width + 3 + range.end];
+        for ((b, &s), &c) in plane.iter_mut().zip(src).zip(centre) {
+            *b = (*b << 1) | u8::from(s < c);
+        }
+        for (g, &v) in good.iter_mut().zip(val) {
+            *g &= v;
         }
     }
 }
+
+/// The census's 48 comparisons (dy, dx) in the order of its bits: raster order over the
+/// 7×7 window without its centre.
+const NEIGHBOURS: [(usize, usize); 48] = {
+    let mut out = [(0, 0); 48];
+    let (mut k, mut i) = (0, 0);
+    while i < 49 {
+        if i != 24 {
+            out[k] = (i / 7, i % 7);
+            k += 1;
+        }
+        i += 1;
+    }
+    out
+};
 
 /// The right census planes of a row reversed (k = w − 1 − x) and padded by D invalid
 /// pixels, with plane 6 = 48 where invalid ([`Buffers::Downward`]).
