@@ -20,11 +20,15 @@
 //!   computes a row's costs and its ↓ ↘ → paths (the first two need the row above), the
 //!   consumer its ↙ and ← paths, S, both winner-takes-alls, the left-right check and the
 //!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order); with the
-//!   register kernels (`registers.rs`) ↙ moves to the producer and the consumer refines
-//!   3 rows of 8 on the intensities as it finishes them (a pixel's refinement needs its own
-//!   disparity only; speckles are labelled before it, on the map as matched). Those splits
-//!   were measured to balance the two threads (1184×1206×64, 2 cores: ≈ 32 ms each on a
-//!   quiet machine; `match --repeat` and benches/match_vs_opencv.py time them). The
+//!   register kernels (`registers.rs`) ↙ moves to the producer (measured to balance the
+//!   two threads with AVX-512 BITALG: 1184×1206×64, 2 cores, ≈ 32 ms each on a quiet
+//!   machine; `match --repeat` and benches/match_vs_opencv.py time them). Whenever the
+//!   producer's next row is not there yet, the consumer refines one of its finished rows on
+//!   the intensities (a pixel's refinement needs its own disparity only; speckles are
+//!   labelled before it, on the map as matched), so that its share follows the two
+//!   threads' speeds on any CPU: a fixed 3 rows of 8 balanced them with BITALG, but on a
+//!   Zen 1 without it the producer takes 1.5× the consumer's time and the consumer then
+//!   refines all rows in the sweep (kept matcher 140 → 133 ms there). The
 //!   consumer prefetches its costs and sums 8 pixels ahead (they were written on the other
 //!   core; without it the frame took 84.6 instead of 64.8 ms at best, and RING 3 or 12 no
 //!   faster than 6). The result does not depend on the threads: each row is computed in one
@@ -45,7 +49,10 @@
 //!   the → path as bytes instead of added to the u16 sums (slower); the generic bodies with
 //!   BITALG's popcount alone (no faster: their time went to bounds checks and spills, which
 //!   the register kernels removed); ↙ in the consumer with the register kernels, or all
-//!   refinement in it or after the sweep (each slower in alternating runs); the
+//!   refinement in it or after the sweep (each slower in alternating runs); on AVX2 alone,
+//!   the right planes split into nibbles once per row so that a byte's popcount is one
+//!   table look-up without the XOR, or carry-save adders over the six planes (half the
+//!   shuffles): neither faster on a Zen 1, where the shuffles are not the bound; the
 //!   refinement on window rows widened to u16 once per row (loads instead of lane shifts:
 //!   the widening cost more than it saved: consumer 34.5 → 37.2 ms).
 //! * [`SgmPaths::Cross`] (the GPU's set): the two vertical paths are byte volumes (w·h·D
@@ -209,11 +216,12 @@ impl FastMatcher {
                 run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, sweep, disparity);
                 let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
-                // sizes and the refinement of the rows the sweep left (refined_in_sweep) at once
+                // sizes and the refinement of the rows the sweep left (SweepState::refined) at once
                 let (removed, ()) = rayon::join(
                     || regions.map_or_else(Vec::new, |r| r.small(p.speckle_size)),
                     || {
-                        disparity.par_chunks_mut(width).enumerate().filter(|(y, _)| !refined_in_sweep(*y)).for_each(
+                        let refined = &sweep.refined;
+                        disparity.par_chunks_mut(width).enumerate().filter(|(y, _)| !refined[*y]).for_each(
                             |(y, row)| refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row),
                         )
                     },
@@ -242,6 +250,9 @@ struct SweepState {
     regions: Option<SpeckleRegions>,
     /// The row above the consumer's, as matched (for the speckle labels).
     above: Vec<f32>,
+    /// Per row, whether the consumer refined it during the sweep, in time it would
+    /// otherwise have waited for the producer (the rest is refined after the sweep).
+    refined: Vec<bool>,
 }
 
 impl SweepState {
@@ -253,6 +264,7 @@ impl SweepState {
             scratch: FinishScratch::new(width, nd),
             regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
             above: vec![f32::INFINITY; width],
+            refined: vec![false; height],
         }
     }
 }
@@ -299,7 +311,8 @@ fn run_downward(
     );
     let (lp, left_ok, rp, tex) = (&*lp, &*left_ok, &*rp, &*tex);
     let plane = width * nd;
-    let SweepState { jobs, paths, scratch, regions, above } = state;
+    let SweepState { jobs, paths, scratch, regions, above, refined } = state;
+    refined.fill(false);
     // a sweep that stopped early may have kept buffers in flight: make them again
     jobs.resize_with(RING, || RowJob::new(plane));
     let produce = |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
@@ -330,11 +343,6 @@ fn run_downward(
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
         }
-        // 3 rows of 8 refined here (speckles are found on the map as matched), the others
-        // after the sweep: this thread's share then matches the producer's
-        if refined_in_sweep(y) {
-            refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, lrow);
-        }
     };
     let rows = disparity.chunks_exact_mut(width);
     if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
@@ -354,7 +362,7 @@ fn run_downward(
     std::thread::scope(|scope| {
         let producer = scope.spawn(move || {
             for y in 0..height {
-                let Some(mut job) = receive(&free_rx) else { break };
+                let Some(mut job) = receive(&free_rx, || false) else { break };
                 produce(paths, &mut job, y);
                 if full_tx.send(job).is_err() {
                     break;
@@ -363,11 +371,25 @@ fn run_downward(
             // the buffers come back to it: the next frame uses them again
             free_rx
         });
-        for lrow in rows {
-            let Some(mut job) = receive(&full_rx) else { break };
+        // rows matched here and not yet refined, the latest last (speckles are labelled
+        // before the refinement, on the map as matched)
+        let mut unrefined: Vec<(usize, &mut [f32])> = Vec::with_capacity(height);
+        for (y, lrow) in rows.enumerate() {
+            // while the producer's next row is not there, refine a finished one: this
+            // thread's share of the work then follows the two threads' speeds on any CPU
+            let idle = || match unrefined.pop() {
+                Some((y, row)) => {
+                    refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row);
+                    refined[y] = true;
+                    true
+                }
+                None => false,
+            };
+            let Some(mut job) = receive(&full_rx, idle) else { break };
             consume(scratch, &mut job, lrow);
             // the producer may have stopped and dropped its end: nothing to hand back then
             let _ = free_tx.send(job);
+            unrefined.push((y, lrow));
         }
         match producer.join() {
             Ok(free_rx) => jobs.extend(free_rx.try_iter()),
@@ -376,20 +398,20 @@ fn run_downward(
     });
 }
 
-/// Whether the consumer refines row y as it finishes it (3 rows of 8: the others after the
-/// sweep, on all cores, while the speckle regions are sized): the split measured to balance
-/// the two threads of the sweep.
-fn refined_in_sweep(y: usize) -> bool {
-    y % 2 == 1 && y % 8 != 7
-}
-
-/// A message's next buffer, spinning a while before sleeping: a row takes tens of
-/// microseconds, a thread's wake-up about as long.
-fn receive<T>(rx: &mpsc::Receiver<T>) -> Option<T> {
-    for _ in 0..20_000 {
+/// A channel's next message, spinning a while before sleeping (a row takes tens of
+/// microseconds, a thread's wake-up about as long); while it has not come, `idle` does a
+/// piece of other work (false: none left).
+fn receive<T>(rx: &mpsc::Receiver<T>, mut idle: impl FnMut() -> bool) -> Option<T> {
+    let mut spins = 0;
+    while spins < 20_000 {
         match rx.try_recv() {
             Ok(v) => return Some(v),
-            Err(mpsc::TryRecvError::Empty) => std::hint::spin_loop(),
+            Err(mpsc::TryRecvError::Empty) => {
+                if !idle() {
+                    std::hint::spin_loop();
+                    spins += 1;
+                }
+            }
             Err(mpsc::TryRecvError::Disconnected) => return None,
         }
     }
