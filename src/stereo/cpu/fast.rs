@@ -22,13 +22,18 @@
 //!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order); with the
 //!   register kernels (`registers.rs`) ↙ moves to the producer (measured to balance the
 //!   two threads with AVX-512 BITALG: 1184×1206×64, 2 cores, ≈ 32 ms each on a quiet
-//!   machine; `match --repeat` and benches/match_vs_opencv.py time them). Whenever the
-//!   producer's next row is not there yet, the consumer refines one of its finished rows on
-//!   the intensities (a pixel's refinement needs its own disparity only; speckles are
-//!   labelled before it, on the map as matched), so that its share follows the two
-//!   threads' speeds on any CPU: a fixed 3 rows of 8 balanced them with BITALG, but on a
-//!   Zen 1 without it the producer takes 1.5× the consumer's time and the consumer then
-//!   refines all rows in the sweep (kept matcher 140 → 133 ms there). The
+//!   machine; `match --repeat` and benches/match_vs_opencv.py time them). The census rows
+//!   (both images' planes of a row) are made in the sweep too, by whichever thread gets to
+//!   a row first: whenever the producer's next row is not there yet, the consumer makes the
+//!   census of a row up to [`RING`] + 2 ahead of its own (the producer makes a row itself
+//!   that nobody has taken), else refines one of its finished rows on the intensities (a
+//!   pixel's refinement needs its own disparity only; speckles are labelled before it, on
+//!   the map as matched); its row's texture test it makes as it finishes the row. So its
+//!   share follows the two threads' speeds on any CPU: fixed splits (census of all rows on
+//!   both threads before the sweep, 3 rows of 8 refined in it) balanced them with BITALG,
+//!   but on a Zen 1 without it the producer took 1.5× the consumer's time; there the
+//!   consumer now makes all census rows and refines two thirds of the rows in the sweep
+//!   (kept matcher 140 → 127 ms, the sweep 114 ms, the rest after it 12 ms). The
 //!   consumer prefetches its costs and sums 8 pixels ahead (they were written on the other
 //!   core; without it the frame took 84.6 instead of 64.8 ms at best, and RING 3 or 12 no
 //!   faster than 6). The result does not depend on the threads: each row is computed in one
@@ -38,7 +43,8 @@
 //!   census planes + [`RING`]·3·w·D row buffers + 8·w·h of labels: 74 MB for the whole
 //!   `match` process on 1184×1206×64 (PNGs and outputs included), against 248 MB with
 //!   `--paths cross`. The census planes are made 32 pixels a block with each plane in a
-//!   register (AVX2: 71 M → 31 M instructions a frame).
+//!   register (AVX2: 71 M → 31 M instructions a frame). Census rows go from the thread
+//!   that made them to the producer through a mutex-guarded queue (one lock per row).
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
 //!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
 //!   uniqueness test is one more minimum with d − 1..=d + 1 set aside; the right winners
@@ -78,7 +84,8 @@
 use super::census::INVALID;
 use super::sgm::{p2_for, SgmParams, SgmPaths, SpeckleRegions};
 use rayon::prelude::*;
-use std::sync::mpsc;
+use std::collections::VecDeque;
+use std::sync::{mpsc, Mutex};
 
 #[cfg(target_arch = "x86_64")]
 mod registers;
@@ -213,7 +220,7 @@ impl FastMatcher {
         let speckle = (p.speckle_size, p.speckle_range);
         match &mut self.buffers {
             Buffers::Downward { left: lp, left_ok, right: rp, sweep } => {
-                run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), tex, sweep, disparity);
+                run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), sweep, disparity);
                 let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
                 // sizes and the refinement of the rows the sweep left (SweepState::refined) at once
@@ -253,6 +260,10 @@ struct SweepState {
     /// Per row, whether the consumer refined it during the sweep, in time it would
     /// otherwise have waited for the producer (the rest is refined after the sweep).
     refined: Vec<bool>,
+    /// The consumer's texture test of its row (`sgm::textured_row`: column sums, result).
+    texture: (Vec<u16>, Vec<bool>),
+    /// Each thread's scratch for the right census rows it makes.
+    census_scratch: [CensusScratch; 2],
 }
 
 impl SweepState {
@@ -265,6 +276,8 @@ impl SweepState {
             regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
             above: vec![f32::INFINITY; width],
             refined: vec![false; height],
+            texture: (vec![0; width], vec![false; width]),
+            census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
         }
     }
 }
@@ -273,71 +286,66 @@ impl SweepState {
 /// speckle regions of the map (as matched) in `state.regions`, labelled row by row as the
 /// rows finish, where the filter is on.
 #[allow(clippy::too_many_arguments)]
-fn run_downward(
+fn run_downward<'a>(
     isa: Kernels,
     left: (&[u8], &[bool]),
     right: (&[u8], &[bool]),
     width: usize,
     height: usize,
     p: &SgmParams,
-    (lp, left_ok, rp): (&mut [u8], &mut [bool], &mut [u8]),
-    tex: &mut [bool],
+    (lp, left_ok, rp): (&'a mut [u8], &'a mut [bool], &'a mut [u8]),
     state: &mut SweepState,
     disparity: &mut [f32],
 ) {
     let nd = p.max_disparity;
     let gray = left.0;
     let stride = width + nd;
-    rayon::join(
-        || {
-            rayon::join(
-                || {
-                    lp.par_chunks_mut(6 * width).zip(left_ok.par_chunks_mut(width)).enumerate().for_each(
-                        |(y, (planes, ok))| isa.census_planes_row(left.0, left.1, width, height, y, planes, ok),
-                    )
-                },
-                || {
-                    rp.par_chunks_mut(7 * stride).enumerate().for_each_init(
-                        || (vec![0u8; 6 * width], vec![false; width]),
-                        |(planes, ok), (y, out)| {
-                            isa.census_planes_row(right.0, right.1, width, height, y, planes, ok);
-                            reverse_padded(planes, ok, width, nd, out);
-                        },
-                    )
-                },
-            )
-        },
-        || super::sgm::textured_into(gray, width, height, p.texture_threshold, tex),
-    );
-    let (lp, left_ok, rp, tex) = (&*lp, &*left_ok, &*rp, &*tex);
     let plane = width * nd;
-    let SweepState { jobs, paths, scratch, regions, above, refined } = state;
+    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_scratch } = state;
     refined.fill(false);
     // a sweep that stopped early may have kept buffers in flight: make them again
     jobs.resize_with(RING, || RowJob::new(plane));
-    let produce = |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
-        let (prev, cur) = (&paths.0, &mut paths.1);
-        let inputs = DownwardRow {
-            left: &lp[6 * width * y..6 * width * (y + 1)],
-            left_ok: &left_ok[width * y..width * (y + 1)],
-            right: &rp[7 * stride * y..7 * stride * (y + 1)],
-            gray,
-            width,
-            y,
+    // the census rows, made in the sweep by whichever thread gets to a row first
+    let census = Mutex::new(CensusRows {
+        next: 0,
+        free: lp.chunks_exact_mut(6 * width).zip(left_ok.chunks_exact_mut(width)).zip(rp.chunks_exact_mut(7 * stride)),
+        ready: VecDeque::with_capacity(CENSUS_AHEAD + 1),
+    });
+    let census = &census;
+    let make_census = move |(y, ((planes, ok), out)): CensusChunk<'a>, scratch: &mut CensusScratch| -> CensusRow<'a> {
+        isa.census_planes_row(left.0, left.1, width, height, y, planes, ok);
+        isa.census_planes_row(right.0, right.1, width, height, y, &mut scratch.0, &mut scratch.1);
+        reverse_padded(&scratch.0, &scratch.1, width, nd, out);
+        CensusRow { left: planes, left_ok: ok, right: out }
+    };
+    let [producer_scratch, consumer_scratch] = census_scratch;
+    let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
+        // row y's census: made here unless the consumer has taken it (then it comes)
+        let row = loop {
+            let mut rows = lock(census);
+            if rows.ready.front().is_some_and(|&(r, _)| r == y) {
+                break rows.ready.pop_front().expect("just seen").1;
+            }
+            if rows.next == y {
+                let chunk = rows.take().expect("a row of the image");
+                drop(rows);
+                break make_census(chunk, producer_scratch);
+            }
+            drop(rows);
+            std::hint::spin_loop();
         };
+        let (prev, cur) = (&paths.0, &mut paths.1);
+        let inputs = DownwardRow { left: row.left, left_ok: row.left_ok, right: row.right, gray, width, y };
         isa.downward_paths(&inputs, p, prev, cur, &mut job.costs, &mut job.partial);
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
+        row.left_ok
     };
-    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, lrow: &mut [f32]| {
+    let (columns, texture_row) = texture;
+    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, left_ok: &[bool], lrow: &mut [f32]| {
         let y = job.y;
-        let rows = FinishRow {
-            image: gray,
-            y,
-            gray: &gray[width * y..width * (y + 1)],
-            left_ok: &left_ok[width * y..width * (y + 1)],
-            tex: &tex[width * y..width * (y + 1)],
-        };
+        super::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
+        let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
         isa.finish_downward(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
@@ -348,13 +356,13 @@ fn run_downward(
     if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
         let job = &mut jobs[0];
         for (y, lrow) in rows.enumerate() {
-            produce(paths, job, y);
-            consume(scratch, job, lrow);
+            let left_ok = produce(paths, job, y);
+            consume(scratch, job, left_ok, lrow);
         }
         return;
     }
-    // the producer (costs, ↓ ↘ ↙) on a thread of its own, the rest here; buffers go round
-    let (full_tx, full_rx) = mpsc::sync_channel::<RowJob>(RING);
+    // the producer (costs, ↓ ↘ ↙ →) on a thread of its own, the rest here; buffers go round
+    let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, &[bool])>(RING);
     let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
     for job in jobs.drain(..) {
         free_tx.send(job).expect("the receiver is alive");
@@ -363,8 +371,8 @@ fn run_downward(
         let producer = scope.spawn(move || {
             for y in 0..height {
                 let Some(mut job) = receive(&free_rx, || false) else { break };
-                produce(paths, &mut job, y);
-                if full_tx.send(job).is_err() {
+                let left_ok = produce(paths, &mut job, y);
+                if full_tx.send((job, left_ok)).is_err() {
                     break;
                 }
             }
@@ -375,18 +383,35 @@ fn run_downward(
         // before the refinement, on the map as matched)
         let mut unrefined: Vec<(usize, &mut [f32])> = Vec::with_capacity(height);
         for (y, lrow) in rows.enumerate() {
-            // while the producer's next row is not there, refine a finished one: this
-            // thread's share of the work then follows the two threads' speeds on any CPU
-            let idle = || match unrefined.pop() {
-                Some((y, row)) => {
-                    refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row);
-                    refined[y] = true;
-                    true
+            // while the producer's next row is not there: census rows ahead of it (which
+            // it would make itself), else the refinement of a finished row; this thread's
+            // share of the work then follows the two threads' speeds on any CPU
+            let idle = || {
+                let ahead = {
+                    let mut rows = lock(census);
+                    if rows.next <= y + CENSUS_AHEAD {
+                        rows.take()
+                    } else {
+                        None
+                    }
+                };
+                if let Some(chunk) = ahead {
+                    let y = chunk.0;
+                    let row = make_census(chunk, consumer_scratch);
+                    lock(census).ready.push_back((y, row));
+                    return true;
                 }
-                None => false,
+                match unrefined.pop() {
+                    Some((y, row)) => {
+                        refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row);
+                        refined[y] = true;
+                        true
+                    }
+                    None => false,
+                }
             };
-            let Some(mut job) = receive(&full_rx, idle) else { break };
-            consume(scratch, &mut job, lrow);
+            let Some((mut job, left_ok)) = receive(&full_rx, idle) else { break };
+            consume(scratch, &mut job, left_ok, lrow);
             // the producer may have stopped and dropped its end: nothing to hand back then
             let _ = free_tx.send(job);
             unrefined.push((y, lrow));
@@ -396,6 +421,51 @@ fn run_downward(
             Err(panic) => std::panic::resume_unwind(panic),
         }
     });
+}
+
+/// How many rows beyond its own the consumer makes census rows for the producer (which is
+/// up to [`RING`] rows ahead of it).
+const CENSUS_AHEAD: usize = RING + 2;
+
+/// A row's census buffers to fill: the left planes, their validity, the right planes
+/// reversed and padded ([`reverse_padded`]).
+type CensusChunk<'a> = (usize, ((&'a mut [u8], &'a mut [bool]), &'a mut [u8]));
+
+/// A thread's scratch for a row of right planes before [`reverse_padded`].
+type CensusScratch = (Vec<u8>, Vec<bool>);
+
+/// A row's census, made.
+#[derive(Clone, Copy)]
+struct CensusRow<'a> {
+    left: &'a [u8],
+    left_ok: &'a [bool],
+    right: &'a [u8],
+}
+
+/// The census rows of a sweep: the next one nobody has taken, and those the consumer made
+/// ahead of the producer, in order.
+struct CensusRows<'a> {
+    next: usize,
+    free: std::iter::Zip<
+        std::iter::Zip<std::slice::ChunksExactMut<'a, u8>, std::slice::ChunksExactMut<'a, bool>>,
+        std::slice::ChunksExactMut<'a, u8>,
+    >,
+    ready: VecDeque<(usize, CensusRow<'a>)>,
+}
+
+impl<'a> CensusRows<'a> {
+    /// The next row nobody has taken, to make; `None` past the last.
+    fn take(&mut self) -> Option<CensusChunk<'a>> {
+        let chunk = self.free.next()?;
+        self.next += 1;
+        Some((self.next - 1, chunk))
+    }
+}
+
+/// The lock of a mutex whose holder cannot leave it inconsistent (a panic there ends the
+/// sweep anyway).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// A channel's next message, spinning a while before sleeping (a row takes tens of

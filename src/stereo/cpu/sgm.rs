@@ -116,37 +116,42 @@ pub fn textured(gray: &[u8], width: usize, height: usize, threshold: u32) -> Vec
 
 /// [`textured`] into a buffer of the image's size.
 pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, out: &mut [bool]) {
-    out.fill(threshold == 0);
-    if threshold == 0 || width < 7 || height < 7 {
+    out.par_chunks_mut(width.max(1)).enumerate().for_each_init(
+        || vec![0u16; width],
+        |columns, (y, row)| textured_row(gray, width, height, threshold, y, row, columns),
+    );
+}
+
+/// Row y of [`textured_into`] (`columns`: a scratch of `width`): per column the sum of the
+/// horizontal differences |I(x) − I(x + 1)| over rows y − 3..=y + 3, then a running sum of
+/// 6 columns — the same integers as summing each window.
+pub fn textured_row(
+    gray: &[u8],
+    width: usize,
+    height: usize,
+    threshold: u32,
+    y: usize,
+    row: &mut [bool],
+    columns: &mut [u16],
+) {
+    row.fill(threshold == 0);
+    if threshold == 0 || width < 7 || height < 7 || y < 3 || y + 3 >= height {
         return;
     }
-    // the horizontal differences (bytes), then per row the sums of 7 rows of them per
-    // column and a running sum of 6 columns: the same integers as summing each window
-    let mut diff = vec![0u8; width * height];
-    diff.par_chunks_mut(width).zip(gray.par_chunks(width)).for_each(|(d, g)| {
-        for ((d, &a), &b) in d.iter_mut().zip(g).zip(&g[1..]) {
-            *d = a.abs_diff(b);
+    columns.fill(0);
+    for g in gray[(y - 3) * width..(y + 4) * width].chunks_exact(width) {
+        for ((c, &a), &b) in columns.iter_mut().zip(g).zip(&g[1..]) {
+            *c += a.abs_diff(b) as u16;
         }
-    });
-    out.par_chunks_mut(width).enumerate().skip(3).take(height - 6).for_each_init(
-        || vec![0u16; width],
-        |columns, (y, row)| {
-            columns.fill(0);
-            for yy in y - 3..=y + 3 {
-                for (c, &d) in columns.iter_mut().zip(&diff[yy * width..(yy + 1) * width]) {
-                    *c += d as u16;
-                }
-            }
-            // window of pixel x: columns x − 3..=x + 2
-            let mut sum: u32 = columns[..6].iter().map(|&c| c as u32).sum();
-            for x in 3..width - 3 {
-                if x > 3 {
-                    sum = sum + columns[x + 2] as u32 - columns[x - 4] as u32;
-                }
-                row[x] = sum >= threshold;
-            }
-        },
-    );
+    }
+    // window of pixel x: columns x − 3..=x + 2
+    let mut sum: u32 = columns[..6].iter().map(|&c| c as u32).sum();
+    for x in 3..width - 3 {
+        if x > 3 {
+            sum = sum + columns[x + 2] as u32 - columns[x - 4] as u32;
+        }
+        row[x] = sum >= threshold;
+    }
 }
 
 /// Remove speckles from a disparity map in place ([`SgmParams::speckle_size`]): regions of
@@ -642,5 +647,51 @@ mod tests {
             assert_eq!(label(&mut kept, second, w, 3), fresh);
         }
         assert_eq!(label(&mut SpeckleRegions::new(w, h, 1.0), &lone, w, 3), vec![0]);
+    }
+
+    /// The texture test equals the window sums written out (42 horizontal differences of
+    /// the 7×7 window, pixels within 3 of the border untextured), for several thresholds,
+    /// on images with a smooth and a noisy half; and the rows alone give the same.
+    #[test]
+    fn texture_test_equals_the_window_sums() {
+        let (w, h) = (23, 17);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let gray: Vec<u8> = (0..w * h)
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                if i % w < w / 2 {
+                    (i % w) as u8
+                } else {
+                    (state % 256) as u8
+                }
+            })
+            .collect();
+        let mut tested = [0; 2];
+        for threshold in [0, 1, 42, 600, 3000] {
+            let fast = super::textured(&gray, w, h, threshold);
+            for y in 0..h {
+                for x in 0..w {
+                    let inside = (3..h - 3).contains(&y) && (3..w - 3).contains(&x);
+                    let sum: u32 = if inside {
+                        (y - 3..=y + 3)
+                            .flat_map(|yy| (x - 3..x + 3).map(move |xx| (yy, xx)))
+                            .map(|(yy, xx)| gray[yy * w + xx].abs_diff(gray[yy * w + xx + 1]) as u32)
+                            .sum()
+                    } else {
+                        0
+                    };
+                    let expected = threshold == 0 || (inside && sum >= threshold);
+                    assert_eq!(fast[y * w + x], expected, "pixel ({x}, {y}), threshold {threshold}");
+                    tested[expected as usize] += 1;
+                }
+                let (mut row, mut columns) = (vec![false; w], vec![0u16; w]);
+                super::textured_row(&gray, w, h, threshold, y, &mut row, &mut columns);
+                assert_eq!(row, fast[y * w..(y + 1) * w], "row {y}, threshold {threshold}");
+            }
+        }
+        // both outcomes occur inside the image
+        assert!(tested.iter().all(|&n| n > 100), "{tested:?}");
     }
 }
