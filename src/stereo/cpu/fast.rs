@@ -39,12 +39,13 @@
 //!   faster than 6). The result does not depend on the threads: each row is computed in one
 //!   fixed order. After the sweep the regions' sizes and the remaining refinement (an AVX2
 //!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once.
-//!   The matcher keeps all of it from frame to frame ([`FastMatcher`]): ≈ 14·w·h bytes of
-//!   census planes + [`RING`]·3·w·D row buffers + 8·w·h of labels: 74 MB for the whole
-//!   `match` process on 1184×1206×64 (PNGs and outputs included), against 248 MB with
-//!   `--paths cross`. The census planes are made 32 pixels a block with each plane in a
-//!   register (AVX2: 71 M → 31 M instructions a frame). Census rows go from the thread
-//!   that made them to the producer through a mutex-guarded queue (one lock per row).
+//!   The census rows are a pool of 18 row buffers that go round (maker → producer →
+//!   consumer → free, under one mutex, one lock per step), not planes of the whole image.
+//!   The matcher keeps all of it from frame to frame ([`FastMatcher`]): [`RING`]·3·w·D row
+//!   buffers + 18 census rows + 8·w·h of labels + the map: 38 MB for the whole `match`
+//!   process on 1184×1206×64 (PNGs and outputs included; 74 MB with whole-image census
+//!   planes), against 240 MB with `--paths cross`. A census row is made 32 pixels a block
+//!   with each plane in a register (AVX2: 71 M → 31 M instructions a frame).
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
 //!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
 //!   uniqueness test is one more minimum with d − 1..=d + 1 set aside; the right winners
@@ -115,28 +116,21 @@ pub fn disparities(
 }
 
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
-/// (downward paths: 14·w·h bytes of census planes, 8·w·h of speckle labels and the
-/// sweep's [`RING`]·3·w·D + 7·w·D bytes of row buffers, all kept from frame to frame;
-/// cross paths: 2·w·h·D + 29·w·h bytes, and per frame ≈ 6·w·D bytes per thread).
+/// (downward paths: 8·w·h bytes of speckle labels, 4·w·h of the map and the sweep's row
+/// buffers, [`RING`]·3·w·D + 7·w·D bytes and 18 census rows of 14·w + 7·D, all kept from
+/// frame to frame; cross paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per
+/// thread).
 pub struct FastMatcher {
     width: usize,
     height: usize,
     p: SgmParams,
     isa: Kernels,
-    tex: Vec<bool>,
     buffers: Buffers,
     disparity: Vec<f32>,
 }
 
 enum Buffers {
     Downward {
-        /// The left census as planes, [y][j][x] (6 planes).
-        left: Vec<u8>,
-        /// Whether the left census is valid, [y][x].
-        left_ok: Vec<bool>,
-        /// The right census reversed and padded, [y][j][k] over 7 planes of w + D: planes
-        /// 0..6 at k = w − 1 − x, plane 6 is 48 where the pixel is invalid (or k ≥ w), else 0.
-        right: Vec<u8>,
         /// The sweep's row buffers and labels, kept from frame to frame.
         sweep: Box<SweepState>,
     },
@@ -148,6 +142,8 @@ enum Buffers {
         /// The bottom→top and top→bottom paths, [y][x][d].
         up: Vec<u8>,
         down: Vec<u8>,
+        /// The texture test per pixel ([`super::sgm::textured_into`]).
+        tex: Vec<bool>,
     },
 }
 
@@ -159,12 +155,7 @@ impl FastMatcher {
         }
         let n = width * height;
         let buffers = match p.paths {
-            SgmPaths::Downward => Buffers::Downward {
-                left: vec![0; 6 * n],
-                left_ok: vec![false; n],
-                right: vec![0; 7 * (width + p.max_disparity) * height],
-                sweep: Box::new(SweepState::new(width, height, p)),
-            },
+            SgmPaths::Downward => Buffers::Downward { sweep: Box::new(SweepState::new(width, height, p)) },
             SgmPaths::Cross => {
                 let volume = n * p.max_disparity;
                 // written once here (not calloc'ed), so that no frame touches a fresh page:
@@ -175,11 +166,12 @@ impl FastMatcher {
                     crr: vec![INVALID; n],
                     up: vec![1; volume],
                     down: vec![1; volume],
+                    tex: vec![true; n],
                 }
             }
         };
-        let (tex, disparity) = (vec![true; n], vec![f32::INFINITY; n]);
-        Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), tex, buffers, disparity })
+        let disparity = vec![f32::INFINITY; n];
+        Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), buffers, disparity })
     }
 
     /// The same matcher with another set of kernels (for tests and comparisons; the
@@ -214,13 +206,13 @@ impl FastMatcher {
 
     fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
         let (width, height, p, isa) = (self.width, self.height, self.p, self.isa);
-        let (tex, disparity) = (&mut self.tex, &mut self.disparity);
+        let disparity = &mut self.disparity;
         let refine_on_intensities =
             |l: &[u8], r: &[u8], w, h, radius, d: &mut [f32]| refine_with(isa, l, r, w, h, radius, d);
         let speckle = (p.speckle_size, p.speckle_range);
         match &mut self.buffers {
-            Buffers::Downward { left: lp, left_ok, right: rp, sweep } => {
-                run_downward(isa, left, right, width, height, &p, (lp, left_ok, rp), sweep, disparity);
+            Buffers::Downward { sweep } => {
+                run_downward(isa, left, right, width, height, &p, sweep, disparity);
                 let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
                 // sizes and the refinement of the rows the sweep left (SweepState::refined) at once
@@ -237,7 +229,7 @@ impl FastMatcher {
                     disparity[i as usize] = f32::INFINITY;
                 }
             }
-            Buffers::Cross { cl, cr, crr, up, down } => {
+            Buffers::Cross { cl, cr, crr, up, down, tex } => {
                 run_cross(isa, left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity);
                 let pair = Some((left.0, right.0));
                 let radius = p.refine_radius;
@@ -262,6 +254,8 @@ struct SweepState {
     refined: Vec<bool>,
     /// The consumer's texture test of its row (`sgm::textured_row`: column sums, result).
     texture: (Vec<u16>, Vec<bool>),
+    /// Census rows not in use ([`CENSUS_ROWS`] in all: the others are in flight).
+    census_rows: Vec<CensusRow>,
     /// Each thread's scratch for the right census rows it makes.
     census_scratch: [CensusScratch; 2],
 }
@@ -277,6 +271,7 @@ impl SweepState {
             above: vec![f32::INFINITY; width],
             refined: vec![false; height],
             texture: (vec![0; width], vec![false; width]),
+            census_rows: (0..CENSUS_ROWS).map(|_| CensusRow::new(width, nd)).collect(),
             census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
         }
     }
@@ -286,83 +281,88 @@ impl SweepState {
 /// speckle regions of the map (as matched) in `state.regions`, labelled row by row as the
 /// rows finish, where the filter is on.
 #[allow(clippy::too_many_arguments)]
-fn run_downward<'a>(
+fn run_downward(
     isa: Kernels,
     left: (&[u8], &[bool]),
     right: (&[u8], &[bool]),
     width: usize,
     height: usize,
     p: &SgmParams,
-    (lp, left_ok, rp): (&'a mut [u8], &'a mut [bool], &'a mut [u8]),
     state: &mut SweepState,
     disparity: &mut [f32],
 ) {
     let nd = p.max_disparity;
     let gray = left.0;
-    let stride = width + nd;
     let plane = width * nd;
-    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_scratch } = state;
+    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_rows, census_scratch } = state;
     refined.fill(false);
     // a sweep that stopped early may have kept buffers in flight: make them again
     jobs.resize_with(RING, || RowJob::new(plane));
+    census_rows.resize_with(CENSUS_ROWS, || CensusRow::new(width, nd));
     // the census rows, made in the sweep by whichever thread gets to a row first
-    let census = Mutex::new(CensusRows {
+    let census = Mutex::new(CensusQueue {
         next: 0,
-        free: lp.chunks_exact_mut(6 * width).zip(left_ok.chunks_exact_mut(width)).zip(rp.chunks_exact_mut(7 * stride)),
-        ready: VecDeque::with_capacity(CENSUS_AHEAD + 1),
+        free: std::mem::take(census_rows),
+        ready: VecDeque::with_capacity(CENSUS_ROWS),
     });
     let census = &census;
-    let make_census = move |(y, ((planes, ok), out)): CensusChunk<'a>, scratch: &mut CensusScratch| -> CensusRow<'a> {
-        isa.census_planes_row(left.0, left.1, width, height, y, planes, ok);
+    let make_census = move |y: usize, mut row: CensusRow, scratch: &mut CensusScratch| {
+        isa.census_planes_row(left.0, left.1, width, height, y, &mut row.left, &mut row.left_ok);
         isa.census_planes_row(right.0, right.1, width, height, y, &mut scratch.0, &mut scratch.1);
-        reverse_padded(&scratch.0, &scratch.1, width, nd, out);
-        CensusRow { left: planes, left_ok: ok, right: out }
+        reverse_padded(&scratch.0, &scratch.1, width, nd, &mut row.right);
+        row
     };
     let [producer_scratch, consumer_scratch] = census_scratch;
     let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
-        // row y's census: made here unless the consumer has taken it (then it comes)
+        // row y's census: made here unless the consumer has taken it (then it comes); a
+        // free buffer comes back from the consumer as it finishes a row
         let row = loop {
-            let mut rows = lock(census);
-            if rows.ready.front().is_some_and(|&(r, _)| r == y) {
-                break rows.ready.pop_front().expect("just seen").1;
+            let mut queue = lock(census);
+            if queue.ready.front().is_some_and(|&(r, _)| r == y) {
+                break queue.ready.pop_front().expect("just seen").1;
             }
-            if rows.next == y {
-                let chunk = rows.take().expect("a row of the image");
-                drop(rows);
-                break make_census(chunk, producer_scratch);
+            if queue.next == y {
+                if let Some(row) = queue.free.pop() {
+                    queue.next += 1;
+                    drop(queue);
+                    break make_census(y, row, producer_scratch);
+                }
             }
-            drop(rows);
+            drop(queue);
             std::hint::spin_loop();
         };
         let (prev, cur) = (&paths.0, &mut paths.1);
-        let inputs = DownwardRow { left: row.left, left_ok: row.left_ok, right: row.right, gray, width, y };
+        let inputs = DownwardRow { left: &row.left, left_ok: &row.left_ok, right: &row.right, gray, width, y };
         isa.downward_paths(&inputs, p, prev, cur, &mut job.costs, &mut job.partial);
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
-        row.left_ok
+        row
     };
     let (columns, texture_row) = texture;
-    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, left_ok: &[bool], lrow: &mut [f32]| {
+    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, row: CensusRow, lrow: &mut [f32]| {
         let y = job.y;
         super::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
+        let left_ok = &row.left_ok;
         let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
         isa.finish_downward(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
         }
+        lock(census).free.push(row);
     };
     let rows = disparity.chunks_exact_mut(width);
     if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
         let job = &mut jobs[0];
         for (y, lrow) in rows.enumerate() {
-            let left_ok = produce(paths, job, y);
-            consume(scratch, job, left_ok, lrow);
+            let row = produce(paths, job, y);
+            consume(scratch, job, row, lrow);
         }
+        census_rows.append(&mut lock(census).free);
         return;
     }
     // the producer (costs, ↓ ↘ ↙ →) on a thread of its own, the rest here; buffers go round
-    let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, &[bool])>(RING);
+    let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, CensusRow)>(RING);
     let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
     for job in jobs.drain(..) {
         free_tx.send(job).expect("the receiver is alive");
@@ -371,8 +371,8 @@ fn run_downward<'a>(
         let producer = scope.spawn(move || {
             for y in 0..height {
                 let Some(mut job) = receive(&free_rx, || false) else { break };
-                let left_ok = produce(paths, &mut job, y);
-                if full_tx.send((job, left_ok)).is_err() {
+                let row = produce(paths, &mut job, y);
+                if full_tx.send((job, row)).is_err() {
                     break;
                 }
             }
@@ -388,17 +388,20 @@ fn run_downward<'a>(
             // share of the work then follows the two threads' speeds on any CPU
             let idle = || {
                 let ahead = {
-                    let mut rows = lock(census);
-                    if rows.next <= y + CENSUS_AHEAD {
-                        rows.take()
+                    let mut queue = lock(census);
+                    let r = queue.next;
+                    if r < height && r <= y + CENSUS_AHEAD {
+                        queue.free.pop().map(|row| {
+                            queue.next += 1;
+                            (r, row)
+                        })
                     } else {
                         None
                     }
                 };
-                if let Some(chunk) = ahead {
-                    let y = chunk.0;
-                    let row = make_census(chunk, consumer_scratch);
-                    lock(census).ready.push_back((y, row));
+                if let Some((r, row)) = ahead {
+                    let row = make_census(r, row, consumer_scratch);
+                    lock(census).ready.push_back((r, row));
                     return true;
                 }
                 match unrefined.pop() {
@@ -410,8 +413,8 @@ fn run_downward<'a>(
                     None => false,
                 }
             };
-            let Some((mut job, left_ok)) = receive(&full_rx, idle) else { break };
-            consume(scratch, &mut job, left_ok, lrow);
+            let Some((mut job, row)) = receive(&full_rx, idle) else { break };
+            consume(scratch, &mut job, row, lrow);
             // the producer may have stopped and dropped its end: nothing to hand back then
             let _ = free_tx.send(job);
             unrefined.push((y, lrow));
@@ -421,45 +424,44 @@ fn run_downward<'a>(
             Err(panic) => std::panic::resume_unwind(panic),
         }
     });
+    // the census rows come back too (any the consumer made beyond a stopped sweep's rows)
+    let mut queue = lock(census);
+    census_rows.append(&mut queue.free);
+    census_rows.extend(queue.ready.drain(..).map(|(_, row)| row));
 }
 
 /// How many rows beyond its own the consumer makes census rows for the producer (which is
 /// up to [`RING`] rows ahead of it).
 const CENSUS_AHEAD: usize = RING + 2;
 
-/// A row's census buffers to fill: the left planes, their validity, the right planes
-/// reversed and padded ([`reverse_padded`]).
-type CensusChunk<'a> = (usize, ((&'a mut [u8], &'a mut [bool]), &'a mut [u8]));
+/// Census rows a sweep has: the producer's, its ring's, the consumer's and those the
+/// consumer makes ahead.
+const CENSUS_ROWS: usize = 2 * RING + 6;
 
 /// A thread's scratch for a row of right planes before [`reverse_padded`].
 type CensusScratch = (Vec<u8>, Vec<bool>);
 
-/// A row's census, made.
-#[derive(Clone, Copy)]
-struct CensusRow<'a> {
-    left: &'a [u8],
-    left_ok: &'a [bool],
-    right: &'a [u8],
+/// A row's census: the left planes ([j][x], 6 planes), whether the left census is valid,
+/// and the right census reversed and padded ([j][k] over 7 planes of w + D: planes 0..6
+/// at k = w − 1 − x, plane 6 is 48 where the pixel is invalid (or k ≥ w), else 0).
+struct CensusRow {
+    left: Vec<u8>,
+    left_ok: Vec<bool>,
+    right: Vec<u8>,
 }
 
-/// The census rows of a sweep: the next one nobody has taken, and those the consumer made
-/// ahead of the producer, in order.
-struct CensusRows<'a> {
-    next: usize,
-    free: std::iter::Zip<
-        std::iter::Zip<std::slice::ChunksExactMut<'a, u8>, std::slice::ChunksExactMut<'a, bool>>,
-        std::slice::ChunksExactMut<'a, u8>,
-    >,
-    ready: VecDeque<(usize, CensusRow<'a>)>,
-}
-
-impl<'a> CensusRows<'a> {
-    /// The next row nobody has taken, to make; `None` past the last.
-    fn take(&mut self) -> Option<CensusChunk<'a>> {
-        let chunk = self.free.next()?;
-        self.next += 1;
-        Some((self.next - 1, chunk))
+impl CensusRow {
+    fn new(width: usize, nd: usize) -> Self {
+        CensusRow { left: vec![0; 6 * width], left_ok: vec![false; width], right: vec![0; 7 * (width + nd)] }
     }
+}
+
+/// The census rows of a sweep: the next row nobody has taken, the free buffers, and the
+/// rows the consumer made ahead of the producer, in order.
+struct CensusQueue {
+    next: usize,
+    free: Vec<CensusRow>,
+    ready: VecDeque<(usize, CensusRow)>,
 }
 
 /// The lock of a mutex whose holder cannot leave it inconsistent (a panic there ends the
