@@ -13,8 +13,8 @@ default (uniquenessRatio 10, speckle filter 100 px / 1 px: what `match` does unl
 otherwise). Ours twice: the one-shot time of a fresh process (its buffers made and first
 touched in the timed call), and, with `--repeat`, the 3 frames after it with the matcher
 kept; OpenCV's objects are warmed up once before timing and then timed 3 times per run.
-Prints the medians and each matcher's peak memory (the CLI's maximum resident set, from
-wait4 of each child; OpenCV's from the growth of this process's). Needs
+Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
+prints it, else from wait4 of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
 """
 import os
@@ -70,10 +70,13 @@ for run in range(runs):
                                   "--out", os.path.join(work, "ours"), "--backend", "cpu", "--force", *extra],
                                  stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         out = child.stdout.read()
-        # this child's own peak resident set (wait4), not the maximum over all children
+        # this child's resources (wait4), not the maximum over all children
         _, status, usage = os.wait4(child.pid, 0)
         assert status == 0, f"{name} failed"
-        ours_rss[name] = max(ours_rss[name], usage.ru_maxrss)
+        # its own peak (VmHWM, printed by `match`): wait4's ru_maxrss also counts this Python
+        # process, which the child was between fork and exec
+        peak = re.search(r"peak resident memory so far: (\d+) MB", out)
+        ours_rss[name] = max(ours_rss[name], 1024 * int(peak.group(1)) if peak else usage.ru_maxrss)
         ms = float(re.search(r"matched in (\d+(?:\.\d+)?) ms", out).group(1))
         times[name].append(ms)
         kept = re.search(r"with the matcher kept: ([\d., ]+) ms", out)

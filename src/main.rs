@@ -883,6 +883,9 @@ fn run(cli: Cli) -> Result<(), Error> {
                     times[times.len() / 2]
                 );
             }
+            if let Some(mb) = peak_resident_mb() {
+                println!("peak resident memory so far: {mb:.0} MB");
+            }
             std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
             let label = files[0].display().to_string();
             fisheye_stereo::io::write_file(&files[0], &fisheye_stereo::io::pfm::encode(&disparity, &label)?, true)?;
@@ -1343,4 +1346,13 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// This process's peak resident memory in MB (Linux: VmHWM of /proc/self/status, which,
+/// unlike a parent's wait4, does not count what the process was before its exec).
+fn peak_resident_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kb / 1024.0)
 }

@@ -215,9 +215,10 @@ impl FastMatcher {
                 run_downward(isa, left, right, width, height, &p, sweep, disparity);
                 let regions = sweep.regions.as_mut();
                 // sgm::refine_and_filter with the regions labelled during the sweep: their
-                // sizes and the refinement of the rows the sweep left (SweepState::refined) at once
-                let (removed, ()) = rayon::join(
-                    || regions.map_or_else(Vec::new, |r| r.small(p.speckle_size)),
+                // sizes and the refinement of the rows the sweep left (SweepState::refined)
+                // at once, then the small ones removed, rows in parallel
+                let ((), ()) = rayon::join(
+                    || regions.map_or((), |r| r.count()),
                     || {
                         let refined = &sweep.refined;
                         disparity.par_chunks_mut(width).enumerate().filter(|(y, _)| !refined[*y]).for_each(
@@ -225,8 +226,14 @@ impl FastMatcher {
                         )
                     },
                 );
-                for i in removed {
-                    disparity[i as usize] = f32::INFINITY;
+                if let Some(regions) = sweep.regions.as_ref() {
+                    disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+                        for (x, d) in row.iter_mut().enumerate() {
+                            if regions.in_small(y * width + x, p.speckle_size) {
+                                *d = f32::INFINITY;
+                            }
+                        }
+                    });
                 }
             }
             Buffers::Cross { cl, cr, crr, up, down, tex } => {

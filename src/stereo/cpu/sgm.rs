@@ -242,6 +242,19 @@ impl SpeckleRegions {
 
     /// The pixels of regions of fewer than `size` pixels, ascending.
     pub(crate) fn small(&mut self, size: usize) -> Vec<u32> {
+        self.count();
+        (0..self.parent.len()).filter(|&i| self.in_small(i, size)).map(|i| i as u32).collect()
+    }
+
+    /// Whether pixel i lies in a region of fewer than `size` pixels (after [`Self::count`]).
+    #[inline]
+    pub(crate) fn in_small(&self, i: usize, size: usize) -> bool {
+        let p = self.parent[i];
+        p != u32::MAX && (self.count[p as usize] as usize) < size
+    }
+
+    /// The regions' sizes, after the last row: each pixel's parent is then its root.
+    pub(crate) fn count(&mut self) {
         let n = self.parent.len();
         let count = &mut self.count;
         for i in 0..n {
@@ -258,11 +271,6 @@ impl SpeckleRegions {
                 }
             }
         }
-        let (parent, count) = (&self.parent, &self.count);
-        (0..n)
-            .filter(|&i| parent[i] != u32::MAX && (count[parent[i] as usize] as usize) < size)
-            .map(|i| i as u32)
-            .collect()
     }
 }
 
