@@ -17,35 +17,38 @@
 //!   is exact) — no branch per disparity. Every path comes from above or from the side,
 //!   so one sweep from the top needs the row above only: no cost volume, no path volume.
 //!   Two threads pipeline the rows through a ring of [`RING`] row buffers: the producer
-//!   computes a row's costs and its ↓ ↘ → paths (the first two need the row above), the
-//!   consumer its ↙ and ← paths, S, both winner-takes-alls, the left-right check and the
-//!   row's speckle labels (`sgm::SpeckleRegions`, a union-find in raster order); with the
-//!   register kernels (`registers.rs`) ↙ moves to the producer (measured to balance the
-//!   two threads with AVX-512 BITALG: 1184×1206×64, 2 cores, ≈ 32 ms each on a quiet
-//!   machine; `match --repeat` and benches/match_vs_opencv.py time them). The census rows
-//!   (both images' planes of a row) are made in the sweep too, by whichever thread gets to
-//!   a row first: whenever the producer's next row is not there yet, the consumer makes the
-//!   census of a row up to [`RING`] + 2 ahead of its own (the producer makes a row itself
-//!   that nobody has taken), else refines one of its finished rows on the intensities (a
-//!   pixel's refinement needs its own disparity only; speckles are labelled before it, on
-//!   the map as matched); its row's texture test it makes as it finishes the row. So its
-//!   share follows the two threads' speeds on any CPU: fixed splits (census of all rows on
-//!   both threads before the sweep, 3 rows of 8 refined in it) balanced them with BITALG,
-//!   but on a Zen 1 without it the producer took 1.5× the consumer's time; there the
-//!   consumer now makes all census rows and refines two thirds of the rows in the sweep
-//!   (kept matcher 140 → 127 ms, the sweep 114 ms, the rest after it 12 ms). The
+//!   runs a row's ↓ ↘ → paths (the first two need the row above), the consumer its ↙ and
+//!   ← paths, S, both winner-takes-alls, the left-right check and the row's speckle labels
+//!   (`sgm::SpeckleRegions`, a union-find in raster order); with the register kernels
+//!   (`registers.rs`) ↙ moves to the producer. A row's inputs — both images' census planes
+//!   of the row and its costs C(x, ·) — are made in the sweep by whichever thread gets to
+//!   the row first: whenever the producer's next row is not there yet, the consumer makes
+//!   the inputs of a row up to [`RING`] + 2 ahead of its own (the producer makes a row
+//!   itself that nobody has taken), else refines one of its finished rows on the
+//!   intensities (a pixel's refinement needs its own disparity only; speckles are labelled
+//!   before it, on the map as matched); its row's texture test it makes as it finishes
+//!   the row. So the two threads' shares follow their speeds on any CPU, and the producer's
+//!   fixed share is its paths alone. Fixed splits (census of all rows on both threads before
+//!   the sweep, costs in the producer, 3 rows of 8 refined in the consumer) balanced them
+//!   with AVX-512 BITALG (1184×1206×64, 2 cores: ≈ 32 ms each on a quiet machine), but on a
+//!   Zen 1 without it the producer took 1.5× the consumer's time; there the consumer now
+//!   makes all row inputs and refines most rows in the sweep (kept matcher 140 → 127 ms,
+//!   `match --repeat` and benches/match_vs_opencv.py time it). A thread that waits spins
+//!   briefly, then yields its core, then sleeps: with a busy loop on one of the two cores,
+//!   spinning made the kept matcher 3.4× slower (OpenCV 1.6×), yielding 1.65×. The
 //!   consumer prefetches its costs and sums 8 pixels ahead (they were written on the other
 //!   core; without it the frame took 84.6 instead of 64.8 ms at best, and RING 3 or 12 no
 //!   faster than 6). The result does not depend on the threads: each row is computed in one
 //!   fixed order. After the sweep the regions' sizes and the remaining refinement (an AVX2
-//!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once.
-//!   The census rows are a pool of 18 row buffers that go round (maker → producer →
-//!   consumer → free, under one mutex, one lock per step), not planes of the whole image.
-//!   The matcher keeps all of it from frame to frame ([`FastMatcher`]): [`RING`]·3·w·D row
-//!   buffers + 18 census rows + 8·w·h of labels + the map: 38 MB for the whole `match`
-//!   process on 1184×1206×64 (PNGs and outputs included; 74 MB with whole-image census
-//!   planes), against 240 MB with `--paths cross`. A census row is made 32 pixels a block
-//!   with each plane in a register (AVX2: 71 M → 31 M instructions a frame).
+//!   twin of `sgm::refine_on_intensities`, two window rows per instruction) run at once,
+//!   then the small regions go, rows in parallel. The row inputs are a pool of 18 buffers
+//!   that go round (maker → producer → consumer → free, under one mutex, one lock per
+//!   step), not planes of the whole image. The matcher keeps all of it from frame to frame
+//!   ([`FastMatcher`]): [`RING`]·2·w·D bytes of path sums + 18 row inputs (14·w + 7·D +
+//!   w·D bytes each) + 8·w·h of labels + the map: 39 MB for the whole `match` process on
+//!   1184×1206×64 (PNGs and outputs included; 74 MB with whole-image census planes),
+//!   against 240 MB with `--paths cross`. A census row is made 32 pixels a block with each
+//!   plane in a register (AVX2: 71 M → 31 M instructions a frame).
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
 //!   defaults), both winner-takes-alls are minima of (S << bits | d) over u16 lanes; the
 //!   uniqueness test is one more minimum with d − 1..=d + 1 set aside; the right winners
@@ -117,8 +120,8 @@ pub fn disparities(
 
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
 /// (downward paths: 8·w·h bytes of speckle labels, 4·w·h of the map and the sweep's row
-/// buffers, [`RING`]·3·w·D + 7·w·D bytes and 18 census rows of 14·w + 7·D, all kept from
-/// frame to frame; cross paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per
+/// buffers, [`RING`]·2·w·D + 7·w·D bytes and 18 row inputs of 14·w + 7·D + w·D, all kept
+/// from frame to frame; cross paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per
 /// thread).
 pub struct FastMatcher {
     width: usize,
@@ -317,12 +320,15 @@ fn run_downward(
         isa.census_planes_row(left.0, left.1, width, height, y, &mut row.left, &mut row.left_ok);
         isa.census_planes_row(right.0, right.1, width, height, y, &mut scratch.0, &mut scratch.1);
         reverse_padded(&scratch.0, &scratch.1, width, nd, &mut row.right);
+        let inputs = DownwardRow { left: &row.left, left_ok: &row.left_ok, right: &row.right, gray, width, y };
+        isa.costs_row(&inputs, p, &mut row.costs);
         row
     };
     let [producer_scratch, consumer_scratch] = census_scratch;
     let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
         // row y's census: made here unless the consumer has taken it (then it comes); a
         // free buffer comes back from the consumer as it finishes a row
+        let mut waits = 0;
         let row = loop {
             let mut queue = lock(census);
             if queue.ready.front().is_some_and(|&(r, _)| r == y) {
@@ -336,11 +342,11 @@ fn run_downward(
                 }
             }
             drop(queue);
-            std::hint::spin_loop();
+            wait_a_little(&mut waits);
         };
         let (prev, cur) = (&paths.0, &mut paths.1);
         let inputs = DownwardRow { left: &row.left, left_ok: &row.left_ok, right: &row.right, gray, width, y };
-        isa.downward_paths(&inputs, p, prev, cur, &mut job.costs, &mut job.partial);
+        isa.downward_paths(&inputs, p, prev, cur, &row.costs, &mut job.partial);
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
         row
@@ -351,7 +357,7 @@ fn run_downward(
         super::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
         let left_ok = &row.left_ok;
         let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
-        isa.finish_downward(&rows, &job.costs, &mut job.partial, p, scratch, lrow);
+        isa.finish_downward(&rows, &row.costs, &mut job.partial, p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
@@ -455,11 +461,18 @@ struct CensusRow {
     left: Vec<u8>,
     left_ok: Vec<bool>,
     right: Vec<u8>,
+    /// C(x, d) of the row, [x][d] (w × D).
+    costs: Vec<u8>,
 }
 
 impl CensusRow {
     fn new(width: usize, nd: usize) -> Self {
-        CensusRow { left: vec![0; 6 * width], left_ok: vec![false; width], right: vec![0; 7 * (width + nd)] }
+        CensusRow {
+            left: vec![0; 6 * width],
+            left_ok: vec![false; width],
+            right: vec![0; 7 * (width + nd)],
+            costs: vec![0; width * nd],
+        }
     }
 }
 
@@ -477,18 +490,17 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// A channel's next message, spinning a while before sleeping (a row takes tens of
+/// A channel's next message, waiting a while before sleeping (a row takes tens of
 /// microseconds, a thread's wake-up about as long); while it has not come, `idle` does a
 /// piece of other work (false: none left).
 fn receive<T>(rx: &mpsc::Receiver<T>, mut idle: impl FnMut() -> bool) -> Option<T> {
-    let mut spins = 0;
-    while spins < 20_000 {
+    let mut waits = 0;
+    while waits < SPINS + YIELDS {
         match rx.try_recv() {
             Ok(v) => return Some(v),
             Err(mpsc::TryRecvError::Empty) => {
                 if !idle() {
-                    std::hint::spin_loop();
-                    spins += 1;
+                    wait_a_little(&mut waits);
                 }
             }
             Err(mpsc::TryRecvError::Disconnected) => return None,
@@ -497,16 +509,34 @@ fn receive<T>(rx: &mpsc::Receiver<T>, mut idle: impl FnMut() -> bool) -> Option<
     rx.recv().ok()
 }
 
-/// One row in flight: its costs (w × D) and the sum of its ↓ ↘ ↙ paths (w × D, u16).
+/// Busy waits before a thread yields, and yields before it sleeps ([`receive`]).
+const SPINS: u32 = 64;
+const YIELDS: u32 = 512;
+
+/// One step of waiting for the other thread: a spin, then (after [`SPINS`]) a yield of
+/// the core. Where another thread shares the core — the other half of the pipeline, or
+/// the caller's own work — spinning would burn the time slice that thread needs to make
+/// what is waited for: with a busy loop beside it on one core, the kept matcher took 3.5×
+/// its time instead of OpenCV's 1.6×.
+fn wait_a_little(waits: &mut u32) {
+    if *waits < SPINS {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+    *waits += 1;
+}
+
+/// One row in flight: the sum of its ↓ ↘ ↙ → paths (w × D, u16; its costs come with its
+/// [`CensusRow`]).
 struct RowJob {
     y: usize,
-    costs: Vec<u8>,
     partial: Vec<u16>,
 }
 
 impl RowJob {
     fn new(plane: usize) -> Self {
-        RowJob { y: 0, costs: vec![0; plane], partial: vec![0; plane] }
+        RowJob { y: 0, partial: vec![0; plane] }
     }
 }
 
@@ -772,6 +802,7 @@ kernels! {
     vertical(cl: &[u64], crr: &[u64], gray: &[u8], width: usize, height: usize, p: &SgmParams, upward: bool, out: &mut [u8]) -> () = vertical_body;
     finish_row(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) -> () = finish_row_body;
     downward_finish(row: &FinishRow<'_>, costs: &[u8], partial: &mut [u16], p: &SgmParams, scratch: &mut FinishScratch, lrow: &mut [f32]) -> () = downward_finish_body;
+    downward_paths_generic(row: &DownwardRow<'_>, p: &SgmParams, prev: &PathRow, cur: &mut PathRow, costs: &[u8], partial: &mut [u16]) -> () = downward_paths_body;
 }
 
 impl Kernels {
@@ -809,7 +840,7 @@ impl Kernels {
         p: &SgmParams,
         prev: &PathRow,
         cur: &mut PathRow,
-        costs: &mut [u8],
+        costs: &[u8],
         partial: &mut [u16],
     ) {
         match self {
@@ -820,13 +851,25 @@ impl Kernels {
             Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
                 registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, prev, cur, costs, partial)
             },
+            _ => self.downward_paths_generic(row, p, prev, cur, costs, partial),
+        }
+    }
+
+    /// [`costs_row_body`] with the costs of this instruction set (in registers where
+    /// [`registers::takes`] the parameters).
+    fn costs_row(self, row: &DownwardRow<'_>, p: &SgmParams, costs: &mut [u8]) {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as in downward_paths
+            #[allow(unsafe_code)]
+            Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
+                registers::costs_row(matches!(self, Kernels::Avx512Bitalg), row, p, costs)
+            },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above
             #[allow(unsafe_code)]
-            Kernels::Avx2 | Kernels::Avx512Bitalg => unsafe {
-                avx2_costs::downward_paths(row, p, prev, cur, costs, partial)
-            },
-            _ => downward_paths_body(row, p, prev, cur, costs, partial, costs_planar),
+            Kernels::Avx2 | Kernels::Avx512Bitalg => unsafe { avx2_costs::costs_row(row, costs) },
+            _ => costs_row_body(row, costs, costs_planar),
         }
     }
 }
@@ -866,16 +909,9 @@ mod avx2_costs {
     use std::arch::x86_64::*;
 
     #[target_feature(enable = "avx2,popcnt")]
-    pub(super) fn downward_paths(
-        row: &DownwardRow<'_>,
-        p: &SgmParams,
-        prev: &PathRow,
-        cur: &mut PathRow,
-        costs: &mut [u8],
-        partial: &mut [u16],
-    ) {
+    pub(super) fn costs_row(row: &DownwardRow<'_>, costs: &mut [u8]) {
         let costs_of = |r: &DownwardRow<'_>, x: usize, o: &mut [u8]| costs_avx2(r, x, o);
-        downward_paths_body(row, p, prev, cur, costs, partial, costs_of)
+        costs_row_body(row, costs, costs_of)
     }
 
     #[inline]
@@ -1232,32 +1268,42 @@ fn costs_planar(row: &DownwardRow<'_>, x: usize, out: &mut [u8]) {
     }
 }
 
-/// Row y of the downward sweep's producer (`costs_of_pixel`: [`costs_planar`] or its AVX2 twin): the costs, and the ↓ ↘ ↙ paths from `prev`
-/// (row y − 1) into `cur`, their sum into `partial`. A path starts (L = C) where its
-/// predecessor leaves the image, as in sgm::aggregate.
+/// C(x, ·) of row y for every pixel (`costs_of_pixel`: [`costs_planar`] or its AVX2 twin),
+/// 24 where the left census is invalid (paths cross it neutrally: sgm::cost).
+#[inline(always)]
+fn costs_row_body(
+    row: &DownwardRow<'_>,
+    costs: &mut [u8],
+    costs_of_pixel: impl Fn(&DownwardRow<'_>, usize, &mut [u8]),
+) {
+    let nd = costs.len() / row.width.max(1);
+    for (x, c) in costs.chunks_exact_mut(nd).enumerate().take(row.width) {
+        if row.left_ok[x] {
+            costs_of_pixel(row, x, c);
+        } else {
+            c.fill(24);
+        }
+    }
+}
+
+/// Row y of the downward sweep's producer, from the row's costs ([`costs_row_body`]): the
+/// ↓ ↘ ↙ paths from `prev` (row y − 1) into `cur`, their sum into `partial`. A path starts
+/// (L = C) where its predecessor leaves the image, as in sgm::aggregate.
 #[inline(always)]
 fn downward_paths_body(
     row: &DownwardRow<'_>,
     p: &SgmParams,
     prev: &PathRow,
     cur: &mut PathRow,
-    costs: &mut [u8],
+    costs: &[u8],
     partial: &mut [u16],
-    costs_of_pixel: impl Fn(&DownwardRow<'_>, usize, &mut [u8]),
 ) {
     let (width, y, nd) = (row.width, row.y, p.max_disparity);
     let slot = nd + 2;
     let mut m = 0u8;
     let gray_row = &row.gray[y * width..(y + 1) * width];
     for x in 0..width {
-        let c = &mut costs[x * nd..(x + 1) * nd];
-        if row.left_ok[x] {
-            costs_of_pixel(row, x, c);
-        } else {
-            // an invalid left census: 24, paths cross it neutrally (sgm::cost)
-            c.fill(24);
-        }
-        let c = &*c;
+        let c = &costs[x * nd..(x + 1) * nd];
         step_across(row.gray, width, y, x, 0, prev, cur, c, p);
         step_across(row.gray, width, y, x, 1, prev, cur, c, p);
         // → along the row

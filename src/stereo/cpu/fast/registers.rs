@@ -35,54 +35,15 @@ macro_rules! row_kernels {
             };
             use std::arch::x86_64::*;
 
-            /// [`downward_paths_body`] for D = 32·K.
+            /// [`costs_row_body`] for D = 32·K.
             #[target_feature(enable = $features)]
-            pub(in super::super) fn producer<const K: usize>(
-                row: &DownwardRow<'_>,
-                p: &SgmParams,
-                prev: &PathRow,
-                cur: &mut PathRow,
-                costs: &mut [u8],
-                partial: &mut [u16],
-            ) {
-                // lengths known at compile time, so that the loads below need no bounds checks
+            pub(in super::super) fn costs_row<const K: usize>(row: &DownwardRow<'_>, costs: &mut [u8]) {
                 let nd = 32 * K;
-                let slot = nd + 2;
-                debug_assert_eq!(p.max_disparity, nd);
-                let (width, y) = (row.width, row.y);
+                let width = row.width;
                 let stride = width + nd;
-                let p1 = _mm256_set1_epi8(p.p1 as i8);
-                let penalties = Penalties::new(p);
-                let here = &row.gray[y * width..(y + 1) * width];
-                let above = &row.gray[y.saturating_sub(1) * width..][..width];
                 let right: [&[u8]; 7] = std::array::from_fn(|j| &row.right[j * stride..(j + 1) * stride]);
                 let left: [&[u8]; 6] = std::array::from_fn(|j| &row.left[j * width..(j + 1) * width]);
-                // P2 of the row's four predecessors, in vector loops (outside the image: any)
-                penalties.row(here, above, &mut cur.penalties);
-                let [down, down_right, down_left] = &mut cur.paths;
-                let [down_min, down_right_min, down_left_min] = &mut cur.mins;
-                let mut forward = [_mm256_setzero_si256(); K];
-                let mut forward_min = 0u8;
-                let outputs = costs
-                    .chunks_exact_mut(nd)
-                    .zip(partial.chunks_exact_mut(nd))
-                    .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
-                    .zip(down_left.chunks_exact_mut(slot))
-                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()).zip(down_left_min.iter_mut()))
-                    .zip(&cur.penalties)
-                    .take(width);
-                for (
-                    x,
-                    (
-                        (
-                            (((cost_out, partial_out), (down_out, down_right_out)), down_left_out),
-                            ((down_m, down_right_m), down_left_m),
-                        ),
-                        &[p2_down, p2_down_right, p2_down_left, p2_forward],
-                    ),
-                ) in outputs.enumerate()
-                {
-                    // C(x, ·) (costs_planar)
+                for (x, cost_out) in costs.chunks_exact_mut(nd).enumerate().take(width) {
                     let mut c = [_mm256_set1_epi8(24); K];
                     if row.left_ok[x] {
                         let k = width - 1 - x;
@@ -102,6 +63,55 @@ macro_rules! row_kernels {
                     for (i, &v) in c.iter().enumerate() {
                         store(&mut cost_out[32 * i..], v);
                     }
+                }
+            }
+
+            /// [`downward_paths_body`] for D = 32·K.
+            #[target_feature(enable = $features)]
+            pub(in super::super) fn producer<const K: usize>(
+                row: &DownwardRow<'_>,
+                p: &SgmParams,
+                prev: &PathRow,
+                cur: &mut PathRow,
+                costs: &[u8],
+                partial: &mut [u16],
+            ) {
+                // lengths known at compile time, so that the loads below need no bounds checks
+                let nd = 32 * K;
+                let slot = nd + 2;
+                debug_assert_eq!(p.max_disparity, nd);
+                let (width, y) = (row.width, row.y);
+                let p1 = _mm256_set1_epi8(p.p1 as i8);
+                let penalties = Penalties::new(p);
+                let here = &row.gray[y * width..(y + 1) * width];
+                let above = &row.gray[y.saturating_sub(1) * width..][..width];
+                // P2 of the row's four predecessors, in vector loops (outside the image: any)
+                penalties.row(here, above, &mut cur.penalties);
+                let [down, down_right, down_left] = &mut cur.paths;
+                let [down_min, down_right_min, down_left_min] = &mut cur.mins;
+                let mut forward = [_mm256_setzero_si256(); K];
+                let mut forward_min = 0u8;
+                let outputs = costs
+                    .chunks_exact(nd)
+                    .zip(partial.chunks_exact_mut(nd))
+                    .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
+                    .zip(down_left.chunks_exact_mut(slot))
+                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()).zip(down_left_min.iter_mut()))
+                    .zip(&cur.penalties)
+                    .take(width);
+                for (
+                    x,
+                    (
+                        (
+                            (((cost_row, partial_out), (down_out, down_right_out)), down_left_out),
+                            ((down_m, down_right_m), down_left_m),
+                        ),
+                        &[p2_down, p2_down_right, p2_down_left, p2_forward],
+                    ),
+                ) in outputs.enumerate()
+                {
+                    // C(x, ·), made with the row's census (costs_row)
+                    let c: [__m256i; K] = std::array::from_fn(|i| load(&cost_row[32 * i..]));
                     // ↓ and ↘ from the row above (step_across)
                     let (d, dm) = if y == 0 {
                         (c, hmin(&c))
@@ -344,10 +354,19 @@ macro_rules! by_k {
     };
 }
 
-/// [`downward_paths_body`] in registers; `bitalg`: with AVX-512 BITALG's popcount.
+/// [`costs_row_body`] in registers; `bitalg`: with AVX-512 BITALG's popcount.
 ///
 /// # Safety
 /// The CPU has AVX2 and POPCNT, and with `bitalg` AVX-512 F, BW, VL and BITALG.
+#[allow(unsafe_code)]
+pub(super) unsafe fn costs_row(bitalg: bool, row: &DownwardRow<'_>, p: &SgmParams, costs: &mut [u8]) {
+    by_k!(bitalg, p, costs_row(row, costs))
+}
+
+/// [`downward_paths_body`] in registers; `bitalg` as for [`costs_row`].
+///
+/// # Safety
+/// As for [`costs_row`].
 #[allow(unsafe_code)]
 pub(super) unsafe fn producer(
     bitalg: bool,
@@ -355,16 +374,16 @@ pub(super) unsafe fn producer(
     p: &SgmParams,
     prev: &PathRow,
     cur: &mut PathRow,
-    costs: &mut [u8],
+    costs: &[u8],
     partial: &mut [u16],
 ) {
     by_k!(bitalg, p, producer(row, p, prev, cur, costs, partial))
 }
 
-/// [`downward_finish_body`] in registers; `bitalg` as for [`producer`].
+/// [`downward_finish_body`] in registers; `bitalg` as for [`costs_row`].
 ///
 /// # Safety
-/// As for [`producer`].
+/// As for [`costs_row`].
 #[allow(unsafe_code)]
 pub(super) unsafe fn consumer(
     bitalg: bool,
