@@ -727,7 +727,6 @@ fn backend_of(b: BackendArg) -> Backend {
     }
 }
 
-/// Run on the GPU, falling back to the CPU with a one-line warning without a wgpu adapter.
 /// OpenCV's StereoSGBM (MODE_SGBM_3WAY, the same range, as many threads as cores) on a
 /// rectified pair, through `python3` (or `$FISHEYE_PYTHON`) with cv2: the median of 5 runs in
 /// ms and OpenCV's version; None where that Python or cv2 is missing.
@@ -767,23 +766,30 @@ fn opencv_sgbm_ms(
     Some((ms, words.next().unwrap_or("?").to_string()))
 }
 
-/// The demo's side-by-side line: `match --backend cpu` (one shot, median of 5) and OpenCV's
-/// MODE_SGBM_3WAY on the same rectified pair and disparity range.
+/// The demo's side-by-side line: the CPU matcher (kept and warmed up once, as OpenCV's
+/// object is; median of 5) and OpenCV's MODE_SGBM_3WAY on the same rectified pair and
+/// disparity range.
 fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Result<(), Error> {
     use fisheye_stereo::io::image_io::Image8;
     let (l, r) = (Image8::load(left)?, Image8::load(right)?);
     let params = fisheye_stereo::stereo::SgmParams::default();
+    let backend = fisheye_stereo::pipeline::Backend::Cpu;
+    let mut matcher = fisheye_stereo::stereo::PairMatcher::new(l.width, l.height, &params, backend)?;
+    matcher.match_images(&l, &r)?;
     let mut ours = Vec::new();
     for _ in 0..5 {
         let t = std::time::Instant::now();
-        fisheye_stereo::stereo::match_images(&l, &r, &params, fisheye_stereo::pipeline::Backend::Cpu)?;
+        matcher.match_images(&l, &r)?;
         ours.push(t.elapsed().as_secs_f64() * 1e3);
     }
     ours.sort_by(f64::total_cmp);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let what = format!("{}×{}, {} disparities, {threads} cores", l.width, l.height, params.max_disparity);
     println!("\nmatching alone on the rectified epipolar-equidistant pair ({what}, medians of 5):");
-    println!("  fisheye-stereo (CPU, with its default invalidation): {:.0} ms", ours[2]);
+    println!(
+        "  fisheye-stereo (CPU, matcher kept, with its default invalidation and intensity refinement): {:.0} ms",
+        ours[2]
+    );
     match opencv_sgbm_ms(left, right, params.max_disparity, threads) {
         Some((ms, version)) => println!("  OpenCV {version} StereoSGBM MODE_SGBM_3WAY, {threads} threads: {ms:.0} ms"),
         None => println!(
@@ -794,6 +800,7 @@ fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Resu
     Ok(())
 }
 
+/// Run on the GPU, falling back to the CPU with a one-line warning without a wgpu adapter.
 fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
     match f(backend) {
         Err(Error::NoAdapter(why)) if backend == Backend::Gpu => {
