@@ -46,7 +46,7 @@
 //!   step), not planes of the whole image. The matcher keeps all of it from frame to frame
 //!   ([`FastMatcher`]): [`RING`]·2·w·D bytes of path sums + 18 row inputs (14·w + 7·D +
 //!   w·D bytes each) + 8·w·h of labels + the map: 39 MB for the whole `match` process on
-//!   1184×1206×64 (PNGs and outputs included; 74 MB with whole-image census planes),
+//!   1184×1206×64 (PNGs and outputs included; 60 MB with whole-image census planes),
 //!   against 240 MB with `--paths cross`. A census row is made 32 pixels a block with each
 //!   plane in a register (AVX2: 71 M → 31 M instructions a frame).
 //! * The winners: where S and d fit 16 bits together (S ≤ 5·(48 + P2'), d < D: the
