@@ -320,8 +320,9 @@ fn run_downward(
         isa.census_planes_row(left.0, left.1, width, height, y, &mut row.left, &mut row.left_ok);
         isa.census_planes_row(right.0, right.1, width, height, y, &mut scratch.0, &mut scratch.1);
         reverse_padded(&scratch.0, &scratch.1, width, nd, &mut row.right);
-        let inputs = DownwardRow { left: &row.left, left_ok: &row.left_ok, right: &row.right, gray, width, y };
-        isa.costs_row(&inputs, p, &mut row.costs);
+        let mut costs = std::mem::take(&mut row.costs);
+        isa.costs_row(&row.inputs(gray, width, y), p, &mut costs);
+        row.costs = costs;
         row
     };
     let [producer_scratch, consumer_scratch] = census_scratch;
@@ -345,8 +346,7 @@ fn run_downward(
             wait_a_little(&mut waits);
         };
         let (prev, cur) = (&paths.0, &mut paths.1);
-        let inputs = DownwardRow { left: &row.left, left_ok: &row.left_ok, right: &row.right, gray, width, y };
-        isa.downward_paths(&inputs, p, prev, cur, &row.costs, &mut job.partial);
+        isa.downward_paths(&row.inputs(gray, width, y), p, prev, cur, &row.costs, &mut job.partial);
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
         row
@@ -374,7 +374,7 @@ fn run_downward(
         census_rows.append(&mut lock(census).free);
         return;
     }
-    // the producer (costs, ↓ ↘ ↙ →) on a thread of its own, the rest here; buffers go round
+    // the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest here; buffers go round
     let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, CensusRow)>(RING);
     let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
     for job in jobs.drain(..) {
@@ -474,6 +474,11 @@ impl CensusRow {
             costs: vec![0; width * nd],
         }
     }
+
+    /// The row's census as the producer's kernels take it (`gray`: the left image).
+    fn inputs<'a>(&'a self, gray: &'a [u8], width: usize, y: usize) -> DownwardRow<'a> {
+        DownwardRow { left: &self.left, left_ok: &self.left_ok, right: &self.right, gray, width, y }
+    }
 }
 
 /// The census rows of a sweep: the next row nobody has taken, the free buffers, and the
@@ -516,7 +521,7 @@ const YIELDS: u32 = 512;
 /// One step of waiting for the other thread: a spin, then (after [`SPINS`]) a yield of
 /// the core. Where another thread shares the core — the other half of the pipeline, or
 /// the caller's own work — spinning would burn the time slice that thread needs to make
-/// what is waited for: with a busy loop beside it on one core, the kept matcher took 3.5×
+/// what is waited for: with a busy loop beside it on one core, the kept matcher took 3.4×
 /// its time instead of OpenCV's 1.6×.
 fn wait_a_little(waits: &mut u32) {
     if *waits < SPINS {
@@ -1042,12 +1047,7 @@ mod avx2_census {
         planes: &mut [u8],
         ok: &mut [bool],
     ) {
-        planes.fill(0);
-        ok.fill(false);
-        if width < 7 || y < 3 || y + 3 >= height {
-            return;
-        }
-        let n = width - 6;
+        let Some(n) = super::census_row_cleared(width, height, y, planes, ok) else { return };
         if n < 32 {
             return census_planes_range(gray, valid, width, y, planes, ok, 0..n);
         }
@@ -1179,12 +1179,17 @@ fn census_planes_row_body(
     planes: &mut [u8],
     ok: &mut [bool],
 ) {
+    if let Some(n) = census_row_cleared(width, height, y, planes, ok) {
+        census_planes_range(gray, valid, width, y, planes, ok, 0..n);
+    }
+}
+
+/// Row y's planes and validity cleared (a border row stays so); the number of pixels
+/// whose 7×7 window lies inside the image (x = 3..3 + n), `None` on a border row.
+fn census_row_cleared(width: usize, height: usize, y: usize, planes: &mut [u8], ok: &mut [bool]) -> Option<usize> {
     planes.fill(0);
     ok.fill(false);
-    if width < 7 || y < 3 || y + 3 >= height {
-        return;
-    }
-    census_planes_range(gray, valid, width, y, planes, ok, 0..width - 6);
+    (width >= 7 && y >= 3 && y + 3 < height).then(|| width - 6)
 }
 
 /// Pixels x + 3 for x in `range` of [`census_planes_row_body`] (planes and `ok` cleared
