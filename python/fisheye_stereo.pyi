@@ -41,13 +41,13 @@ class Calibration:
     def save(
         self,
         path: _Path,
-        format: Literal["calibration", "opencv", "kalibr", "basalt", "mrcal"] = "calibration",
+        format: Literal["calibration", "opencv", "kalibr", "basalt", "mrcal", "ros"] = "calibration",
         units: Literal["mm", "cm", "m"] = "mm",
         overwrite: bool = False,
         max_refit_error: float = 0.05,
     ) -> List[str]:
-        """Write the rig as `format` (what `convert --to` writes; mrcal: `path` is a folder
-        for left/right.cameramodel). Returns the files written. OSError where a file exists
+        """Write the rig as `format` (what `convert --to` writes; mrcal and ros: `path` is a
+        folder for left/right.cameramodel or left/right.yaml). Returns the files written. OSError where a file exists
         and `overwrite` is False; ValueError where the target tool cannot hold the model
         within `max_refit_error` px."""
     def to_dict(self) -> Dict[str, Any]:
@@ -82,8 +82,9 @@ def load_calibration(
     limit_to_observed: bool = False,
 ) -> Calibration:
     """A calibration in any format `--calibration` accepts (calibration@1, OpenCV YAML/XML,
-    Kalibr, basalt; the format from the content), or an mrcal pair given as
-    [left.cameramodel, right.cameramodel]. `units` and `image_size` stand in where an
+    Kalibr, basalt; the format from the content), or a pair given as a list:
+    [left.cameramodel, right.cameramodel] (mrcal), [left.yaml, right.yaml] (ROS camera_info),
+    [intrinsics.yml, extrinsics.yml] (OpenCV's stereo sample). `units` and `image_size` stand in where an
     OpenCV file gives none. Notes come as UserWarnings."""
 
 def virtual_camera(

@@ -78,6 +78,20 @@ pub struct DemoReport {
     pub models: Vec<(RectificationModel, [u32; 2], f64)>,
 }
 
+/// Every file the demo writes into its folder ([`run_demo`] and [`run_stereo_demo`] for both
+/// epipolar models), so a caller can check them before any work.
+pub fn demo_files() -> Vec<String> {
+    let mut names = vec!["fisheye_pair.png".to_string(), "calibration.json".to_string()];
+    for m in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
+        names.push(format!("{}.png", m.name()));
+        names.push(format!("{}.json", m.name()));
+        for part in ["disparity.png", "points.ply", "left.png", "right.png"] {
+            names.push(format!("stereo-{}-{part}", m.name()));
+        }
+    }
+    names
+}
+
 /// Render the built-in scene, rectify it with both epipolar models, and write
 /// `fisheye_pair.png`, `calibration.json`, and per model `<model>.png` (the rectified
 /// pair with epipolar rows) and `<model>.json` (its rectification@1).

@@ -25,6 +25,9 @@ pub enum Error {
     Format { path: String, message: String },
     #[error("{path} exists already; pass --force to overwrite it")]
     WouldOverwrite { path: PathBuf },
+    /// An output that cannot be written, found before any work ([`crate::io::outputs`]).
+    #[error("`{flag} {}`: {message}", path.display())]
+    Output { flag: String, path: PathBuf, message: String },
     #[error("invalid argument `{name}`: {message}")]
     InvalidArgument { name: String, message: String },
     #[error("the virtual camera cannot be built: {0}")]

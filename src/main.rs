@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use fisheye_stereo::gpu::SamplingMode;
+use fisheye_stereo::io::outputs::Output;
 use fisheye_stereo::pipeline::{check_image_size, rectify_pair, write_rectification, Backend};
 use fisheye_stereo::{Error, Image8, RectificationModel, Side, StereoRig, VirtualOptions, VirtualStereo};
 use std::path::PathBuf;
@@ -147,15 +148,27 @@ struct OptionalImageArgs {
     no_refine: bool,
 }
 
-/// Pair, detect with a progress bar, print the warnings.
+/// The overlay files written for `pairs` (fisheye_stereo::detect::overlay).
+fn overlay_names(pairs: &[fisheye_stereo::detect::ImagePair]) -> Vec<String> {
+    use fisheye_stereo::detect::overlay::overlay_file_name;
+    pairs
+        .iter()
+        .flat_map(|p| [overlay_file_name(&p.left, Side::Left), overlay_file_name(&p.right, Side::Right)])
+        .collect()
+}
+
+/// Pair, check the outputs named after the images (`check_before`), detect with a progress
+/// bar, print the warnings.
 fn detect_images(
     left_dir: &std::path::Path,
     right_dir: &std::path::Path,
     board: &fisheye_stereo::detect::Board,
     no_refine: bool,
+    check_before: impl FnOnce(&[fisheye_stereo::detect::ImagePair]) -> Result<(), Error>,
 ) -> Result<fisheye_stereo::detect::FolderDetection, Error> {
     use fisheye_stereo::detect::{detect_folders, pair_folders, DetectOptions, Refinement};
     let (pairs, warnings) = pair_folders(left_dir, right_dir)?;
+    check_before(&pairs)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -326,6 +339,9 @@ enum FormatArg {
     Basalt,
     /// A folder with left.cameramodel and right.cameramodel for mrcal (PINHOLE, OPENCV5, STEREOGRAPHIC)
     Mrcal,
+    /// A folder with ROS camera_info left.yaml and right.yaml (equidistant or plumb_bob; metres); R and P
+    /// are the rig's default perspective virtual camera at the raw image size (stereo_image_proc's model)
+    Ros,
 }
 
 /// An image file's size from its header (None where it cannot be read: the image's own load
@@ -344,18 +360,18 @@ fn parse_size(flag: &str, text: &str) -> Result<[u32; 2], Error> {
     Ok([n(w).ok_or_else(bad)?, n(h).ok_or_else(bad)?])
 }
 
-/// The rig of a calibration file of any supported single-file format (calibration@1, OpenCV,
-/// Kalibr, basalt), limited to the observed field where asked; `image_size` stands in where an
+/// The rig of a calibration of any supported format (one file, or a pair: OpenCV's intrinsics +
+/// extrinsics, ROS left + right, mrcal left + right), limited to the observed field where asked; `image_size` stands in where an
 /// OpenCV file gives none. The reader's notes go to stderr.
 fn load_rig_from(
-    path: &std::path::Path,
+    paths: &[PathBuf],
     limit_to_observed: bool,
     units: Option<UnitsArg>,
     image_size: Option<[u32; 2]>,
 ) -> Result<StereoRig, Error> {
     let options =
         fisheye_stereo::pipeline::LoadOptions { units: units.map(UnitsArg::units), image_size, limit_to_observed };
-    let (rig, notes) = fisheye_stereo::pipeline::load_calibration(&[path.to_path_buf()], &options)?;
+    let (rig, notes) = fisheye_stereo::pipeline::load_calibration(paths, &options)?;
     for note in &notes {
         eprintln!("{note}");
     }
@@ -379,9 +395,10 @@ fisheye-stereo rectify --calibration cal.json --model epipolar-stereographic --w
 fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json --left l2.png --right r2.png --out rect2"
     )]
     Rectify {
-        /// calibration@1 file of the rig
-        #[arg(long)]
-        calibration: PathBuf,
+        /// The rig's calibration: calibration@1, OpenCV, Kalibr, basalt; give it twice for a pair of files
+        /// (OpenCV's intrinsics.yml + extrinsics.yml, ROS left.yaml + right.yaml, mrcal left + right)
+        #[arg(long, required = true, num_args = 1)]
+        calibration: Vec<PathBuf>,
         /// rectification@1 file: use this virtual camera exactly as given
         #[arg(long = "virtual", conflicts_with_all = ["width", "height", "cx", "cy", "xh", "yh"])]
         virtual_file: Option<PathBuf>,
@@ -407,8 +424,9 @@ fisheye-stereo rectify --calibration cal.json --virtual rect/rectification.json 
     },
     /// Write the default virtual camera (rectification@1) of a calibration, to inspect or edit
     Virtual {
-        #[arg(long)]
-        calibration: PathBuf,
+        /// The rig's calibration (given twice for a pair of files, as for rectify)
+        #[arg(long, required = true, num_args = 1)]
+        calibration: Vec<PathBuf>,
         #[command(flatten)]
         virt: VirtualArgs,
         /// Output rectification@1 file
@@ -441,9 +459,9 @@ Invalidation is on by default (uniqueness, texture threshold, speckle filter, --
 `--uniqueness 0 --texture-threshold 0 --speckle-size 0 --max-depth-error inf` keeps all that passes the left-right check.\n\n\
 Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.png --out stereo --max-disparity 64")]
     Stereo {
-        /// calibration@1 of the rig
-        #[arg(long)]
-        calibration: PathBuf,
+        /// The rig's calibration (given twice for a pair of files, as for rectify)
+        #[arg(long, required = true, num_args = 1)]
+        calibration: Vec<PathBuf>,
         /// Left fish-eye image (PNG/JPEG/TIFF, 8 or 16 bit, gray or colour)
         #[arg(long)]
         left: PathBuf,
@@ -588,21 +606,26 @@ pixels of the rectified pair have none."
 fisheye-stereo convert mystereocalib.yml --units m --image-size 960x600 --to calibration --out cal.json\n  \
 fisheye-stereo convert cal.json --to kalibr --out camchain.yaml\n  \
 fisheye-stereo convert left.cameramodel right.cameramodel --to calibration --out cal.json\n  \
-fisheye-stereo convert cal.json --to mrcal --out rig-mrcal   # writes rig-mrcal/left.cameramodel, right.cameramodel\n\n\
+fisheye-stereo convert cal.json --to mrcal --out rig-mrcal   # writes rig-mrcal/left.cameramodel, right.cameramodel\n  \
+fisheye-stereo convert intrinsics.yml extrinsics.yml --image-size 640x480 --units m --to calibration --out cal.json   # OpenCV's stereo sample\n  \
+fisheye-stereo convert left.yaml right.yaml --to calibration --out cal.json   # ROS camera_info pair (camera_calibration)\n  \
+fisheye-stereo convert cal.json --to ros --out ros   # writes ros/left.yaml, ros/right.yaml\n\n\
 Exact counterparts: Kannala–Brandt (OpenCV fisheye, Kalibr pinhole-equi, basalt kb4) = equidistant + k1..k4;\n\
 the pinhole models (OpenCV D of 5, Kalibr pinhole-radtan, mrcal OPENCV4/OPENCV5/PINHOLE) = perspective + radtan;\n\
-mrcal STEREOGRAPHIC = stereographic with c = 2f. Lengths: calibration@1 mm; Kalibr, basalt, mrcal metres;\n\
-OpenCV files carry none (--units, default mm).")]
+mrcal STEREOGRAPHIC = stereographic with c = 2f; ROS equidistant / plumb_bob = Kannala–Brandt / pinhole.\n\
+Lengths: calibration@1 mm; Kalibr, basalt, mrcal, ROS metres; OpenCV files carry none (--units, default mm).\n\
+A camera without an exact counterpart is refitted to every model the format offers; the best within\n\
+--max-refit-error is written, else each candidate's error is listed.")]
     Convert {
-        /// calibration@1, OpenCV FileStorage (YAML or XML), Kalibr camchain.yaml, basalt calibration.json, or the
-        /// left mrcal .cameramodel
+        /// calibration@1, OpenCV FileStorage (YAML or XML), Kalibr camchain.yaml, basalt calibration.json, the
+        /// left mrcal .cameramodel, the left ROS camera_info, or OpenCV's stereo sample intrinsics.yml
         input: PathBuf,
-        /// The right mrcal .cameramodel (with the left one as INPUT)
+        /// The second file of a pair: the right mrcal .cameramodel or ROS camera_info, or extrinsics.yml
         input2: Option<PathBuf>,
         /// Output format
         #[arg(long, value_enum)]
         to: FormatArg,
-        /// Output file (for mrcal: a folder)
+        /// Output file (for mrcal and ros: a folder, created if missing)
         #[arg(long)]
         out: PathBuf,
         /// Length units of OpenCV files, read or written (they carry none; default mm)
@@ -800,6 +823,12 @@ fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Resu
     Ok(())
 }
 
+/// Check a command's outputs before any work (fisheye_stereo::io::outputs: folders are created
+/// as needed, existing files replaced only with --force).
+fn check_outputs(outputs: &[fisheye_stereo::io::outputs::Output], force: bool) -> Result<(), Error> {
+    fisheye_stereo::io::outputs::check_outputs(outputs, force)
+}
+
 /// Run on the GPU, falling back to the CPU with a one-line warning without a wgpu adapter.
 fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
     match f(backend) {
@@ -814,6 +843,7 @@ fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Er
 fn run(cli: Cli) -> Result<(), Error> {
     match cli.command {
         Command::Rectify { calibration, virtual_file, virt, left, right, out, backend, mode, force } => {
+            check_outputs(&[Output::folder("--out", &out, &fisheye_stereo::pipeline::RECTIFICATION_FILES)], force)?;
             let rig = load_rig_from(&calibration, virt.limit_to_observed, virt.units, image_size_of(&left))?;
             let rect = match &virtual_file {
                 Some(path) => {
@@ -853,11 +883,7 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Match { left, right, max_disparity, out, backend, invalidation, repeat, force } => {
             fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
             let files = [out.join("disparity.pfm"), out.join("disparity.png")];
-            if !force {
-                if let Some(p) = files.iter().find(|p| p.exists()) {
-                    return Err(Error::WouldOverwrite { path: p.clone() });
-                }
-            }
+            check_outputs(&[Output::folder("--out", &out, &["disparity.pfm", "disparity.png"])], force)?;
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
             let params = invalidation.params(max_disparity)?;
             fisheye_stereo::stereo::check_pair_size(&l, &r)?;
@@ -893,7 +919,6 @@ fn run(cli: Cli) -> Result<(), Error> {
             if let Some(mb) = peak_resident_mb() {
                 println!("peak resident memory so far: {mb:.0} MB");
             }
-            std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
             let label = files[0].display().to_string();
             fisheye_stereo::io::write_file(&files[0], &fisheye_stereo::io::pfm::encode(&disparity, &label)?, true)?;
             fisheye_stereo::stereo::false_colour(&disparity, max_disparity as f32).save_png(&files[1], true)?;
@@ -909,6 +934,25 @@ fn run(cli: Cli) -> Result<(), Error> {
                 });
             }
             use fisheye_stereo::interop::{self, Format, ReadOptions};
+            let format = match to {
+                FormatArg::Calibration => Format::Calibration,
+                FormatArg::Opencv => Format::OpenCv,
+                FormatArg::Kalibr => Format::Kalibr,
+                FormatArg::Basalt => Format::Basalt,
+                FormatArg::Mrcal => Format::Mrcal,
+                FormatArg::Ros => Format::Ros,
+            };
+            let output = match format {
+                Format::Mrcal | Format::Ros => {
+                    let names: Vec<String> = interop::pair_files(format, std::path::Path::new(""))
+                        .iter()
+                        .map(|p| p.display().to_string())
+                        .collect();
+                    Output::folder("--out", &out, &names)
+                }
+                _ => Output::file("--out", &out),
+            };
+            check_outputs(&[output], force)?;
             let image_size = image_size.as_deref().map(|t| parse_size("--image-size", t)).transpose()?;
             let opencv_keys = match opencv_keys {
                 None => None,
@@ -934,13 +978,6 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
             let rig = &imported.rig;
             println!("read {} ({}): {} mm", input.display(), imported.format.name(), rig.summary());
-            let format = match to {
-                FormatArg::Calibration => Format::Calibration,
-                FormatArg::Opencv => Format::OpenCv,
-                FormatArg::Kalibr => Format::Kalibr,
-                FormatArg::Basalt => Format::Basalt,
-                FormatArg::Mrcal => Format::Mrcal,
-            };
             let units = units.map(UnitsArg::units).unwrap_or(interop::Units::Mm);
             let (files, notes) =
                 interop::write(rig, format, &out, &interop::WriteOptions { units, overwrite: force, max_refit_error })?;
@@ -952,6 +989,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Command::Virtual { calibration, virt, out, force } => {
+            check_outputs(&[Output::file("--out", &out)], force)?;
             let rig = load_rig_from(&calibration, virt.limit_to_observed, virt.units, None)?;
             let rect = virt.build(&rig)?;
             if let Some(note) = rig.extrapolation_note(&rect) {
@@ -969,6 +1007,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             );
         }
         Command::Demo { out, backend, force } => {
+            check_outputs(&[Output::folder("--out", &out, &fisheye_stereo::demo::demo_files())], force)?;
             eprintln!("rendering a 1280×960 fish-eye pair of the built-in room and rectifying it …");
             let report = with_fallback(backend_of(backend), |b| fisheye_stereo::demo::run_demo(&out, b, force))?;
             println!("backend: {}", report.adapter.as_deref().unwrap_or("CPU"));
@@ -1043,6 +1082,13 @@ fn run(cli: Cli) -> Result<(), Error> {
             max_depth_error,
             force,
         } => {
+            // checked before anything is worked out, so a refused run leaves no half of its files
+            let names: Vec<&str> = fisheye_stereo::pipeline::RECTIFICATION_FILES
+                .iter()
+                .chain(&fisheye_stereo::stereo::RESULT_FILES)
+                .copied()
+                .collect();
+            check_outputs(&[Output::folder("--out", &out, &names)], force)?;
             if max_depth_error.is_nan() || max_depth_error <= 0.0 {
                 return Err(Error::InvalidArgument {
                     name: "--max-depth-error".into(),
@@ -1069,14 +1115,6 @@ fn run(cli: Cli) -> Result<(), Error> {
             };
             if !(2.0..=1024.0).contains(&px) {
                 return Err(bad(format!("{px} pixels: use 2 to 1024")));
-            }
-            // checked before anything is written, so a refused run leaves no half of its files
-            let names =
-                fisheye_stereo::pipeline::RECTIFICATION_FILES.iter().chain(&fisheye_stereo::stereo::RESULT_FILES);
-            if !force {
-                if let Some(p) = names.map(|n| out.join(n)).find(|p| p.exists()) {
-                    return Err(Error::WouldOverwrite { path: p });
-                }
             }
             let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
             check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;
@@ -1105,10 +1143,13 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Command::Detect { images, out, overlays, force } => {
-            if !force && out.exists() {
-                return Err(Error::WouldOverwrite { path: out });
-            }
-            let found = detect_images(&images.left_dir, &images.right_dir, &images.board, images.no_refine)?;
+            check_outputs(&[Output::file("--out", &out)], force)?;
+            let overlays_check = |pairs: &[fisheye_stereo::detect::ImagePair]| match &overlays {
+                Some(dir) => check_outputs(&[Output::folder("--overlays", dir, &overlay_names(pairs))], force),
+                None => Ok(()),
+            };
+            let found =
+                detect_images(&images.left_dir, &images.right_dir, &images.board, images.no_refine, overlays_check)?;
             found.observations.save(&out, force)?;
             println!("wrote {}", out.display());
             if let Some(dir) = overlays {
@@ -1130,14 +1171,31 @@ fn run(cli: Cli) -> Result<(), Error> {
             force,
         } => {
             use fisheye_stereo::calib::calibrate::{CalibrationOptions, DistortionTerms};
-            for p in [Some(&out), observations_out.as_ref()].into_iter().flatten() {
-                if !force && p.exists() {
-                    return Err(Error::WouldOverwrite { path: p.clone() });
-                }
+            let mut outputs = vec![Output::file("--out", &out)];
+            if let Some(p) = &observations_out {
+                outputs.push(Output::file("--observations-out", p));
             }
+            let report_output = |extra: Vec<String>| {
+                report.as_ref().map(|dir| {
+                    let names: Vec<String> = fisheye_stereo::calib::report::REPORT_FILES
+                        .iter()
+                        .map(|s| s.to_string())
+                        .chain(extra)
+                        .collect();
+                    Output::folder("--report", dir, &names)
+                })
+            };
+            check_outputs(&outputs.iter().cloned().chain(report_output(Vec::new())).collect::<Vec<_>>(), force)?;
             let detection = match (&observations, &images.left_dir, &images.right_dir, &images.board) {
                 (Some(_), ..) => None,
-                (None, Some(l), Some(r), Some(b)) => Some((detect_images(l, r, b, images.no_refine)?, *b)),
+                (None, Some(l), Some(r), Some(b)) => {
+                    // the report's overlays are named after the images: checked once they are paired
+                    let overlays_check = |pairs: &[fisheye_stereo::detect::ImagePair]| {
+                        let all: Vec<_> = outputs.iter().cloned().chain(report_output(overlay_names(pairs))).collect();
+                        check_outputs(&all, force)
+                    };
+                    Some((detect_images(l, r, b, images.no_refine, overlays_check)?, *b))
+                }
                 _ => {
                     return Err(Error::InvalidArgument {
                         name: "observations".into(),
@@ -1201,6 +1259,7 @@ fn run(cli: Cli) -> Result<(), Error> {
             }
         }
         Command::Board { board, out, dpi, force } => {
+            check_outputs(&[Output::file("--out", &out)], force)?;
             let page = fisheye_stereo::detect::printable::render_printable(&board, dpi)?;
             page.save_png(&out, force)?;
             println!(
@@ -1228,6 +1287,11 @@ fn run(cli: Cli) -> Result<(), Error> {
             force,
         } => {
             use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+            let mut outputs = vec![Output::file("--out", &out)];
+            if let Some(t) = &truth {
+                outputs.push(Output::file("--truth", t));
+            }
+            check_outputs(&outputs, force)?;
             let model = model.model().ok_or_else(|| Error::InvalidArgument {
                 name: "--model".into(),
                 message: "synth needs a model, not auto".into(),
@@ -1262,6 +1326,10 @@ fn run(cli: Cli) -> Result<(), Error> {
         Command::Info => {
             let ctx = fisheye_stereo::gpu::GpuContext::headless()?;
             println!("GPU adapter: {}", ctx.describe());
+        }
+        Command::Bench { inputs_out: Some(dir), .. } if dir.exists() && !dir.is_dir() => {
+            // the inputs are written after the timing: a file in the way is said first
+            check_outputs(&[Output::folder::<&str>("--inputs-out", &dir, &[])], true)?;
         }
         Command::Bench { runs, stereo: true, cpu_only, inputs_out, .. } => {
             let (rows, adapter) =

@@ -6,7 +6,7 @@
 mod common;
 
 use fisheye_stereo::synth::Room;
-use fisheye_stereo::{ProjectionModel, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
+use fisheye_stereo::{Image8, ProjectionModel, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -364,10 +364,9 @@ fn every_bad_input_exits_1_names_file_and_key_and_writes_nothing() {
 
 #[test]
 fn a_run_failing_half_way_leaves_complete_files_and_no_temporary_ones() {
-    let (dir, _) = setup("halfway");
+    let (dir, rig) = setup("halfway");
     let out = dir.join("out");
-    // points.ply is a folder: stereo writes the rectified pair, the maps, the disparities and
-    // the depth, then fails at points.ply
+    // points.ply is a folder: the command sees it before any work and writes nothing
     std::fs::create_dir_all(out.join("points.ply")).unwrap();
     let o = bin()
         .current_dir(&dir)
@@ -378,18 +377,39 @@ fn a_run_failing_half_way_leaves_complete_files_and_no_temporary_ones() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("points.ply"), "{stderr}");
+    assert!(stderr.contains("points.ply") && stderr.contains("--out"), "{stderr}");
+    assert_eq!(stderr.lines().filter(|l| l.starts_with("error:")).count(), 1, "{stderr}");
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1, "nothing written next to the folder in the way");
+    // the library's writers, past such a check, fail half-way: the rectification files are
+    // written, then the result fails at points.ply; what was written is whole
+    let (l, r) = (Image8::load(&dir.join("l.png")).unwrap(), Image8::load(&dir.join("r.png")).unwrap());
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let pair = fisheye_stereo::pipeline::rectify_pair(
+        &rig,
+        &rect,
+        &l,
+        &r,
+        fisheye_stereo::pipeline::Backend::Cpu,
+        fisheye_stereo::gpu::SamplingMode::Lut,
+    )
+    .unwrap();
+    let params = fisheye_stereo::stereo::SgmParams { max_disparity: 16, ..Default::default() };
+    let result =
+        fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+    fisheye_stereo::pipeline::write_rectification(&out, &rect, &pair, true).unwrap();
+    let e = fisheye_stereo::stereo::write_result(&out, &result, 16.0, true).unwrap_err().to_string();
+    assert!(e.contains("points.ply"), "{e}");
     let names: Vec<String> =
         std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    eprintln!("after the failed run: {names:?}");
+    eprintln!("after the failed write: {names:?}");
     assert!(names.iter().all(|n| !n.contains(".tmp-")), "temporary files left: {names:?}");
-    // what was written is whole
     VirtualStereo::load(&out.join("rectification.json")).unwrap();
     for f in ["disparity.pfm", "depth.pfm", "left_map_x.pfm"] {
         let bytes = std::fs::read(out.join(f)).unwrap();
         fisheye_stereo::io::pfm::decode(&bytes, f).unwrap();
     }
-    fisheye_stereo::Image8::load(&out.join("left.png")).unwrap();
+    Image8::load(&out.join("left.png")).unwrap();
     assert!(!out.join("disparity.png").exists(), "nothing after the failure");
     let _ = std::fs::remove_dir_all(&dir);
 }

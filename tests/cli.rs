@@ -494,3 +494,79 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     assert!(!ok && stderr.contains("--left/--right") && !dir.join("out2").exists(), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_command_creates_missing_output_folders_or_refuses_before_any_work() {
+    let dir = scratch("outputs");
+    inputs(&dir);
+    board_folders(&dir, 6);
+    let p = |s: &str| dir.join(s).display().to_string();
+    std::fs::write(dir.join("blocker"), b"a file where a folder must be").unwrap();
+    let images = ["--left-dir", &p("left"), "--right-dir", &p("right"), "--board", "chessboard:9x6:24.23"];
+    let pair = ["--left", &p("l.png"), "--right", &p("r.png")];
+    let cal = ["--calibration", &p("cal.json")];
+    let (cal_json, obs_ok, cal_ok) = (p("cal.json"), p("obs-ok.json"), p("cal-ok.json"));
+    // (command, its arguments with OUT standing for the output under test, the flag, what a run that got to work prints)
+    let cases: Vec<(&str, Vec<&str>, &str, &str)> = vec![
+        ("rectify", [&cal[..], &pair[..], &["--backend", "cpu", "--out", "OUT"]].concat(), "--out", "virtual pixels"),
+        (
+            "match",
+            [&pair[..], &["--backend", "cpu", "--max-disparity", "16", "--out", "OUT"]].concat(),
+            "--out",
+            "matched",
+        ),
+        (
+            "stereo",
+            [&cal[..], &pair[..], &["--backend", "cpu", "--max-disparity", "16", "--out", "OUT"]].concat(),
+            "--out",
+            "points",
+        ),
+        ("virtual", [&cal[..], &["--out", "OUT/v.json"]].concat(), "--out", "wrote"),
+        ("convert", vec![&cal_json, "--to", "kalibr", "--out", "OUT/camchain.yaml"], "--out", "read"),
+        ("convert", vec![&cal_json, "--to", "ros", "--out", "OUT"], "--out", "read"),
+        ("synth", vec!["--views", "4", "--out", "OUT/obs.json"], "--out", "wrote"),
+        ("board", vec!["--board", "chessboard:9x6:20", "--dpi", "50", "--out", "OUT/board.png"], "--out", "wrote"),
+        ("detect", [&images[..], &["--out", "OUT/obs.json"]].concat(), "--out", "board found"),
+        ("detect", [&images[..], &["--out", &obs_ok, "--overlays", "OUT"]].concat(), "--overlays", "board found"),
+        (
+            "calibrate",
+            [&images[..], &["--model", "equidistant", "--out", "OUT/cal.json"]].concat(),
+            "--out",
+            "board found",
+        ),
+        (
+            "calibrate",
+            [&images[..], &["--model", "equidistant", "--out", &cal_ok, "--report", "OUT"]].concat(),
+            "--report",
+            "board found",
+        ),
+    ];
+    for (k, (command, args, flag, worked)) in cases.iter().enumerate() {
+        // refused before any work where the output would pass through a file
+        let blocked: Vec<String> = args.iter().map(|a| a.replace("OUT", &p("blocker/sub"))).collect();
+        let (ok, out, err) = run(bin().arg(command).args(&blocked));
+        eprintln!("{command} {flag} through a file: {}", err.trim());
+        assert!(!ok, "{command}: accepted an output through a file");
+        let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{command}: {err}");
+        assert!(errors[0].contains(flag) && errors[0].contains("blocker") && errors[0].contains("is a file"), "{err}");
+        assert!(!out.contains(worked), "{command}: worked before refusing: {out}");
+        // created where the folder is missing
+        let target = p(&format!("missing-{k}/a/b"));
+        let args: Vec<String> = args.iter().map(|a| a.replace("OUT", &target)).collect();
+        let (ok, out, err) = run(bin().arg(command).args(&args));
+        assert!(ok, "{command} into a missing folder: {out}\n{err}");
+        assert!(Path::new(&target).exists(), "{command}: {target} not created");
+        let _ = std::fs::remove_file(dir.join("obs-ok.json"));
+        let _ = std::fs::remove_file(dir.join("cal-ok.json"));
+    }
+    // an existing output is refused before the detection, not after the adjustment
+    std::fs::write(dir.join("taken.json"), b"{}").unwrap();
+    let (ok, out, err) =
+        run(bin().arg("calibrate").args(images).args(["--model", "equidistant", "--out"]).arg(dir.join("taken.json")));
+    assert!(
+        !ok && err.contains("--force") && err.contains("taken.json") && !out.contains("board found"),
+        "{out}\n{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

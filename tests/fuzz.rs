@@ -345,7 +345,7 @@ fn image_decoder_survives_mutations() {
 
 #[test]
 fn foreign_readers_survive_mutations() {
-    use fisheye_stereo::interop::{self, basalt, kalibr, mrcal, opencv, Format, ReadOptions, Units};
+    use fisheye_stereo::interop::{self, basalt, kalibr, mrcal, opencv, ros, Format, ReadOptions, Units};
     let dir = std::env::temp_dir().join(format!("fisheye-stereo-fuzz-foreign-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -373,7 +373,7 @@ fn foreign_readers_survive_mutations() {
     let ocv = text(&kb, Format::OpenCv, "o.yml").remove(0);
     fuzz("OpenCV YAML", &ocv, 1500, 8, &|b| {
         let Some(t) = utf8(b) else { return false };
-        opencv::read(&t, "o.yml", &ReadOptions::default(), &mut Vec::new()).is_ok()
+        opencv::read(&[(&t, "o.yml")], &ReadOptions::default(), &mut Vec::new()).is_ok()
     });
     let kal = text(&kb, Format::Kalibr, "k.yaml").remove(0);
     fuzz("Kalibr", &kal, 1500, 9, &|b| utf8(b).is_some_and(|t| kalibr::read(&t, "k.yaml").is_ok()));
@@ -383,6 +383,14 @@ fn foreign_readers_survive_mutations() {
     let right = String::from_utf8(mr[1].clone()).unwrap();
     fuzz("mrcal", &mr[0], 1500, 11, &|b| {
         utf8(b).is_some_and(|t| mrcal::read_pair((&t, "l.cameramodel"), (&right, "r.cameramodel")).is_ok())
+    });
+    let ros = text(&kb, Format::Ros, "r");
+    let ros_right = String::from_utf8(ros[1].clone()).unwrap();
+    fuzz("ROS camera_info", &ros[0], 1500, 12, &|b| {
+        utf8(b).is_some_and(|t| {
+            ros::read_pair((&t, "left.yaml"), (&ros_right, "right.yaml"), &ReadOptions::default(), &mut Vec::new())
+                .is_ok()
+        })
     });
     let _ = std::fs::remove_dir_all(&dir);
 }

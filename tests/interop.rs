@@ -86,8 +86,8 @@ fn assert_same(a: &StereoRig, b: &StereoRig, what: &str) {
 /// Which formats each test rig has an exact counterpart in.
 fn formats_for(name: &str) -> Vec<Format> {
     match name {
-        "kannala-brandt" => vec![Format::OpenCv, Format::Kalibr, Format::Basalt],
-        "pinhole radtan" => vec![Format::OpenCv, Format::Kalibr, Format::Mrcal],
+        "kannala-brandt" => vec![Format::OpenCv, Format::Kalibr, Format::Basalt, Format::Ros],
+        "pinhole radtan" => vec![Format::OpenCv, Format::Kalibr, Format::Mrcal, Format::Ros],
         "ucm" => vec![Format::Kalibr],
         "eucm" | "ds" => vec![Format::Kalibr, Format::Basalt],
         _ => vec![Format::Mrcal],

@@ -149,7 +149,7 @@ impl Calibration {
     ) -> PyResult<Vec<String>> {
         use fisheye_stereo::interop::{self, Format, Units, WriteOptions};
         let format = Format::from_name(format).ok_or_else(|| {
-            value_err("format", format!("`{format}`: use calibration, opencv, kalibr, basalt or mrcal"))
+            value_err("format", format!("`{format}`: use calibration, opencv, kalibr, basalt, mrcal or ros"))
         })?;
         let units = Units::from_name(units).ok_or_else(|| value_err("units", format!("`{units}`: use mm, cm or m")))?;
         if !(max_refit_error.is_finite() && max_refit_error > 0.0) {
@@ -279,7 +279,8 @@ impl VirtualCamera {
 }
 
 /// Read a calibration: calibration@1, OpenCV (YAML/XML), Kalibr or basalt (a path, the format
-/// from its content), or an mrcal pair (a list of the left and right .cameramodel paths).
+/// from its content), or a pair as a list: mrcal's left and right .cameramodel, ROS
+/// camera_info left.yaml and right.yaml, OpenCV's stereo sample intrinsics.yml and extrinsics.yml.
 /// `units` (mm, cm, m) and `image_size` (w, h) stand in where an OpenCV file gives none;
 /// `limit_to_observed` trusts no ray beyond the angle the calibration saw target points at.
 /// Notes (a lens polynomial folding inside the image, converted values) come as warnings.

@@ -138,6 +138,13 @@ pub fn draw(image: &Image8, o: &Overlay) -> Image8 {
 
 /// Write `overlay-<camera>-<image stem>.png` for every readable image of a folder
 /// detection into `dir`, with the calibration's reprojections when one is given.
+/// The overlay file of one image: `overlay-<side>-<image stem>.png`.
+pub fn overlay_file_name(image: &std::path::Path, side: crate::Side) -> String {
+    let stem = image.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    format!("overlay-{}-{stem}.png", side.name())
+}
+
+/// Write an overlay PNG per image of `detection` into `dir` (created if missing).
 pub fn write_overlays(
     dir: &std::path::Path,
     detection: &super::FolderDetection,
@@ -183,8 +190,8 @@ pub fn write_overlays(
                 cols: board.cols,
                 labels: board.markers.is_some(),
             };
-            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let out = dir.join(format!("overlay-{}-{stem}.png", if cam == 0 { "left" } else { "right" }));
+            let side = if cam == 0 { crate::Side::Left } else { crate::Side::Right };
+            let out = dir.join(overlay_file_name(path, side));
             draw(&image, &o).save_png(&out, overwrite)?;
             Ok(Some(out))
         })

@@ -11,6 +11,7 @@ pub mod kalibr;
 pub mod mrcal;
 pub mod opencv;
 pub mod refit;
+pub mod ros;
 
 use crate::camera::{Camera, Distortion, ProjectionModel};
 use crate::error::{Error, Result};
@@ -31,10 +32,13 @@ pub enum Format {
     Basalt,
     /// Two mrcal .cameramodel files (left, right).
     Mrcal,
+    /// Two ROS camera_info YAML files (left.yaml, right.yaml).
+    Ros,
 }
 
 impl Format {
-    pub const ALL: [Format; 5] = [Format::Calibration, Format::OpenCv, Format::Kalibr, Format::Basalt, Format::Mrcal];
+    pub const ALL: [Format; 6] =
+        [Format::Calibration, Format::OpenCv, Format::Kalibr, Format::Basalt, Format::Mrcal, Format::Ros];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -43,6 +47,7 @@ impl Format {
             Format::Kalibr => "kalibr",
             Format::Basalt => "basalt",
             Format::Mrcal => "mrcal",
+            Format::Ros => "ros",
         }
     }
 
@@ -124,8 +129,12 @@ pub fn detect(text: &str) -> Option<Format> {
     if t.starts_with('[') {
         return Some(Format::Calibration); // JSON whose top level is not an object: said so by the reader
     }
-    if t.starts_with("%YAML:") || t.starts_with("<?xml") || t.starts_with("<opencv_storage") {
+    // OpenCV < 5 writes `%YAML:1.0`, 5.x `%YAML 1.2`
+    if t.starts_with("%YAML") || t.starts_with("<?xml") || t.starts_with("<opencv_storage") {
         return Some(Format::OpenCv);
+    }
+    if ros::looks_like(t) {
+        return Some(Format::Ros);
     }
     if t.starts_with('#') && (t.contains("'lensmodel'") || t.contains("\"lensmodel\"")) {
         return Some(Format::Mrcal);
@@ -140,7 +149,9 @@ pub fn detect(text: &str) -> Option<Format> {
     None
 }
 
-/// Read a calibration from one file of any supported format, or from two mrcal files.
+/// Read a calibration from one file of any supported format, or from a pair: two mrcal
+/// .cameramodel files, two ROS camera_info files (left, right), or OpenCV's stereo sample pair
+/// (intrinsics.yml, extrinsics.yml).
 pub fn read(paths: &[PathBuf], options: &ReadOptions) -> Result<Imported> {
     let first = paths.first().ok_or_else(|| Error::arg("INPUT", "no calibration file given"))?;
     let text = crate::io::read_text(first)?;
@@ -148,30 +159,55 @@ pub fn read(paths: &[PathBuf], options: &ReadOptions) -> Result<Imported> {
     let format = detect(&text).ok_or_else(|| {
         Error::Format {
             path: label.clone(),
-            message: "not a calibration file of a known format (calibration@1, OpenCV FileStorage with K1 D1 K2 D2 R T, Kalibr camchain, basalt calibration.json, mrcal .cameramodel)".into(),
+            message: "not a calibration file of a known format (calibration@1, OpenCV FileStorage with K1 D1 K2 D2 R T, Kalibr camchain, basalt calibration.json, mrcal .cameramodel, ROS camera_info)".into(),
         }
     })?;
-    if format != Format::Mrcal && paths.len() > 1 {
+    let pair = matches!(format, Format::Mrcal | Format::Ros | Format::OpenCv);
+    if paths.len() > 2 || (!pair && paths.len() > 1) {
         return Err(Error::arg(
             "INPUT2",
-            format!("{label} is a {} file, which holds both cameras: give it alone", format.name()),
+            format!(
+                "{label} is a {} file, which holds both cameras: give it alone (pairs: mrcal and ROS left + right, \
+                 OpenCV intrinsics + extrinsics)",
+                format.name()
+            ),
         ));
     }
+    let second = match paths.get(1) {
+        Some(p) => Some((crate::io::read_text(p)?, p.display().to_string())),
+        None => None,
+    };
     let mut notes = Vec::new();
     let rig = match format {
         Format::Calibration => StereoRig::from_json_str(&text, &label)?,
-        Format::OpenCv => opencv::read(&text, &label, options, &mut notes)?,
+        Format::OpenCv => {
+            let mut files = vec![(text.as_str(), label.as_str())];
+            if let Some((t, l)) = &second {
+                if detect(t) != Some(Format::OpenCv) {
+                    return Err(Error::Format {
+                        path: l.clone(),
+                        message: format!("not an OpenCV FileStorage file, as {label} is: give the stereo sample's intrinsics.yml and extrinsics.yml"),
+                    });
+                }
+                files.push((t.as_str(), l.as_str()));
+            }
+            opencv::read(&files, options, &mut notes)?
+        }
         Format::Kalibr => kalibr::read(&text, &label)?,
         Format::Basalt => basalt::read(&text, &label)?,
-        Format::Mrcal => {
-            let second = paths.get(1).ok_or_else(|| {
-                Error::arg(
+        Format::Mrcal | Format::Ros => {
+            let Some((text2, label2)) = &second else {
+                let what = if format == Format::Ros { "a ROS camera_info" } else { "an mrcal .cameramodel" };
+                return Err(Error::arg(
                     "INPUT2",
-                    format!("{label} is an mrcal .cameramodel of one camera: give the left and the right file"),
-                )
-            })?;
-            let text2 = crate::io::read_text(second)?;
-            mrcal::read_pair((&text, &label), (&text2, &second.display().to_string()))?
+                    format!("{label} is {what} file of one camera: give the left and the right file"),
+                ));
+            };
+            if format == Format::Ros {
+                ros::read_pair((&text, &label), (text2, label2), options, &mut notes)?
+            } else {
+                mrcal::read_pair((&text, &label), (text2, label2))?
+            }
         }
     };
     Ok(Imported { rig, format, notes })
@@ -206,50 +242,112 @@ fn format_accepts(format: Format, lens: &Lens) -> bool {
         (Format::Basalt, Lens::KannalaBrandt(_)) => true,
         (Format::Basalt, Lens::RadTan { k1, k2, p1, p2, k3 }) => [k1, k2, p1, p2, k3].iter().all(|v| **v == 0.0),
         (Format::Mrcal, l) => matches!(l, Lens::RadTan { .. } | Lens::Stereographic),
+        (Format::Ros, l) => matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. }),
         _ => false,
     }
 }
 
-/// The rig with each camera that has no exact counterpart in `format` replaced by its refit
-/// (within `tolerance` px), and a note per refitted camera.
+/// The camera models `format` offers, as (name, projection model, free intrinsics —
+/// indices into [`Camera::intrinsics`]), each a refit candidate for a camera without an exact
+/// counterpart there.
+fn refit_candidates(format: Format) -> Vec<(&'static str, ProjectionModel, &'static [usize])> {
+    use ProjectionModel as P;
+    const KB: &[usize] = &[0, 1, 2, 3, 4, 5, 6, 7]; // k1..k4
+    const RADTAN_K3: &[usize] = &[0, 1, 2, 3, 4, 5, 6, 8, 9]; // k1 k2 k3 p1 p2
+    const RADTAN: &[usize] = &[0, 1, 2, 3, 4, 5, 8, 9]; // k1 k2 p1 p2
+    const OMNI_RADTAN: &[usize] = &[0, 1, 2, 3, 4, 5, 8, 9, 10]; // ξ, k1 k2 p1 p2
+    const SHAPE: &[usize] = &[0, 1, 2, 3, 10, 11]; // the model's two shape parameters
+    const PLAIN: &[usize] = &[0, 1, 2, 3];
+    match format {
+        Format::Calibration => Vec::new(),
+        Format::OpenCv => {
+            vec![
+                ("Kannala–Brandt (cv::fisheye)", P::Equidistant, KB),
+                ("pinhole k1 k2 p1 p2 k3", P::Perspective, RADTAN_K3),
+            ]
+        }
+        Format::Kalibr => vec![
+            ("pinhole-equi", P::Equidistant, KB),
+            ("pinhole-radtan", P::Perspective, RADTAN),
+            ("omni-radtan", P::Ucm, OMNI_RADTAN),
+            ("eucm-none", P::Eucm, SHAPE),
+            ("ds-none", P::Ds, SHAPE),
+        ],
+        Format::Basalt => vec![
+            ("kb4", P::Equidistant, KB),
+            ("ds", P::Ds, SHAPE),
+            ("eucm", P::Eucm, SHAPE),
+            ("pinhole", P::Perspective, PLAIN),
+        ],
+        Format::Mrcal => {
+            vec![("LENSMODEL_OPENCV5", P::Perspective, RADTAN_K3), ("LENSMODEL_STEREOGRAPHIC", P::Stereographic, PLAIN)]
+        }
+        Format::Ros => vec![("equidistant", P::Equidistant, KB), ("plumb_bob", P::Perspective, RADTAN_K3)],
+    }
+}
+
+/// The rig with each camera that has no exact counterpart in `format` replaced by the best
+/// refit among every model the format offers ([`refit_candidates`], all tried) whose largest
+/// error is within `tolerance` px, and a note per refitted camera; where none is, an error
+/// that lists every candidate with its RMS and largest error.
 fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(StereoRig, Vec<String>)> {
+    use rayon::prelude::*;
     let mut out = rig.clone();
     let mut notes = Vec::new();
-    if format == Format::Calibration {
-        // calibration@1 holds every camera as it is
-        return Ok((out, notes));
-    }
     for side in Side::BOTH {
         let cam = *rig.camera(side);
-        if ToolCamera::from_camera(&cam, side, format.name(), |l| format_accepts(format, l)).is_ok() {
+        if format == Format::Calibration
+            || ToolCamera::from_camera(&cam, side, format.name(), |l| format_accepts(format, l)).is_ok()
+        {
             continue;
         }
-        // the format's models, nearest first
-        let candidates: Vec<(&str, Option<refit::Refit>)> = match format {
-            Format::OpenCv => vec![
-                ("Kannala–Brandt (cv::fisheye)", refit::kannala_brandt_of(&cam)),
-                ("pinhole k1 k2 p1 p2 k3", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 6, 8, 9])),
-            ],
-            Format::Kalibr => vec![
-                ("pinhole-equi", refit::kannala_brandt_of(&cam)),
-                ("pinhole-radtan", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 8, 9])),
-            ],
-            Format::Basalt => vec![("kb4", refit::kannala_brandt_of(&cam))],
-            Format::Mrcal => vec![("LENSMODEL_OPENCV5", refit::pinhole_of(&cam, &[0, 1, 2, 3, 4, 5, 6, 8, 9]))],
-            Format::Calibration => unreachable!("returned above"),
-        };
-        let (name, best) = candidates
-            .into_iter()
-            .min_by(|a, b| {
-                let e = |r: &Option<refit::Refit>| r.map_or(f64::INFINITY, |r| r.max_px);
-                e(&a.1).total_cmp(&e(&b.1))
+        let fits: Vec<(&str, Option<refit::Refit>)> = refit_candidates(format)
+            .into_par_iter()
+            .map(|(name, model, free)| {
+                let fit = refit::model_of(&cam, model, free).filter(|r| {
+                    // the writer takes exactly the fitted lens
+                    ToolCamera::from_camera(&r.camera, side, format.name(), |l| format_accepts(format, l)).is_ok()
+                });
+                (name, fit)
             })
-            .expect("at least one candidate");
-        let what = format!("the {} camera ({}) refitted as {} {name}", side.name(), cam.model, format.name());
-        let r = refit::accept(best, tolerance, &what)?;
+            .collect();
+        let what = format!("the {} camera ({}{})", side.name(), cam.model, distortion_words(&cam));
+        let best = fits
+            .iter()
+            .filter_map(|(name, r)| r.filter(|r| r.samples >= 100 && r.max_px <= tolerance).map(|r| (*name, r)))
+            .min_by(|a, b| a.1.max_px.total_cmp(&b.1.max_px));
+        let Some((name, r)) = best else {
+            let list: Vec<String> = fits
+                .iter()
+                .map(|(name, r)| match r {
+                    Some(r) => format!("{name} {:.2e} px RMS, {:.2e} px at most", r.rms_px, r.max_px),
+                    None => format!("{name}: no fit"),
+                })
+                .collect();
+            return Err(Error::arg(
+                "--max-refit-error",
+                format!(
+                    "{what} has no exact counterpart in {}, and no model it offers comes within the tolerance {tolerance} px: {}",
+                    format.name(),
+                    list.join("; ")
+                ),
+            ));
+        };
+        let others: Vec<String> = fits
+            .iter()
+            .filter(|(n, _)| *n != name)
+            .map(|(n, r)| match r {
+                Some(r) => format!("{n} max {:.2e}", r.max_px),
+                None => format!("{n} no fit"),
+            })
+            .collect();
         notes.push(format!(
-            "note: {what}: RMS {:.2e} px, max {:.2e} px over {} directions (--max-refit-error {tolerance})",
-            r.rms_px, r.max_px, r.samples
+            "note: {what} refitted as {} {name}: RMS {:.2e} px, max {:.2e} px over {} directions (--max-refit-error {tolerance}; also tried: {})",
+            format.name(),
+            r.rms_px,
+            r.max_px,
+            r.samples,
+            if others.is_empty() { "none".to_string() } else { others.join(", ") }
         ));
         let trusted = r.camera.trusted();
         match side {
@@ -258,6 +356,17 @@ fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(St
         }
     }
     Ok((out, notes))
+}
+
+/// " with k1 k2 p1 p2" (the non-zero distortion terms), or "".
+fn distortion_words(cam: &Camera) -> String {
+    let terms: Vec<&str> =
+        Distortion::NAMES.iter().zip(cam.distortion.to_array()).filter(|(_, v)| *v != 0.0).map(|(n, _)| *n).collect();
+    if terms.is_empty() {
+        String::new()
+    } else {
+        format!(" with {}", terms.join(" "))
+    }
 }
 
 /// Write `rig` in `format` to `path` (for mrcal: a folder with left.cameramodel and
@@ -291,9 +400,12 @@ pub fn write(
             crate::io::write_file(path, text.as_bytes(), overwrite)?;
             vec![path.to_path_buf()]
         }
-        Format::Mrcal => {
-            let [l, r] = mrcal::write_pair(rig)?;
-            let files = [path.join("left.cameramodel"), path.join("right.cameramodel")];
+        Format::Mrcal | Format::Ros => {
+            let ([l, r], files) = if format == Format::Mrcal {
+                (mrcal::write_pair(rig)?, pair_files(format, path))
+            } else {
+                (ros::write_pair(rig)?, pair_files(format, path))
+            };
             if !overwrite {
                 if let Some(p) = files.iter().find(|p| p.exists()) {
                     return Err(Error::WouldOverwrite { path: p.clone() });
@@ -306,6 +418,16 @@ pub fn write(
         }
     };
     Ok((files, notes))
+}
+
+/// The files [`write()`] writes for `format` at `path`: the path itself, or for the formats of
+/// two files (mrcal, ROS) the left and right file in the folder `path`.
+pub fn pair_files(format: Format, path: &Path) -> Vec<PathBuf> {
+    match format {
+        Format::Mrcal => vec![path.join("left.cameramodel"), path.join("right.cameramodel")],
+        Format::Ros => vec![path.join("left.yaml"), path.join("right.yaml")],
+        _ => vec![path.to_path_buf()],
+    }
 }
 
 /// A lens model of another tool that has an exact counterpart here.

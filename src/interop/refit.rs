@@ -124,6 +124,14 @@ pub fn kannala_brandt_of(source: &Camera) -> Option<Refit> {
     refit_as(source, ProjectionModel::Equidistant, &[0, 1, 2, 3, 4, 5, 6, 7], source.max_angle)
 }
 
+/// `model` with its shape parameters and the intrinsics `free` fitted to `source` over its
+/// whole field (Kalibr's omni, eucm and ds; basalt's eucm and ds; mrcal's STEREOGRAPHIC).
+pub fn model_of(source: &Camera, model: ProjectionModel, free: &[usize]) -> Option<Refit> {
+    let limit =
+        if model == ProjectionModel::Perspective { source.max_angle.min(89f64.to_radians()) } else { source.max_angle };
+    refit_as(source, model, free, limit)
+}
+
 /// The pinhole model with the intrinsics `free` (indices into [`Camera::intrinsics`]) fitted to
 /// `source` over the directions in front of it.
 pub fn pinhole_of(source: &Camera, free: &[usize]) -> Option<Refit> {

@@ -2,19 +2,22 @@
 
 pub mod image_io;
 pub(crate) mod json;
+pub mod outputs;
 pub mod pfm;
 
 use crate::error::{Error, Result};
 use std::path::Path;
 
 /// Write `bytes` to `path` through a temporary file and a rename, so a reader never
-/// sees half a file. An existing file is only replaced when `overwrite` is set.
+/// sees half a file. An existing file is only replaced when `overwrite` is set; missing
+/// folders on the way are created ([`outputs`]: the rule of every command).
 pub fn write_file(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()> {
     if !overwrite && path.exists() {
         return Err(Error::WouldOverwrite { path: path.to_path_buf() });
     }
     let io = |source| Error::Io { path: path.to_path_buf(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io { path: dir.to_path_buf(), source })?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(io)?;
