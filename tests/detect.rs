@@ -441,6 +441,54 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
             && (r.xh - 477.8).abs() < 3.0
             && (r.yh - 296.2).abs() < 3.0
     );
+    // every model × term set converged or was refused for a stated reason other than the
+    // iteration limit (ucm, eucm and ds with radtan crawl ≈ 350 iterations here), and
+    // model selection weighed them all
+    for m in &cal.selection {
+        for c in &m.candidates {
+            let why = c.fit.as_ref().err().map(String::as_str).unwrap_or("");
+            eprintln!("real set: {} {}: {}", m.model, c.terms, if why.is_empty() { &c.verdict } else { why });
+            assert!(!why.contains("did not converge"), "{} {}: {why}", m.model, c.terms);
+        }
+        if let Err(why) = &m.sigma0 {
+            assert!(!why.contains("did not converge"), "{}: {why}", m.model);
+        }
+    }
+    for model in [
+        fisheye_stereo::ProjectionModel::Ucm,
+        fisheye_stereo::ProjectionModel::Eucm,
+        fisheye_stereo::ProjectionModel::Ds,
+    ] {
+        let m = cal.selection.iter().find(|m| m.model == model).unwrap();
+        let radtan = m.candidates.iter().find(|c| c.terms == fisheye_stereo::calib::calibrate::DistortionTerms::RadTan);
+        assert!(radtan.is_some_and(|c| c.fit.is_ok()), "{model} radtan not fitted");
+    }
+    // the export tries every model each format offers: written within the tolerance, or
+    // each candidate listed with its error
+    let out = std::env::temp_dir().join(format!("fisheye-real-export-{}", std::process::id()));
+    for (format, names) in [
+        (
+            fisheye_stereo::interop::Format::Kalibr,
+            &["pinhole-equi", "pinhole-radtan", "omni-radtan", "eucm-none", "ds-none"][..],
+        ),
+        (fisheye_stereo::interop::Format::Basalt, &["kb4", "ds", "eucm", "pinhole"][..]),
+        (fisheye_stereo::interop::Format::OpenCv, &["cv::fisheye", "pinhole k1 k2 p1 p2 k3"][..]),
+        (fisheye_stereo::interop::Format::Mrcal, &["LENSMODEL_OPENCV5", "LENSMODEL_STEREOGRAPHIC"][..]),
+    ] {
+        let path = out.join(format.name());
+        match fisheye_stereo::interop::write(&cal.rig, format, &path, &Default::default()) {
+            Ok((_, notes)) => eprintln!("real set → {}: {notes:?}", format.name()),
+            Err(e) => {
+                let e = e.to_string();
+                eprintln!("real set → {}: {e}", format.name());
+                for n in names {
+                    assert!(e.contains(n) && e.contains("px at most"), "{}: {n} not listed: {e}", format.name());
+                }
+                assert!(!path.exists());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

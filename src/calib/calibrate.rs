@@ -113,6 +113,7 @@ pub struct CalibrationOptions {
     /// Level α of the F-test that chooses the distortion terms: a set is rejected when the
     /// drop of Ω to the largest set has a p-value below α.
     pub significance: f64,
+    /// Levenberg–Marquardt iterations a fit may take ([`DEFAULT_MAX_ITERATIONS`]).
     pub max_iterations: usize,
     /// Estimate the target points too (they are then only approximately known); the datum
     /// is the first point, the point farthest from it, and one coordinate of a third point
@@ -132,6 +133,12 @@ pub struct CalibrationOptions {
 /// The default of [`CalibrationOptions::max_outlier_fraction`].
 pub const DEFAULT_MAX_OUTLIER_FRACTION: f64 = 0.05;
 
+/// Iterations a fit may take. The shape of ucm, eucm and ds trades off against the radial
+/// terms along a long curved valley of Ω, which Levenberg–Marquardt follows in small steps:
+/// on the real set in ../shared/data their radtan fits need about 350 (100 was the cap
+/// before, and they were reported as not converging); Table 1's models take 5–30.
+pub const DEFAULT_MAX_ITERATIONS: usize = 1000;
+
 /// The default level of the F-test of `--distortion auto`.
 pub const DEFAULT_SIGNIFICANCE: f64 = 0.01;
 
@@ -142,7 +149,7 @@ impl Default for CalibrationOptions {
             distortion: None,
             significance: DEFAULT_SIGNIFICANCE,
             refine_target: false,
-            max_iterations: 100,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
             outlier_sigmas: 3.4,
             max_outlier_fraction: DEFAULT_MAX_OUTLIER_FRACTION,
         }

@@ -324,10 +324,20 @@ fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(St
                     None => format!("{name}: no fit"),
                 })
                 .collect();
+            let nearest = fits
+                .iter()
+                .filter_map(|(n, r)| r.filter(|r| r.samples >= 100).map(|r| (*n, r.max_px)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let hint = match nearest {
+                Some((n, max)) if max <= 5.0 => {
+                    format!(" (the nearest, {n}, is written with --max-refit-error {:.2})", (max * 1.01).max(0.01))
+                }
+                _ => String::new(),
+            };
             return Err(Error::arg(
                 "--max-refit-error",
                 format!(
-                    "{what} has no exact counterpart in {}, and no model it offers comes within the tolerance {tolerance} px: {}",
+                    "{what} has no exact counterpart in {}, and no model it offers comes within the tolerance {tolerance} px: {}{hint}",
                     format.name(),
                     list.join("; ")
                 ),
