@@ -296,3 +296,33 @@ fn bad_variants_of_real_writers_name_file_and_key_and_write_nothing() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn pairs_of_files_are_one_calibration_given_twice() {
+    let dir = std::env::temp_dir().join(format!("fisheye-pairs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let f = fixtures();
+    // (the stereo sample's pair carries no image size: `rectify` and `stereo` take it from the
+    // images, `convert` from --image-size)
+    for (name, files) in [
+        ("ros-equidistant", [f.join("ros-equidistant/left.yaml"), f.join("ros-equidistant/right.yaml")]),
+        ("ros-plumb_bob", [f.join("ros-plumb_bob/left.yaml"), f.join("ros-plumb_bob/right.yaml")]),
+    ] {
+        let out = dir.join(format!("{name}.json"));
+        let o = bin()
+            .arg("virtual")
+            .arg("--calibration")
+            .arg(&files[0])
+            .arg("--calibration")
+            .arg(&files[1])
+            .args(["--units", "m", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{name}: {err}");
+        let rect = VirtualStereo::load(&out).unwrap();
+        assert!((rect.baseline - 109.905).abs() < 1e-3, "{name}: baseline {}", rect.baseline);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

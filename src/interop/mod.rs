@@ -574,6 +574,26 @@ impl ToolCamera {
     }
 }
 
+/// Both cameras as `tool`'s Kannala–Brandt or pinhole cameras of one image size, as OpenCV's
+/// and ROS's stereo files hold them; else an error naming the camera or the sizes.
+pub(crate) fn kb_or_pinhole_pair(rig: &StereoRig, tool: &str) -> Result<[ToolCamera; 2]> {
+    let accepts = |l: &Lens| matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. });
+    let cams = [
+        ToolCamera::from_camera(&rig.left, Side::Left, tool, accepts)?,
+        ToolCamera::from_camera(&rig.right, Side::Right, tool, accepts)?,
+    ];
+    if cams[0].size != cams[1].size {
+        return Err(Error::arg(
+            "--to",
+            format!(
+                "{tool} stereo files hold one image size; the cameras' are {:?} and {:?}",
+                cams[0].size, cams[1].size
+            ),
+        ));
+    }
+    Ok(cams)
+}
+
 /// A rotation read from another tool's file: orthonormal with det +1 to 1e-6, else an error.
 pub(crate) fn checked_rotation(m: DMat3, label: &str, key: &str) -> Result<DMat3> {
     let defect = (m.transpose() * m - DMat3::IDENTITY).to_cols_array().iter().fold(0.0f64, |a, b| a.max(b.abs()));

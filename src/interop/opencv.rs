@@ -5,7 +5,7 @@
 
 use super::{checked_rotation, relative_from_rt, rt_of, Lens, ReadOptions, ToolCamera, Units};
 use crate::error::{Error, Result};
-use crate::rig::{Side, StereoRig};
+use crate::rig::StereoRig;
 use glam::{DMat3, DVec3};
 use std::collections::HashMap;
 use yaml_rust2::Yaml;
@@ -404,20 +404,7 @@ fn matrix(out: &mut String, key: &str, rows: usize, cols: usize, data: &[f64]) {
 /// The rig as an OpenCV FileStorage YAML (K1 D1 K2 D2 R T, image_width, image_height), T in
 /// `units`; a camera without an exact cv::fisheye or pinhole counterpart is an error.
 pub fn write(rig: &StereoRig, units: Units) -> Result<String> {
-    let accepts = |l: &Lens| matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. });
-    let cams = [
-        ToolCamera::from_camera(&rig.left, Side::Left, "OpenCV", accepts)?,
-        ToolCamera::from_camera(&rig.right, Side::Right, "OpenCV", accepts)?,
-    ];
-    if cams[0].size != cams[1].size {
-        return Err(Error::arg(
-            "--to",
-            format!(
-                "OpenCV stereo files hold one image size; the cameras' are {:?} and {:?}",
-                cams[0].size, cams[1].size
-            ),
-        ));
-    }
+    let cams = super::kb_or_pinhole_pair(rig, "OpenCV")?;
     if std::mem::discriminant(&cams[0].lens) != std::mem::discriminant(&cams[1].lens) {
         return Err(Error::arg("--to", "OpenCV stereo files hold one lens model for both cameras"));
     }

@@ -215,20 +215,7 @@ fn data_line(values: &[f64]) -> String {
 /// metres (ROS's unit), with R and P of [`rectification_of`]. Cameras must have an exact
 /// counterpart (equidistant or plumb_bob); [`super::write`] refits the others first.
 pub fn write_pair(rig: &StereoRig) -> Result<[String; 2]> {
-    let accepts = |l: &Lens| matches!(l, Lens::KannalaBrandt(_) | Lens::RadTan { .. });
-    let cams = [
-        ToolCamera::from_camera(&rig.left, Side::Left, "ROS", accepts)?,
-        ToolCamera::from_camera(&rig.right, Side::Right, "ROS", accepts)?,
-    ];
-    if cams[0].size != cams[1].size {
-        return Err(Error::arg(
-            "--to",
-            format!(
-                "ROS stereo pairs share one image size; the cameras' are {:?} and {:?}",
-                cams[0].size, cams[1].size
-            ),
-        ));
-    }
+    let cams = super::kb_or_pinhole_pair(rig, "ROS")?;
     let rect = rectification_of(rig)?;
     let b = rect.baseline / Units::M.mm();
     let out: Vec<String> = Side::BOTH
