@@ -27,7 +27,7 @@ use std::path::PathBuf;
 /// The library's error as the Python exception a caller expects, with the CLI's message.
 fn py_err(e: Error) -> PyErr {
     match e {
-        Error::Io { .. } | Error::WouldOverwrite { .. } => PyOSError::new_err(e.to_string()),
+        Error::Io { .. } | Error::WouldOverwrite { .. } | Error::Output { .. } => PyOSError::new_err(e.to_string()),
         Error::NoAdapter(_) | Error::Gpu(_) => PyRuntimeError::new_err(e.to_string()),
         e => PyValueError::new_err(e.to_string()),
     }
