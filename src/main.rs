@@ -942,15 +942,9 @@ fn run(cli: Cli) -> Result<(), Error> {
                 FormatArg::Mrcal => Format::Mrcal,
                 FormatArg::Ros => Format::Ros,
             };
-            let output = match format {
-                Format::Mrcal | Format::Ros => {
-                    let names: Vec<String> = interop::pair_files(format, std::path::Path::new(""))
-                        .iter()
-                        .map(|p| p.display().to_string())
-                        .collect();
-                    Output::folder("--out", &out, &names)
-                }
-                _ => Output::file("--out", &out),
+            let output = match interop::pair_file_names(format) {
+                Some(names) => Output::folder("--out", &out, &names),
+                None => Output::file("--out", &out),
             };
             check_outputs(&[output], force)?;
             let image_size = image_size.as_deref().map(|t| parse_size("--image-size", t)).transpose()?;

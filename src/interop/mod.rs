@@ -411,11 +411,8 @@ pub fn write(
             vec![path.to_path_buf()]
         }
         Format::Mrcal | Format::Ros => {
-            let ([l, r], files) = if format == Format::Mrcal {
-                (mrcal::write_pair(rig)?, pair_files(format, path))
-            } else {
-                (ros::write_pair(rig)?, pair_files(format, path))
-            };
+            let [l, r] = if format == Format::Mrcal { mrcal::write_pair(rig)? } else { ros::write_pair(rig)? };
+            let files = pair_files(format, path);
             if !overwrite {
                 if let Some(p) = files.iter().find(|p| p.exists()) {
                     return Err(Error::WouldOverwrite { path: p.clone() });
@@ -430,13 +427,22 @@ pub fn write(
     Ok((files, notes))
 }
 
-/// The files [`write()`] writes for `format` at `path`: the path itself, or for the formats of
-/// two files (mrcal, ROS) the left and right file in the folder `path`.
-pub fn pair_files(format: Format, path: &Path) -> Vec<PathBuf> {
+/// The names of the left and right file [`write()`] writes into the folder it is given, for
+/// the formats of two files (mrcal, ROS); `None`: the format is one file at the path given.
+pub fn pair_file_names(format: Format) -> Option<[&'static str; 2]> {
     match format {
-        Format::Mrcal => vec![path.join("left.cameramodel"), path.join("right.cameramodel")],
-        Format::Ros => vec![path.join("left.yaml"), path.join("right.yaml")],
-        _ => vec![path.to_path_buf()],
+        Format::Mrcal => Some(["left.cameramodel", "right.cameramodel"]),
+        Format::Ros => Some(["left.yaml", "right.yaml"]),
+        _ => None,
+    }
+}
+
+/// The files [`write()`] writes for `format` at `path` ([`pair_file_names`] in the folder
+/// `path`, or the path itself).
+pub fn pair_files(format: Format, path: &Path) -> Vec<PathBuf> {
+    match pair_file_names(format) {
+        Some(names) => names.iter().map(|n| path.join(n)).collect(),
+        None => vec![path.to_path_buf()],
     }
 }
 

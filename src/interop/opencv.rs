@@ -17,7 +17,8 @@ enum Node {
     Text(String),
 }
 
-fn yaml_number(y: &Yaml) -> Option<f64> {
+/// A YAML scalar as a number (an integer too), else `None`.
+pub(crate) fn yaml_number(y: &Yaml) -> Option<f64> {
     match y {
         Yaml::Real(_) => y.as_f64(),
         Yaml::Integer(i) => Some(*i as f64),
@@ -209,7 +210,7 @@ impl Nodes {
             return keys[role].clone();
         }
         let spellings = KEY_SPELLINGS[role];
-        // a distortion key follows its camera matrix's spelling where that has a partner
+        // the first spelling the files have; the default's name in the error where none is
         spellings.iter().find(|k| self.nodes.contains_key(**k)).unwrap_or(&spellings[0]).to_string()
     }
 

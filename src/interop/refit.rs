@@ -119,23 +119,13 @@ fn refit_as(source: &Camera, model: ProjectionModel, free: &[usize], limit: f64)
     fit(start, free, &pts)
 }
 
-/// Kannala–Brandt (equidistant + k1..k4, no tangential terms) fitted to `source`.
-pub fn kannala_brandt_of(source: &Camera) -> Option<Refit> {
-    refit_as(source, ProjectionModel::Equidistant, &[0, 1, 2, 3, 4, 5, 6, 7], source.max_angle)
-}
-
-/// `model` with its shape parameters and the intrinsics `free` fitted to `source` over its
-/// whole field (Kalibr's omni, eucm and ds; basalt's eucm and ds; mrcal's STEREOGRAPHIC).
+/// `model` with the intrinsics `free` (its shape parameters among them where it has any)
+/// fitted to `source` over its whole field; the pinhole model over the directions in front
+/// of it (up to 89°).
 pub fn model_of(source: &Camera, model: ProjectionModel, free: &[usize]) -> Option<Refit> {
     let limit =
         if model == ProjectionModel::Perspective { source.max_angle.min(89f64.to_radians()) } else { source.max_angle };
     refit_as(source, model, free, limit)
-}
-
-/// The pinhole model with the intrinsics `free` (indices into [`Camera::intrinsics`]) fitted to
-/// `source` over the directions in front of it.
-pub fn pinhole_of(source: &Camera, free: &[usize]) -> Option<Refit> {
-    refit_as(source, ProjectionModel::Perspective, free, source.max_angle.min(89f64.to_radians()))
 }
 
 /// OpenCV's rational model (D = k1 k2 p1 p2 k3 k4 k5 k6, also mrcal OPENCV8): the pixel of a

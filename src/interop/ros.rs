@@ -10,7 +10,7 @@
 //! centre c in the rectified frame (the right camera's Tx = −f′·B). So with cᵢ = −K′ᵢ⁻¹·p₄ᵢ,
 //! X_R = R₂ᵀ(R₁·X_L − (c_R − c_L)): OpenCV's R = R₂ᵀR₁, T = −R₂ᵀ(c_R − c_L). Lengths are metres.
 
-use super::opencv::{lens_of, LensOrCamera};
+use super::opencv::{lens_of, yaml_number, LensOrCamera};
 use super::{relative_from_rt, Lens, ReadOptions, ToolCamera, Units};
 use crate::error::{Error, Result};
 use crate::rectify::{RectificationModel, VirtualOptions, VirtualStereo};
@@ -35,21 +35,13 @@ struct CameraInfo {
     p: [f64; 12],
 }
 
-fn number(y: &Yaml) -> Option<f64> {
-    match y {
-        Yaml::Real(_) => y.as_f64(),
-        Yaml::Integer(i) => Some(*i as f64),
-        _ => None,
-    }
-}
-
 /// Row-major `data` of a `{rows, cols, data}` matrix of the given shape (`None`: any count
 /// with rows = 1, as D).
 fn matrix(map: &yaml_rust2::yaml::Hash, label: &str, key: &str, shape: Option<[usize; 2]>) -> Result<Vec<f64>> {
     let node = map.get(&Yaml::String(key.into())).ok_or_else(|| Error::field(label, key, "missing"))?;
     let get = |n: &str| node.as_hash().and_then(|h| h.get(&Yaml::String(n.into())));
     let dims = (get("rows").and_then(Yaml::as_i64), get("cols").and_then(Yaml::as_i64));
-    let data: Option<Vec<f64>> = get("data").and_then(Yaml::as_vec).and_then(|d| d.iter().map(number).collect());
+    let data: Option<Vec<f64>> = get("data").and_then(Yaml::as_vec).and_then(|d| d.iter().map(yaml_number).collect());
     let (Some(rows), Some(cols)) = dims else {
         return Err(Error::field(label, key, "expected {rows, cols, data}"));
     };
