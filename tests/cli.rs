@@ -570,3 +570,24 @@ fn every_command_creates_missing_output_folders_or_refuses_before_any_work() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_closed_pipe_ends_the_program_quietly_as_a_unix_tool() {
+    let dir = scratch("pipe");
+    // the reader is gone before the command prints anything (it generates 30 views first)
+    let mut child = bin()
+        .args(["synth", "--views", "30", "--out"])
+        .arg(dir.join("obs.json"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    // 128 + SIGPIPE, as `yes | head` reports for `yes`
+    assert_eq!(out.status.code(), Some(141), "{err}");
+    assert!(dir.join("obs.json").exists(), "the work itself was done");
+    let _ = std::fs::remove_dir_all(&dir);
+}
