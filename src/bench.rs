@@ -351,9 +351,8 @@ pub fn run_stereo(
         });
     }
     progress("fast CPU matcher, reused");
-    let mut fast = scpu::fast::FastMatcher::new(wu, hu, &params).ok_or_else(|| crate::Error::InvalidArgument {
-        name: "params".into(),
-        message: "not for the fast matcher".into(),
+    let mut fast = crate::stereo::fast::FastMatcher::new(wu, hu, &params).ok_or_else(|| {
+        crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
     })?;
     let t = median_ms(runs, || fast.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
     rows.push(BenchRow {
@@ -363,9 +362,8 @@ pub fn run_stereo(
     });
     progress("fast CPU matcher, cross paths, reused");
     let cross = SgmParams { paths: crate::stereo::SgmPaths::Cross, ..params };
-    let mut fast_cross = scpu::fast::FastMatcher::new(wu, hu, &cross).ok_or_else(|| crate::Error::InvalidArgument {
-        name: "params".into(),
-        message: "not for the fast matcher".into(),
+    let mut fast_cross = crate::stereo::fast::FastMatcher::new(wu, hu, &cross).ok_or_else(|| {
+        crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
     })?;
     let t = median_ms(runs, || fast_cross.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
     rows.push(BenchRow {
@@ -375,9 +373,9 @@ pub fn run_stereo(
     });
     progress("fast CPU matcher");
     let t = median_ms(runs, || {
-        scpu::fast::disparities((&gl, &valid[0]), (&gr, &valid[1]), wu, hu, &params).map(|_| ()).ok_or_else(|| {
-            crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
-        })
+        crate::stereo::fast::disparities((&gl, &valid[0]), (&gr, &valid[1]), wu, hu, &params).map(|_| ()).ok_or_else(
+            || crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() },
+        )
     })?;
     rows.push(BenchRow {
         what: label(

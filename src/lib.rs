@@ -4,7 +4,7 @@
 //! Förstner, *Fish-Eye-Stereo Calibration and Epipolar Rectification*, with the
 //! rectification maps evaluated by WGSL compute shaders on any wgpu device (lavapipe
 //! included) and a CPU twin in f64 for every kernel.
-// unsafe only in stereo::cpu::fast: calling its AVX2 build after the CPU check
+// unsafe only in stereo::fast: calling its AVX2 build after the CPU check
 #![deny(unsafe_code)]
 
 pub mod camera;

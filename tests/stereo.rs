@@ -370,7 +370,7 @@ fn assert_every_kernel_set_gives(
     h: usize,
     p: &SgmParams,
 ) {
-    use fisheye_stereo::stereo::cpu::fast::{FastMatcher, Kernels};
+    use fisheye_stereo::stereo::fast::{FastMatcher, Kernels};
     for kernels in Kernels::available() {
         let mut m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
         // a kept matcher (its buffers and labels from another frame: the pair swapped) gives
@@ -389,7 +389,7 @@ fn assert_every_kernel_set_gives(
 
 #[test]
 fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
-    use fisheye_stereo::stereo::cpu::fast;
+    use fisheye_stereo::stereo::fast;
     // the rendered room, rectified (masks with holes at the rim)
     let rig = fisheye_stereo::demo::demo_rig();
     let ([l, r], _) = Scene::default().render_pair(&rig);
@@ -571,7 +571,7 @@ fn the_speckle_filter_removes_exactly_the_small_regions() {
 
 #[test]
 fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
-    use fisheye_stereo::stereo::cpu::{fast, sgm};
+    use fisheye_stereo::stereo::{cpu::sgm, fast};
     let mut next = xorshift(0x9e3779b97f4a7c15u64);
     // windows at every border, disparities that put them outside, ∞, and the last rows
     for (w, h) in [(40, 30), (9, 7), (64, 5), (6, 6)] {

@@ -7,10 +7,10 @@
 
 pub mod cpu {
     pub mod census;
-    pub mod fast;
     pub mod sgm;
 }
 pub mod eval;
+pub mod fast;
 pub mod scene;
 pub mod triangulate;
 
@@ -160,7 +160,7 @@ pub struct PairMatcher {
 }
 
 enum Engine {
-    Fast(cpu::fast::FastMatcher),
+    Fast(fast::FastMatcher),
     /// Penalties beyond the fast path's bytes: the reference twin.
     Reference(SgmParams),
     Gpu {
@@ -172,12 +172,10 @@ enum Engine {
 impl Engine {
     fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
         Ok(match backend {
-            crate::backend::Backend::Cpu => {
-                match cpu::fast::FastMatcher::new(width as usize, height as usize, params) {
-                    Some(m) => Engine::Fast(m),
-                    None => Engine::Reference(*params),
-                }
-            }
+            crate::backend::Backend::Cpu => match fast::FastMatcher::new(width as usize, height as usize, params) {
+                Some(m) => Engine::Fast(m),
+                None => Engine::Reference(*params),
+            },
             crate::backend::Backend::Gpu => {
                 let (matcher, ctx) = crate::gpu::StereoMatcher::headless(width, height, params)?;
                 Engine::Gpu { matcher: Box::new(matcher), _device: Box::new(ctx) }

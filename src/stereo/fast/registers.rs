@@ -429,7 +429,7 @@ impl Penalties {
 
     #[inline(always)]
     fn between(self, a: u8, b: u8) -> u8 {
-        if a.abs_diff(b) as u32 > super::super::sgm::P2_EDGE {
+        if a.abs_diff(b) as u32 > crate::stereo::cpu::sgm::P2_EDGE {
             self.edge
         } else {
             self.flat

@@ -1,0 +1,208 @@
+//! The fast CPU matcher: the reference twin's method (census 7×7, Hamming costs, SGM, winner
+//! takes all, parabola sub-pixel, left-right check, texture and uniqueness tests, intensity
+//! refinement, speckle filter — `stereo::cpu::{census, sgm}`) restructured for speed, with the
+//! same disparities bit for bit for either path set (tests/stereo.rs compares the maps): byte
+//! path costs (exact where [`supports`] the parameters), a downward sweep of five paths that
+//! needs no cost volume, pipelined over two threads, and kernels built per instruction set.
+//! docs/matcher.md says how and why, what it costs in memory, and what was tried.
+//!
+//! The stages, one file each (libSGM's layout): `census.rs` (byte planes of a row), `costs.rs`
+//! (C(x, 0..D)), `paths.rs` (the producer's paths), `finish.rs` (→ ←, S, winners, left-right
+//! check), `refine.rs` (intensity refinement), `scheduler.rs` (the two threads), `rows.rs`
+//! (what they hand over), `cross.rs` (the second path set), `kernels.rs` (instruction sets and
+//! dispatch), `registers.rs` (the AVX2 register kernels); this file the matcher that chains them.
+// the kernels index several slices by one pixel index
+#![allow(clippy::needless_range_loop)]
+
+use crate::stereo::cpu::census::INVALID;
+use crate::stereo::cpu::sgm::{p2_for, SgmParams, SgmPaths, SpeckleRegions};
+use rayon::prelude::*;
+use std::collections::VecDeque;
+use std::sync::{mpsc, Mutex};
+
+mod census;
+mod costs;
+mod cross;
+mod finish;
+mod kernels;
+mod paths;
+mod refine;
+#[cfg(target_arch = "x86_64")]
+mod registers;
+mod rows;
+mod scheduler;
+
+use census::*;
+use costs::*;
+use cross::*;
+use finish::*;
+use paths::*;
+use refine::*;
+use rows::*;
+use scheduler::*;
+
+pub use kernels::Kernels;
+pub use refine::refine_on_intensities;
+
+/// Row buffers in flight between the two threads of the downward sweep.
+pub const RING: usize = 6;
+
+/// Whether the fast path takes `p` (byte path costs): 48 + max(P2, P1 + 1) ≤ 255.
+pub fn supports(p: &SgmParams) -> bool {
+    48 + p.p2.max(p.p1.saturating_add(1)) as u32 <= 255 && p.max_disparity >= 1
+}
+
+/// Left disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks: equal bit
+/// for bit to the reference twin's (`sgm::disparities(&sgm::aggregate(…), …).0`).
+/// `None` where [`supports`] refuses `p` (the caller then runs the reference). One-shot:
+/// a real-time caller keeps a [`FastMatcher`], whose buffers are allocated once.
+pub fn disparities(
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    width: usize,
+    height: usize,
+    p: &SgmParams,
+) -> Option<Vec<f32>> {
+    let mut m = FastMatcher::new(width, height, p)?;
+    m.run(left, right);
+    Some(std::mem::take(&mut m.disparity))
+}
+
+/// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
+/// (downward paths: 8·w·h bytes of speckle labels, 4·w·h of the map and the sweep's row
+/// buffers, [`RING`]·2·w·D + 7·w·D bytes and 18 row inputs of 14·w + 7·D + w·D, all kept
+/// from frame to frame; cross paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per
+/// thread).
+pub struct FastMatcher {
+    width: usize,
+    height: usize,
+    p: SgmParams,
+    isa: Kernels,
+    buffers: Buffers,
+    disparity: Vec<f32>,
+}
+
+enum Buffers {
+    Downward {
+        /// The sweep's row buffers and labels, kept from frame to frame.
+        sweep: Box<SweepState>,
+    },
+    Cross {
+        cl: Vec<u64>,
+        cr: Vec<u64>,
+        /// The right census with each row reversed: C(x, d) reads it forwards from w − 1 − x.
+        crr: Vec<u64>,
+        /// The bottom→top and top→bottom paths, [y][x][d].
+        up: Vec<u8>,
+        down: Vec<u8>,
+        /// The texture test per pixel ([`crate::stereo::cpu::sgm::textured_into`]).
+        tex: Vec<bool>,
+    },
+}
+
+impl FastMatcher {
+    /// `None` where [`supports`] refuses `p`.
+    pub fn new(width: usize, height: usize, p: &SgmParams) -> Option<Self> {
+        if !supports(p) {
+            return None;
+        }
+        let n = width * height;
+        let buffers = match p.paths {
+            SgmPaths::Downward => Buffers::Downward { sweep: Box::new(SweepState::new(width, height, p)) },
+            SgmPaths::Cross => {
+                let volume = n * p.max_disparity;
+                // written once here (not calloc'ed), so that no frame touches a fresh page:
+                // the kernel's page clearing cost as much as a whole path
+                Buffers::Cross {
+                    cl: vec![INVALID; n],
+                    cr: vec![INVALID; n],
+                    crr: vec![INVALID; n],
+                    up: vec![1; volume],
+                    down: vec![1; volume],
+                    tex: vec![true; n],
+                }
+            }
+        };
+        let disparity = vec![f32::INFINITY; n];
+        Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), buffers, disparity })
+    }
+
+    /// The same matcher with another set of kernels (for tests and comparisons; the
+    /// default is [`Kernels::detected`]), `None` where this CPU does not run it.
+    pub fn with_kernels(mut self, kernels: Kernels) -> Option<Self> {
+        kernels.is_available().then(|| {
+            self.isa = kernels;
+            self
+        })
+    }
+
+    /// The kernels this matcher runs.
+    pub fn kernels(&self) -> Kernels {
+        self.isa
+    }
+
+    /// Match a gray pair with its source masks (false: no source); the left disparities,
+    /// x_L − x_R, ∞ where unknown. An error where the sizes are not the matcher's.
+    pub fn match_gray(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) -> crate::Result<&[f32]> {
+        let n = self.width * self.height;
+        for (g, v) in [left, right] {
+            if g.len() != n || v.len() != n {
+                return Err(crate::Error::InvalidArgument {
+                    name: "image".into(),
+                    message: format!("{} pixels, the matcher was made for {}×{}", g.len(), self.width, self.height),
+                });
+            }
+        }
+        self.run(left, right);
+        Ok(&self.disparity)
+    }
+
+    fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
+        let (width, height, p, isa) = (self.width, self.height, self.p, self.isa);
+        let disparity = &mut self.disparity;
+        let refine_on_intensities =
+            |l: &[u8], r: &[u8], w, h, radius, d: &mut [f32]| refine_with(isa, l, r, w, h, radius, d);
+        let speckle = (p.speckle_size, p.speckle_range);
+        match &mut self.buffers {
+            Buffers::Downward { sweep } => {
+                run_downward(isa, left, right, width, height, &p, sweep, disparity);
+                let regions = sweep.regions.as_mut();
+                // sgm::refine_and_filter with the regions labelled during the sweep: their
+                // sizes and the refinement of the rows the sweep left (SweepState::refined)
+                // at once, then the small ones removed, rows in parallel
+                let ((), ()) = rayon::join(
+                    || regions.map_or((), |r| r.count()),
+                    || {
+                        let refined = &sweep.refined;
+                        disparity.par_chunks_mut(width).enumerate().filter(|(y, _)| !refined[*y]).for_each(
+                            |(y, row)| refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row),
+                        )
+                    },
+                );
+                if let Some(regions) = sweep.regions.as_ref() {
+                    disparity.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+                        for (x, d) in row.iter_mut().enumerate() {
+                            if regions.in_small(y * width + x, p.speckle_size) {
+                                *d = f32::INFINITY;
+                            }
+                        }
+                    });
+                }
+            }
+            Buffers::Cross { cl, cr, crr, up, down, tex } => {
+                run_cross(isa, left, (cl, cr, crr), width, height, &p, (up, down), right, tex, disparity);
+                let pair = Some((left.0, right.0));
+                let radius = p.refine_radius;
+                crate::stereo::cpu::sgm::refine_and_filter(
+                    pair,
+                    width,
+                    height,
+                    radius,
+                    speckle,
+                    disparity,
+                    refine_on_intensities,
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,287 @@
+//! The two-thread schedule of the downward sweep: a row's inputs made by whichever thread gets
+//! there first, rows handed over through a ring of buffers, waiting that spins, yields, sleeps.
+
+use super::*;
+
+/// What the downward sweep keeps from frame to frame: its row buffers in flight, the rows
+/// of paths across rows, the consumer's scratch and the speckle labels (no frame allocates
+/// or clears them: every row overwrites what it reads).
+pub(super) struct SweepState {
+    pub(super) jobs: Vec<RowJob>,
+    pub(super) paths: (PathRow, PathRow),
+    pub(super) scratch: FinishScratch,
+    pub(super) regions: Option<SpeckleRegions>,
+    /// The row above the consumer's, as matched (for the speckle labels).
+    pub(super) above: Vec<f32>,
+    /// Per row, whether the consumer refined it during the sweep, in time it would
+    /// otherwise have waited for the producer (the rest is refined after the sweep).
+    pub(super) refined: Vec<bool>,
+    /// The consumer's texture test of its row (`sgm::textured_row`: column sums, result).
+    pub(super) texture: (Vec<u16>, Vec<bool>),
+    /// Census rows not in use ([`CENSUS_ROWS`] in all: the others are in flight).
+    pub(super) census_rows: Vec<CensusRow>,
+    /// Each thread's scratch for the right census rows it makes.
+    pub(super) census_scratch: [CensusScratch; 2],
+}
+
+impl SweepState {
+    pub(super) fn new(width: usize, height: usize, p: &SgmParams) -> Self {
+        let nd = p.max_disparity;
+        SweepState {
+            jobs: (0..RING).map(|_| RowJob::new(width * nd)).collect(),
+            paths: (PathRow::new(width, nd), PathRow::new(width, nd)),
+            scratch: FinishScratch::new(width, nd),
+            regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
+            above: vec![f32::INFINITY; width],
+            refined: vec![false; height],
+            texture: (vec![0; width], vec![false; width]),
+            census_rows: (0..CENSUS_ROWS).map(|_| CensusRow::new(width, nd)).collect(),
+            census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
+        }
+    }
+}
+
+/// The downward sweep (module docs) into `disparity`, before refinement and speckles; the
+/// speckle regions of the map (as matched) in `state.regions`, labelled row by row as the
+/// rows finish, where the filter is on.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn run_downward(
+    isa: Kernels,
+    left: (&[u8], &[bool]),
+    right: (&[u8], &[bool]),
+    width: usize,
+    height: usize,
+    p: &SgmParams,
+    state: &mut SweepState,
+    disparity: &mut [f32],
+) {
+    let nd = p.max_disparity;
+    let gray = left.0;
+    let plane = width * nd;
+    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_rows, census_scratch } = state;
+    refined.fill(false);
+    // a sweep that stopped early may have kept buffers in flight: make them again
+    jobs.resize_with(RING, || RowJob::new(plane));
+    census_rows.resize_with(CENSUS_ROWS, || CensusRow::new(width, nd));
+    // the census rows, made in the sweep by whichever thread gets to a row first
+    let census = Mutex::new(CensusQueue {
+        next: 0,
+        free: std::mem::take(census_rows),
+        ready: VecDeque::with_capacity(CENSUS_ROWS),
+    });
+    let census = &census;
+    let make_census = move |y: usize, mut row: CensusRow, scratch: &mut CensusScratch| {
+        isa.census_planes_row(left.0, left.1, width, height, y, &mut row.left, &mut row.left_ok);
+        isa.census_planes_row(right.0, right.1, width, height, y, &mut scratch.0, &mut scratch.1);
+        reverse_padded(&scratch.0, &scratch.1, width, nd, &mut row.right);
+        let mut costs = std::mem::take(&mut row.costs);
+        isa.costs_row(&row.inputs(gray, width, y), p, &mut costs);
+        row.costs = costs;
+        row
+    };
+    let [producer_scratch, consumer_scratch] = census_scratch;
+    let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
+        // row y's census: made here unless the consumer has taken it (then it comes); a
+        // free buffer comes back from the consumer as it finishes a row
+        let mut waits = 0;
+        let row = loop {
+            let mut queue = lock(census);
+            if queue.ready.front().is_some_and(|&(r, _)| r == y) {
+                break queue.ready.pop_front().expect("just seen").1;
+            }
+            if queue.next == y {
+                if let Some(row) = queue.free.pop() {
+                    queue.next += 1;
+                    drop(queue);
+                    break make_census(y, row, producer_scratch);
+                }
+            }
+            drop(queue);
+            wait_a_little(&mut waits);
+        };
+        let (prev, cur) = (&paths.0, &mut paths.1);
+        isa.downward_paths(&row.inputs(gray, width, y), p, prev, cur, &row.costs, &mut job.partial);
+        job.y = y;
+        std::mem::swap(&mut paths.0, &mut paths.1);
+        row
+    };
+    let (columns, texture_row) = texture;
+    let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, row: CensusRow, lrow: &mut [f32]| {
+        let y = job.y;
+        crate::stereo::cpu::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
+        let left_ok = &row.left_ok;
+        let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
+        isa.finish_downward(&rows, &row.costs, &mut job.partial, p, scratch, lrow);
+        if let Some(r) = regions.as_mut() {
+            r.add_row(y, lrow, (y > 0).then_some(&above[..]));
+            above.copy_from_slice(lrow);
+        }
+        lock(census).free.push(row);
+    };
+    let rows = disparity.chunks_exact_mut(width);
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
+        let job = &mut jobs[0];
+        for (y, lrow) in rows.enumerate() {
+            let row = produce(paths, job, y);
+            consume(scratch, job, row, lrow);
+        }
+        census_rows.append(&mut lock(census).free);
+        return;
+    }
+    // the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest here; buffers go round
+    let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, CensusRow)>(RING);
+    let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
+    for job in jobs.drain(..) {
+        free_tx.send(job).expect("the receiver is alive");
+    }
+    std::thread::scope(|scope| {
+        let producer = scope.spawn(move || {
+            for y in 0..height {
+                let Some(mut job) = receive(&free_rx, || false) else { break };
+                let row = produce(paths, &mut job, y);
+                if full_tx.send((job, row)).is_err() {
+                    break;
+                }
+            }
+            // the buffers come back to it: the next frame uses them again
+            free_rx
+        });
+        // rows matched here and not yet refined, the latest last (speckles are labelled
+        // before the refinement, on the map as matched)
+        let mut unrefined: Vec<(usize, &mut [f32])> = Vec::with_capacity(height);
+        for (y, lrow) in rows.enumerate() {
+            // while the producer's next row is not there: census rows ahead of it (which
+            // it would make itself), else the refinement of a finished row; this thread's
+            // share of the work then follows the two threads' speeds on any CPU
+            let idle = || {
+                let ahead = {
+                    let mut queue = lock(census);
+                    let r = queue.next;
+                    if r < height && r <= y + CENSUS_AHEAD {
+                        queue.free.pop().map(|row| {
+                            queue.next += 1;
+                            (r, row)
+                        })
+                    } else {
+                        None
+                    }
+                };
+                if let Some((r, row)) = ahead {
+                    let row = make_census(r, row, consumer_scratch);
+                    lock(census).ready.push_back((r, row));
+                    return true;
+                }
+                match unrefined.pop() {
+                    Some((y, row)) => {
+                        refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row);
+                        refined[y] = true;
+                        true
+                    }
+                    None => false,
+                }
+            };
+            let Some((mut job, row)) = receive(&full_rx, idle) else { break };
+            consume(scratch, &mut job, row, lrow);
+            // the producer may have stopped and dropped its end: nothing to hand back then
+            let _ = free_tx.send(job);
+            unrefined.push((y, lrow));
+        }
+        match producer.join() {
+            Ok(free_rx) => jobs.extend(free_rx.try_iter()),
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    });
+    // the census rows come back too (any the consumer made beyond a stopped sweep's rows)
+    let mut queue = lock(census);
+    census_rows.append(&mut queue.free);
+    census_rows.extend(queue.ready.drain(..).map(|(_, row)| row));
+}
+
+/// How many rows beyond its own the consumer makes census rows for the producer (which is
+/// up to [`RING`] rows ahead of it).
+pub(super) const CENSUS_AHEAD: usize = RING + 2;
+
+/// Census rows a sweep has: the producer's, its ring's, the consumer's and those the
+/// consumer makes ahead.
+pub(super) const CENSUS_ROWS: usize = 2 * RING + 6;
+
+/// A thread's scratch for a row of right planes before [`reverse_padded`].
+pub(super) type CensusScratch = (Vec<u8>, Vec<bool>);
+
+/// A row's census: the left planes ([j][x], 6 planes), whether the left census is valid,
+/// and the right census reversed and padded ([j][k] over 7 planes of w + D: planes 0..6
+/// at k = w − 1 − x, plane 6 is 48 where the pixel is invalid (or k ≥ w), else 0).
+pub(super) struct CensusRow {
+    pub(super) left: Vec<u8>,
+    pub(super) left_ok: Vec<bool>,
+    pub(super) right: Vec<u8>,
+    /// C(x, d) of the row, [x][d] (w × D).
+    pub(super) costs: Vec<u8>,
+}
+
+impl CensusRow {
+    pub(super) fn new(width: usize, nd: usize) -> Self {
+        CensusRow {
+            left: vec![0; 6 * width],
+            left_ok: vec![false; width],
+            right: vec![0; 7 * (width + nd)],
+            costs: vec![0; width * nd],
+        }
+    }
+
+    /// The row's census as the producer's kernels take it (`gray`: the left image).
+    pub(super) fn inputs<'a>(&'a self, gray: &'a [u8], width: usize, y: usize) -> DownwardRow<'a> {
+        DownwardRow { left: &self.left, left_ok: &self.left_ok, right: &self.right, gray, width, y }
+    }
+}
+
+/// The census rows of a sweep: the next row nobody has taken, the free buffers, and the
+/// rows the consumer made ahead of the producer, in order.
+pub(super) struct CensusQueue {
+    pub(super) next: usize,
+    pub(super) free: Vec<CensusRow>,
+    pub(super) ready: VecDeque<(usize, CensusRow)>,
+}
+
+/// The lock of a mutex whose holder cannot leave it inconsistent (a panic there ends the
+/// sweep anyway).
+pub(super) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A channel's next message, waiting a while before sleeping (a row takes tens of
+/// microseconds, a thread's wake-up about as long); while it has not come, `idle` does a
+/// piece of other work (false: none left).
+pub(super) fn receive<T>(rx: &mpsc::Receiver<T>, mut idle: impl FnMut() -> bool) -> Option<T> {
+    let mut waits = 0;
+    while waits < SPINS + YIELDS {
+        match rx.try_recv() {
+            Ok(v) => return Some(v),
+            Err(mpsc::TryRecvError::Empty) => {
+                if !idle() {
+                    wait_a_little(&mut waits);
+                }
+            }
+            Err(mpsc::TryRecvError::Disconnected) => return None,
+        }
+    }
+    rx.recv().ok()
+}
+
+/// Busy waits before a thread yields, and yields before it sleeps ([`receive`]).
+pub(super) const SPINS: u32 = 64;
+pub(super) const YIELDS: u32 = 512;
+
+/// One step of waiting for the other thread: a spin, then (after [`SPINS`]) a yield of
+/// the core. Where another thread shares the core — the other half of the pipeline, or
+/// the caller's own work — spinning would burn the time slice that thread needs to make
+/// what is waited for: with a busy loop beside it on one core, the kept matcher took 3.4×
+/// its time instead of OpenCV's 1.6×.
+pub(super) fn wait_a_little(waits: &mut u32) {
+    if *waits < SPINS {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+    *waits += 1;
+}
