@@ -62,7 +62,13 @@ fn rectify_writes_maps_images_and_rectification() {
     let (ok, stdout, stderr) = run(&mut cmd);
     assert!(ok, "{stderr}");
     assert!(!stderr.contains("using the CPU backend"), "the GPU backend must not fall back in tests: {stderr}");
-    assert!(stdout.contains("llvmpipe") || stdout.contains("via"), "{stdout}");
+    // --backend auto: the CPU on a software adapter (lavapipe's llvmpipe), else the GPU by name
+    let ctx = common::gpu();
+    if ctx.adapter_info.device_type == wgpu::DeviceType::Cpu {
+        assert!(stdout.contains(" via CPU;") && stderr.contains("backend: cpu"), "{stdout}\n{stderr}");
+    } else {
+        assert!(stdout.contains(&format!(" via {}", ctx.adapter_info.name)), "{stdout}");
+    }
     let rect = VirtualStereo::load(&out.join("rectification.json")).unwrap();
     for side in Side::BOTH {
         let cam = rig.camera(side);

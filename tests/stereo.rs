@@ -371,8 +371,10 @@ fn assert_every_kernel_set_gives(
     p: &SgmParams,
 ) {
     use fisheye_stereo::stereo::fast::{FastMatcher, Kernels};
-    for kernels in Kernels::available() {
-        let mut m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
+    // the two-thread sweep, and the one-thread path a machine with one core takes
+    for (kernels, one_thread) in Kernels::available().into_iter().flat_map(|k| [(k, false), (k, true)]) {
+        let m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
+        let mut m = if one_thread { m.with_one_thread() } else { m };
         // a kept matcher (its buffers and labels from another frame: the pair swapped) gives
         // what a fresh one does
         m.match_gray(right, left).unwrap();
@@ -381,7 +383,7 @@ fn assert_every_kernel_set_gives(
         assert_eq!(
             same_bits(d, expected),
             0,
-            "{:?}, {kernels:?}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}",
+            "{:?}, {kernels:?}, one thread {one_thread}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}",
             p.paths
         );
     }

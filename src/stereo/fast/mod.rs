@@ -136,6 +136,15 @@ impl FastMatcher {
         })
     }
 
+    /// The same matcher with the downward sweep on the calling thread alone, as on a machine
+    /// with one core (the default there); the same disparities (for tests and comparisons).
+    pub fn with_one_thread(mut self) -> Self {
+        if let Buffers::Downward { sweep } = &mut self.buffers {
+            sweep.one_thread = true;
+        }
+        self
+    }
+
     /// The kernels this matcher runs.
     pub fn kernels(&self) -> Kernels {
         self.isa

@@ -22,6 +22,9 @@ pub(super) struct SweepState {
     pub(super) census_rows: Vec<CensusRow>,
     /// Each thread's scratch for the right census rows it makes.
     pub(super) census_scratch: [CensusScratch; 2],
+    /// Run the sweep on this thread alone (a machine with one core, or asked for:
+    /// [`FastMatcher::with_one_thread`]).
+    pub(super) one_thread: bool,
 }
 
 impl SweepState {
@@ -37,6 +40,7 @@ impl SweepState {
             texture: (vec![0; width], vec![false; width]),
             census_rows: (0..CENSUS_ROWS).map(|_| CensusRow::new(width, nd)).collect(),
             census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
+            one_thread: std::thread::available_parallelism().map_or(1, |n| n.get()) < 2,
         }
     }
 }
@@ -58,7 +62,8 @@ pub(super) fn run_downward(
     let nd = p.max_disparity;
     let gray = left.0;
     let plane = width * nd;
-    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_rows, census_scratch } = state;
+    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_rows, census_scratch, one_thread } =
+        state;
     refined.fill(false);
     // a sweep that stopped early may have kept buffers in flight: make them again
     jobs.resize_with(RING, || RowJob::new(plane));
@@ -119,7 +124,7 @@ pub(super) fn run_downward(
         lock(census).free.push(row);
     };
     let rows = disparity.chunks_exact_mut(width);
-    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 || height < 2 {
+    if *one_thread || height < 2 {
         let job = &mut jobs[0];
         for (y, lrow) in rows.enumerate() {
             let row = produce(paths, job, y);
