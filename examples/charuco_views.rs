@@ -8,8 +8,8 @@
 //! (calibration@1) and, per image, every inner corner that lies in the frame and inside the
 //! lens' field as `[id, x, y]` (pixel centres at integer coordinates, as everywhere here).
 
-use fisheye_stereo::detect::render::RimScene;
 use fisheye_stereo::detect::Board;
+use fisheye_stereo::testbench::board_views::RimScene;
 use serde_json::json;
 use std::path::PathBuf;
 

@@ -9,7 +9,7 @@
 
 use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, SamplingMode, StereoMatcher, StereoRectifier};
 use fisheye_stereo::stereo::SgmParams;
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let rig = match args.iter().find(|a| !a.starts_with("--")) {
         Some(path) => StereoRig::load(path.as_ref())?,
-        None => fisheye_stereo::demo::demo_rig(),
+        None => fisheye_stereo::testbench::demo::demo_rig(),
     };
     let rect = VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())?;
 

@@ -7,10 +7,11 @@
 //!
 //! cargo run --release --example trusted_field -- docs/trusted-field.jpg
 
-use fisheye_stereo::demo::side_by_side;
+use fisheye_stereo::backend::Backend;
 use fisheye_stereo::gpu::SamplingMode;
-use fisheye_stereo::pipeline::{rectify_pair, Backend};
-use fisheye_stereo::stereo::scene::Scene;
+use fisheye_stereo::pipeline::rectify_pair;
+use fisheye_stereo::testbench::demo::side_by_side;
+use fisheye_stereo::testbench::render_scene::Scene;
 use fisheye_stereo::{
     Camera, Distortion, Image8, ProjectionModel, RectificationModel, RelativeOrientation, StereoRig, VirtualOptions,
     VirtualStereo,

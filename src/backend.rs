@@ -23,7 +23,7 @@ pub fn auto_backend() -> (Backend, String) {
                 (
                     Backend::Cpu,
                     format!(
-                        "backend: cpu ({} is a software rasterizer, where the CPU backend is faster; --backend gpu forces it)",
+                        "backend: cpu ({} is a software rasterizer, where the CPU backend is faster; option `backend` gpu forces it)",
                         info.name
                     ),
                 )

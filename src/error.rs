@@ -23,7 +23,7 @@ pub enum Error {
     Pfm { path: String, message: String },
     #[error("{path}: {message}")]
     Format { path: String, message: String },
-    #[error("{path} exists already; pass --force to overwrite it")]
+    #[error("{path} exists already (option `overwrite` replaces it)")]
     WouldOverwrite { path: PathBuf },
     /// An output that cannot be written, found before any work ([`crate::io::outputs`]).
     #[error("`{flag} {}`: {message}", path.display())]

@@ -20,11 +20,11 @@ pub use io::image_io::Image8;
 pub use rectify::{RectificationMap, RectificationModel, VirtualOptions, VirtualStereo};
 pub use rig::{RelativeOrientation, Side, StereoRig};
 pub mod backend;
-pub mod bench;
 pub mod calib;
-pub mod demo;
 pub mod detect;
 pub mod gpu;
+pub mod matcher;
 pub mod pipeline;
 pub mod stereo;
-pub mod synth;
+#[cfg(feature = "testbench")]
+pub mod testbench;

@@ -8,7 +8,7 @@ use crate::rectify::{cpu, RectificationMap, VirtualStereo};
 use crate::rig::{Side, StereoRig};
 use std::path::{Path, PathBuf};
 
-pub use crate::backend::{auto_backend, Backend};
+use crate::backend::Backend;
 
 /// A rectified pair, the maps of both cameras and the backend that made the images.
 #[derive(Debug, Clone)]
@@ -157,7 +157,7 @@ pub fn calibrate_observations(
 ) -> Result<crate::calib::calibrate::Calibration> {
     let alpha = options.significance;
     if !(alpha > 0.0 && alpha < 1.0) {
-        return Err(Error::arg("--significance", format!("must lie strictly between 0 and 1, got {alpha}")));
+        return Err(Error::arg("significance", format!("must lie strictly between 0 and 1, got {alpha}")));
     }
     let mut cal = crate::calib::calibrate::calibrate(obs, options).map_err(|e| match e {
         Error::Calibration(m) if !source.is_empty() => Error::Calibration(format!("{source}: {m}")),

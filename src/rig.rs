@@ -84,7 +84,7 @@ impl StereoRig {
     pub fn limited_to_observed(&self) -> Result<StereoRig> {
         let [l, r] = self.max_observed_angles().ok_or_else(|| {
             crate::error::Error::arg(
-                "--limit-to-observed",
+                "limit_to_observed",
                 "the calibration records no quality.max_observed_angle_deg (made by another tool or by hand): there is no observed field to limit to",
             )
         })?;
@@ -125,45 +125,6 @@ impl StereoRig {
                 })
             })
             .collect()
-    }
-
-    /// A one-line note where the virtual camera `rect` samples a camera at angles beyond
-    /// those at which the calibration saw target points (the model is extrapolated there).
-    pub fn extrapolation_note(&self, rect: &crate::rectify::VirtualStereo) -> Option<String> {
-        let observed = self.max_observed_angles()?;
-        let reach = Side::BOTH.map(|side| {
-            let cam = self.camera(side);
-            let mut max = 0.0f64;
-            let step = (rect.size[0].max(rect.size[1]) / 256).max(1) as usize;
-            for y in (0..rect.size[1]).step_by(step) {
-                for x in (0..rect.size[0]).step_by(step) {
-                    let Some(ray) = rect.camera_ray(side, glam::DVec2::new(x as f64, y as f64)) else { continue };
-                    if cam.project(ray).is_some_and(|p| cam.contains(p)) {
-                        max = max.max((ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z));
-                    }
-                }
-            }
-            max
-        });
-        let margin = 0.5f64.to_radians();
-        let beyond: Vec<String> = Side::BOTH
-            .iter()
-            .filter(|s| reach[**s as usize] > observed[**s as usize] + margin)
-            .map(|s| {
-                format!(
-                    "{} camera to {:.1}° off its axis (target points seen up to {:.1}°)",
-                    s.name(),
-                    reach[*s as usize].to_degrees(),
-                    observed[*s as usize].to_degrees()
-                )
-            })
-            .collect();
-        (!beyond.is_empty()).then(|| {
-            format!(
-                "note: the virtual field reaches the {}: the lens model is extrapolated there (--limit-to-observed cuts it)",
-                beyond.join(" and the ")
-            )
-        })
     }
 
     /// Length of the baseline in target units.

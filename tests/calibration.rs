@@ -4,10 +4,10 @@
 
 use fisheye_stereo::calib::bundle::{jacobian, perturbed, predict, Obs, Settings, State, ALL_INTRINSICS};
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
-use fisheye_stereo::calib::linalg::log_so3;
-use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+use fisheye_stereo::calib::log_so3;
 use fisheye_stereo::calib::Observations;
 use fisheye_stereo::camera::INTRINSIC_NAMES;
+use fisheye_stereo::testbench::synth::{generate, Board, SynthConfig};
 use fisheye_stereo::{Distortion, ProjectionModel};
 use glam::DVec2;
 
@@ -271,7 +271,7 @@ fn refine_target_recovers_an_approximately_known_board() {
         ..Default::default()
     });
     let mut obs = data.observations.clone();
-    let mut rng = fisheye_stereo::calib::synth::Rng::new(5);
+    let mut rng = fisheye_stereo::testbench::synth::Rng::new(5);
     for p in obs.target.iter_mut() {
         *p += glam::DVec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.3;
     }

@@ -4,7 +4,7 @@
 mod common;
 
 use fisheye_stereo::rectify::cpu::{self, CpuLut};
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{
     Image8, ProjectionModel, RectificationMap, RectificationModel, Side, VirtualOptions, VirtualStereo,
 };

@@ -6,11 +6,13 @@
 #![allow(clippy::excessive_precision)]
 
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions};
-use fisheye_stereo::calib::synth::{generate, Board as SynthBoard, SynthConfig};
-use fisheye_stereo::detect::render::{corner_truth, render_board, render_stereo_views, view_transforms, RenderOptions};
 use fisheye_stereo::detect::{
     detect_board, detect_folders, label_corners, pair_folders, Board, DetectOptions, GridCorner, LabelError, Refinement,
 };
+use fisheye_stereo::testbench::board_views::{
+    corner_truth, render_board, render_stereo_views, view_transforms, RenderOptions,
+};
+use fisheye_stereo::testbench::synth::{generate, Board as SynthBoard, SynthConfig};
 use fisheye_stereo::{Camera, ProjectionModel, StereoRig};
 use glam::{DMat3, DVec2, DVec3};
 use std::path::{Path, PathBuf};
@@ -213,7 +215,7 @@ fn refined_corners_are_closer_to_the_truth_than_the_detectors_on_rendered_fishey
 }
 
 /// Render a stereo set into `dir/left`, `dir/right` (some views as 16-bit PNG and TIFF).
-fn render_folders(dir: &Path, data: &fisheye_stereo::calib::synth::SynthData, board: &Board) {
+fn render_folders(dir: &Path, data: &fisheye_stereo::testbench::synth::SynthData, board: &Board) {
     for side in ["left", "right"] {
         std::fs::create_dir_all(dir.join(side)).unwrap();
     }
@@ -373,6 +375,25 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
     let reference_t =
         DVec3::new(-1.0995575263878363e-01, 4.3325053142132761e-04, 1.0159552508102005e-03).length() * 1000.0;
     assert!(cal.fit.rms <= 0.488, "rms {:.3} px above OpenCV's 0.488", cal.fit.rms);
+    // like with like: OpenCV's 0.488 px is over every corner it found, none rejected; the same
+    // model and terms refitted here with no point rejected (every detected corner counts)
+    let every_corner = CalibrationOptions {
+        model: Some(cal.rig.left.model),
+        distortion: Some(cal.distortion_terms),
+        outlier_sigmas: f64::INFINITY,
+        max_outlier_fraction: 0.5,
+        ..CalibrationOptions::default()
+    };
+    let all = calibrate(&found.observations, &every_corner).unwrap();
+    let n_all: usize = all.residuals.len();
+    eprintln!(
+        "real set, no corner rejected: rms {:.3} px over {n_all} corners ({} views used, skipped {:?}); OpenCV 0.488 px over its corners of 29 pairs",
+        all.fit.rms,
+        all.views_used.len(),
+        all.views_skipped
+    );
+    assert!(all.outliers.is_empty());
+    assert!(all.fit.rms <= 0.488, "rms {:.3} px over every corner, above OpenCV's 0.488", all.fit.rms);
     // at least as good as the radial-only default before `--distortion auto` (0.310 px)
     assert!(cal.fit.rms <= 0.311, "rms {:.3} px above the earlier default's 0.310", cal.fit.rms);
     // the trusted field: the fitted polynomials stop increasing somewhere; the default virtual

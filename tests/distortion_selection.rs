@@ -4,43 +4,19 @@
 //! pure noise terms are added about as often as the test's level says.
 
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
-use fisheye_stereo::calib::sweep::{run_case, sweep_table, SweepCase};
-use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+use fisheye_stereo::testbench::sweep::{all_cases, run_case, sweep_table, SweepCase};
+use fisheye_stereo::testbench::synth::{generate, Board, SynthConfig};
 use fisheye_stereo::{Distortion, ProjectionModel};
 
 #[test]
 fn sweep_part_selects_the_true_terms_and_reaches_the_reference_fit() {
-    // a part of `bench --calibration-sweep` (60 rigs, README): decentred and not, both targets
-    let cases = [
-        SweepCase {
-            model: ProjectionModel::Equisolid,
-            half_fov_deg: 90.0,
-            three_plane: false,
-            decentred: true,
-            seed: 7001,
-        },
-        SweepCase {
-            model: ProjectionModel::Equidistant,
-            half_fov_deg: 110.0,
-            three_plane: true,
-            decentred: true,
-            seed: 7002,
-        },
-        SweepCase {
-            model: ProjectionModel::Stereographic,
-            half_fov_deg: 70.0,
-            three_plane: false,
-            decentred: false,
-            seed: 7003,
-        },
-        SweepCase {
-            model: ProjectionModel::Perspective,
-            half_fov_deg: 65.0,
-            three_plane: false,
-            decentred: true,
-            seed: 7004,
-        },
-    ];
+    // a CI-sized part of the README's sweep (`bench --calibration-sweep`, 60 rigs, every one
+    // selected right there): four of its own cases, four models, both targets, decentred
+    // and not (perspective 3-plane decentred, stereographic 3-plane, equidistant and
+    // orthogonal planar decentred)
+    let every = all_cases();
+    assert_eq!(every.len(), 60, "the README's sweep has 60 rigs");
+    let cases: Vec<SweepCase> = [7, 22, 33, 41].map(|i| every[i]).to_vec();
     let rows: Vec<_> = cases.iter().map(|c| run_case(c).unwrap()).collect();
     eprintln!("{}", sweep_table(&rows));
     let (mut within, mut total) = (0, 0);
@@ -132,7 +108,7 @@ fn k4_is_selected_when_the_lens_has_it() {
 
 #[test]
 fn the_models_of_other_tools_calibrate() {
-    use fisheye_stereo::calib::linalg::log_so3;
+    use fisheye_stereo::calib::log_so3;
     // ucm with radtan (Kalibr omni-radtan), eucm and ds without distortion (as basalt uses them)
     let cases = [
         (

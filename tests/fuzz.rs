@@ -8,10 +8,10 @@
 
 mod common;
 
-use fisheye_stereo::calib::synth::{generate, SynthConfig};
 use fisheye_stereo::calib::Observations;
 use fisheye_stereo::io::image_io::decode_bytes;
 use fisheye_stereo::io::pfm::{self, FloatImage};
+use fisheye_stereo::testbench::synth::{generate, SynthConfig};
 use fisheye_stereo::{ProjectionModel, RectificationModel, Side, StereoRig, VirtualOptions, VirtualStereo};
 use serde_json::Value;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -321,7 +321,7 @@ fn pfm_reader_survives_mutations() {
 
 #[test]
 fn image_decoder_survives_mutations() {
-    let [l, _] = fisheye_stereo::synth::Room::default().render_pair(&{
+    let [l, _] = fisheye_stereo::testbench::room::Room::default().render_pair(&{
         let mut rig = common::sample_rig(ProjectionModel::Equisolid);
         for cam in [&mut rig.left, &mut rig.right] {
             *cam = cam.binned(16);

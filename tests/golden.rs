@@ -6,7 +6,7 @@
 mod common;
 
 use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{
     Camera, Distortion, Image8, ProjectionModel, RectificationModel, RelativeOrientation, StereoRig, VirtualOptions,
     VirtualStereo,
@@ -73,7 +73,7 @@ fn rectified_pairs_match_golden_images() {
             .unwrap();
             let [a, b] = rectifier.rectify_images(&l, &r).unwrap();
             let ch = if tag == "rgb" { 3 } else { 1 };
-            let pair = fisheye_stereo::demo::side_by_side(&a.with_channels(ch), &b.with_channels(ch));
+            let pair = fisheye_stereo::testbench::demo::side_by_side(&a.with_channels(ch), &b.with_channels(ch));
             check_golden(&format!("{}-{tag}.png", model.name()), &pair);
         }
     }

@@ -4,9 +4,10 @@
 mod common;
 
 use common::{gpu, sample_rig};
-use fisheye_stereo::gpu::{trig::evaluate_trig, PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
+use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
 use fisheye_stereo::rectify::cpu;
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
+use fisheye_stereo::testbench::trig::evaluate_trig;
 use fisheye_stereo::{Image8, ProjectionModel, RectificationModel, Side, VirtualOptions, VirtualStereo};
 use glam::DVec2;
 
@@ -190,7 +191,7 @@ fn rectifier_rejects_textures_of_the_wrong_size() {
 /// the bilinear floor reads what it is given: a constant image gives that constant.
 #[test]
 fn bench_floor_kernels_run() {
-    use fisheye_stereo::gpu::floor::{FloorKernel, SamplingFloor};
+    use fisheye_stereo::testbench::floor::{FloorKernel, SamplingFloor};
     let ctx = gpu();
     let size = wgpu::Extent3d { width: 40, height: 30, depth_or_array_layers: 1 };
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {

@@ -6,9 +6,10 @@
 // The reference values are copied digit for digit from SOURCE.md.
 #![allow(clippy::excessive_precision)]
 
+use fisheye_stereo::backend::Backend;
 use fisheye_stereo::gpu::SamplingMode;
 use fisheye_stereo::interop::{self, ReadOptions, Units};
-use fisheye_stereo::pipeline::{rectify_pair, Backend};
+use fisheye_stereo::pipeline::rectify_pair;
 use fisheye_stereo::{Image8, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 use glam::{DMat3, DVec2, DVec3};
 use std::path::PathBuf;

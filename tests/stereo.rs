@@ -5,11 +5,13 @@
 use fisheye_stereo::gpu::SamplingMode;
 mod common;
 
-use fisheye_stereo::pipeline::{rectify_pair, Backend};
-use fisheye_stereo::stereo::eval::evaluate;
-use fisheye_stereo::stereo::scene::Scene;
+use fisheye_stereo::backend::Backend;
+use fisheye_stereo::matcher::{match_pair, match_pair_on};
+use fisheye_stereo::pipeline::rectify_pair;
 use fisheye_stereo::stereo::triangulate::{lambda, psi_beta, triangulate};
-use fisheye_stereo::stereo::{match_pair, match_pair_on, SgmParams, SgmPaths};
+use fisheye_stereo::stereo::{SgmParams, SgmPaths};
+use fisheye_stereo::testbench::render_scene::Scene;
+use fisheye_stereo::testbench::stereo_eval::evaluate;
 use fisheye_stereo::{RectificationModel, VirtualOptions, VirtualStereo};
 use glam::{DMat3, DVec3};
 
@@ -57,11 +59,11 @@ fn triangulation_matches_the_closed_form_also_behind_the_image_plane() {
 
 #[test]
 fn sgm_on_a_rendered_scene_recovers_depth() {
-    let rig = fisheye_stereo::demo::demo_rig();
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
     let scene = Scene::default();
     // the test bed rendered on the GPU (its twin test is below)
     let ctx = common::gpu();
-    let ([l, r], _) = fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig).unwrap();
+    let ([l, r], _) = fisheye_stereo::testbench::scene_renderer::render_scene_pair(&ctx, &scene, &rig).unwrap();
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
     let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
@@ -102,7 +104,7 @@ fn gpu_matcher_equals_its_cpu_twin() {
     use fisheye_stereo::stereo::cpu::{census::census, sgm};
     let ctx = common::gpu();
     // the demo rig at a quarter of the resolution: a 297×301 virtual pair
-    let mut rig = fisheye_stereo::demo::demo_rig();
+    let mut rig = fisheye_stereo::testbench::demo::demo_rig();
     (rig.left, rig.right) = (rig.left.binned(4), rig.right.binned(4));
     let ([l, r], _) = Scene::default().render_pair(&rig);
     let rect =
@@ -154,7 +156,7 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
     let scenes = [Scene::default(), Scene::with_plain_surfaces()];
     // every camera model, the demo's > 180° equisolid rig among them (half size)
     let half = |cam: fisheye_stereo::Camera| cam.binned(2);
-    let rig = fisheye_stereo::demo::demo_rig();
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
     let mut cameras = vec![
         (half(rig.left), DMat3::IDENTITY, DVec3::ZERO),
         (half(rig.right), rig.relative.rotation.transpose(), rig.relative.translation),
@@ -167,7 +169,7 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
         let scene = &scenes[i % 2];
         let (cpu_img, cpu_depth) = scene.render(&cam, axes, centre);
         let (gpu_img, gpu_depth) =
-            fisheye_stereo::gpu::scene_renderer::render_scene(&ctx, scene, &cam, axes, centre).unwrap();
+            fisheye_stereo::testbench::scene_renderer::render_scene(&ctx, scene, &cam, axes, centre).unwrap();
         let n = cpu_depth.len();
         let (mut colour_ok, mut mask_same, mut depth_ok, mut depth_n) = (0usize, 0usize, 0usize, 0usize);
         for i in 0..n {
@@ -191,7 +193,10 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
             100.0 * d
         );
         assert!(depth_n > n / 4, "{}: too few pixels with a depth", cam.model);
-        assert!(c > 0.99 && m > 0.999 && d > 0.999, "{}: GPU render differs from the CPU twin", cam.model);
+        // the README: ≥ 99.999 % of pixels within 2 grey levels (measured 99.999–100 % per
+        // camera), the same pixels with and without a ray (100 %), depths within 1e-4
+        // (99.999–100 %); asserted with a margin of 5e-5 (15 pixels of 640×480)
+        assert!(c >= 0.99995 && m >= 0.99995 && d >= 0.99995, "{}: GPU render differs from the CPU twin", cam.model);
     }
 }
 
@@ -203,7 +208,7 @@ fn gpu_scene_renderer_equals_its_cpu_twin() {
 fn rectify_into_matcher_on_the_device_equals_download_then_match() {
     use fisheye_stereo::gpu::{PixelFormat, RectifierOptions, StereoMatcher, StereoRectifier};
     let ctx = common::gpu();
-    let mut rig = fisheye_stereo::demo::demo_rig();
+    let mut rig = fisheye_stereo::testbench::demo::demo_rig();
     (rig.left, rig.right) = (rig.left.binned(8), rig.right.binned(8));
     let ([l, r], _) = Scene::default().render_pair(&rig);
     let (l, r) = (l.with_channels(1), r.with_channels(1));
@@ -262,7 +267,7 @@ fn rectify_into_matcher_on_the_device_equals_download_then_match() {
 #[test]
 fn depth_sigma_is_the_exact_propagation_of_the_measured_disparity_sigma() {
     use fisheye_stereo::stereo::triangulate::{triangulate, triangulate_with_sigma, DISPARITY_SIGMA_PX};
-    let rig = fisheye_stereo::demo::demo_rig();
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
     let scene = Scene::default();
     let ([l, r], _) = scene.render_pair(&rig);
     let rect =
@@ -270,8 +275,14 @@ fn depth_sigma_is_the_exact_propagation_of_the_measured_disparity_sigma() {
     let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
     let params = SgmParams::default();
     let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
-    let truth =
-        fisheye_stereo::stereo::eval::truth(&scene, &rig, &rect, &pair.maps, params.max_disparity as f64, 3000.0);
+    let truth = fisheye_stereo::testbench::stereo_eval::truth(
+        &scene,
+        &rig,
+        &rect,
+        &pair.maps,
+        params.max_disparity as f64,
+        3000.0,
+    );
     // disparity errors of the matched pixels both cameras see within 3 m
     let mut errors: Vec<f64> = truth
         .iter()
@@ -393,7 +404,7 @@ fn assert_every_kernel_set_gives(
 fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     use fisheye_stereo::stereo::fast;
     // the rendered room, rectified (masks with holes at the rim)
-    let rig = fisheye_stereo::demo::demo_rig();
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
     let ([l, r], _) = Scene::default().render_pair(&rig);
     let rect =
         VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
@@ -476,8 +487,14 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
 fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
     // the demo room and the same room with plain (textureless) boxes and a plain sphere, seen by
     // the demo's 1280×960 rig of two 200° lenses; every kept point counts, at any range
-    let rig = fisheye_stereo::demo::demo_rig();
-    for (name, scene) in [("room", Scene::default()), ("room with plain surfaces", Scene::with_plain_surfaces())] {
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
+    // the README's table (points kept, fraction > 5 % off, median within 3 m; then without
+    // invalidation: points, fraction off), asserted within 1 % of the points and 0.1
+    // percentage points of the fractions (0.02 of the median); the CPU matcher is
+    // deterministic, bit for bit on every instruction set
+    let readme = [(1_213_287, 0.0129, 0.0028, 1_337_390, 0.0300), (1_132_105, 0.0145, 0.0027, 1_307_889, 0.0672)];
+    let scenes = [("room", Scene::default()), ("room with plain surfaces", Scene::with_plain_surfaces())];
+    for ((name, scene), (kept, off, median, kept_all, off_all)) in scenes.into_iter().zip(readme) {
         let ([l, r], _) = scene.render_pair(&rig);
         let rect =
             VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
@@ -497,9 +514,20 @@ fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
             b.kept,
             100.0 * b.kept_off_5pct
         );
-        assert!(a.kept >= 300_000, "{name}: {} points", a.kept);
-        assert!(a.kept_off_5pct < 0.05, "{name}: {:.3} off", a.kept_off_5pct);
-        assert!(a.median_rel_error < 0.01, "{name}: median {:.4}", a.median_rel_error);
+        let near = |got: usize, want: usize| (got as f64 - want as f64).abs() <= 0.01 * want as f64;
+        assert!(near(a.kept, kept), "{name}: {} points (README {kept})", a.kept);
+        assert!((a.kept_off_5pct - off).abs() <= 0.001, "{name}: {:.4} off (README {off})", a.kept_off_5pct);
+        assert!(
+            (a.median_rel_error - median).abs() <= 0.0002,
+            "{name}: median {:.5} (README {median})",
+            a.median_rel_error
+        );
+        assert!(near(b.kept, kept_all), "{name}: {} points without invalidation (README {kept_all})", b.kept);
+        assert!(
+            (b.kept_off_5pct - off_all).abs() <= 0.001,
+            "{name}: {:.4} off without (README {off_all})",
+            b.kept_off_5pct
+        );
         assert!(a.kept_off_5pct < 0.5 * b.kept_off_5pct, "{name}: invalidation barely helps");
     }
 }
@@ -596,7 +624,7 @@ fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
 
 #[test]
 fn a_kept_pair_matcher_gives_each_frame_what_a_fresh_one_does() {
-    use fisheye_stereo::stereo::{match_images, PairMatcher};
+    use fisheye_stereo::matcher::{match_images, PairMatcher};
     use fisheye_stereo::Image8;
     // two different pairs, matched A, B, A by one matcher: no state of one frame may leak
     // into the next (the fast matcher reuses its census, texture, label and row buffers)
@@ -626,5 +654,5 @@ fn a_kept_pair_matcher_gives_each_frame_what_a_fresh_one_does() {
     // a pair of another size is named, not matched
     let small = Image8::new(w / 2, h, 1);
     let err = kept.match_images(&small, &a.1).unwrap_err().to_string();
-    assert!(err.contains("--left") && err.contains("150×48"), "{err}");
+    assert!(err.contains("`left`") && err.contains("150×48"), "{err}");
 }

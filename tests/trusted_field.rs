@@ -275,13 +275,13 @@ fn no_disparity_or_point_from_beyond_the_fold() {
     let rect = VirtualStereo::for_rig(&open, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())
         .unwrap()
         .scaled(0.5);
-    let (images, _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+    let (images, _) = fisheye_stereo::testbench::render_scene::Scene::default().render_pair(&rig);
     let pair = fisheye_stereo::pipeline::rectify_pair(
         &rig,
         &rect,
         &images[0],
         &images[1],
-        fisheye_stereo::pipeline::Backend::Cpu,
+        fisheye_stereo::backend::Backend::Cpu,
         SamplingMode::Lut,
     )
     .unwrap();
@@ -289,7 +289,7 @@ fn no_disparity_or_point_from_beyond_the_fold() {
     let params =
         fisheye_stereo::stereo::SgmParams { max_disparity: 16, max_depth_error: f64::INFINITY, ..Default::default() };
     let result =
-        fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+        fisheye_stereo::matcher::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
     let (mut matched, mut beyond) = (0, 0);
     for y in 0..rect.size[1] {
         for x in 0..rect.size[0] {

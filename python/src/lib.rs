@@ -10,9 +10,10 @@
 
 #![forbid(unsafe_code)]
 
+use fisheye_stereo::backend::{self, Backend};
 use fisheye_stereo::calib::calibrate::{CalibrationOptions, DistortionTerms};
 use fisheye_stereo::io::pfm::FloatImage;
-use fisheye_stereo::pipeline::{self, Backend};
+use fisheye_stereo::pipeline;
 use fisheye_stereo::{
     Error, Image8, ProjectionModel, RectificationModel, Side, StereoRig, VirtualOptions, VirtualStereo,
 };
@@ -64,7 +65,7 @@ fn side_of(side: &str) -> PyResult<Side> {
 /// `"auto"`: the GPU where a hardware adapter is found, else the CPU (as `--backend auto`).
 fn backend_of(name: &str) -> PyResult<Backend> {
     match name {
-        "auto" => Ok(pipeline::auto_backend().0),
+        "auto" => Ok(backend::auto_backend().0),
         "gpu" => Ok(Backend::Gpu),
         "cpu" => Ok(Backend::Cpu),
         other => Err(value_err("backend", format!("`{other}`: use \"auto\", \"gpu\" or \"cpu\""))),
@@ -334,7 +335,7 @@ fn virtual_camera(
     })?;
     let options = VirtualOptions::from_values(width, height, cx, cy, xh, yh).map_err(py_err)?;
     let rect = py.detach(|| VirtualStereo::for_rig(&cal.rig, model, &options)).map_err(py_err)?;
-    if let Some(note) = cal.rig.extrapolation_note(&rect) {
+    if let Some(note) = rect.extrapolation_note(&cal.rig) {
         warn_all(py, &[note])?;
     }
     Ok(VirtualCamera { rect })
@@ -423,7 +424,7 @@ fn match_pair(
     };
     let (l, r) = (image_of(&left, "left")?, image_of(&right, "right")?);
     let params = fisheye_stereo::stereo::SgmParams { max_disparity, paths, ..Default::default() };
-    let d = py.detach(|| fisheye_stereo::stereo::match_images(&l, &r, &params, backend)).map_err(py_err)?;
+    let d = py.detach(|| fisheye_stereo::matcher::match_images(&l, &r, &params, backend)).map_err(py_err)?;
     float_image_to_py(py, d)
 }
 

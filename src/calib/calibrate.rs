@@ -1,12 +1,11 @@
 //! `calibrate`: observations → calibration@1, with model selection by σ̂0 (paper section 4),
 //! iterative outlier rejection and the paper's quality figures.
 
-use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
-use super::init::{init_camera, relative_from_poses};
-use super::linalg::log_so3;
+use super::bundle::{Fit, Obs, State};
+use super::model_fit::{distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
 use super::observations::Observations;
-use super::stats;
-use crate::camera::{Camera, ProjectionModel, INTRINSIC_NAMES};
+use super::quality::{quality_json, selection_json, skipped_json};
+use crate::camera::{Camera, ProjectionModel};
 use crate::error::{Error, Result};
 use crate::rig::StereoRig;
 use glam::{DVec2, DVec3};
@@ -229,40 +228,75 @@ impl Calibration {
     }
 }
 
-/// `quality.views_skipped` (FORMATS.md): `[{name, reason}, …]`.
-fn skipped_json(skipped: &[(String, String)]) -> Value {
-    Value::Array(skipped.iter().map(|(n, r)| json!({ "name": n, "reason": r })).collect())
-}
-
-/// One model's adjusted state and fit, the observations kept, the outliers removed, the
-/// views dropped as a whole (index into the start's `used`, reason), the distortion terms
-/// and the candidates tried for them.
-struct ModelFit {
-    state: State,
-    fit: Fit,
-    kept: Vec<Obs>,
-    outliers: Vec<(Obs, f64)>,
-    dropped_views: Vec<(usize, String)>,
-    terms: DistortionTerms,
-    candidates: Vec<TermsCandidate>,
-}
-
-/// A view whose median residual exceeds this many times the median over all views is left
-/// out as a whole (its board moved between the two exposures, bent, or was mislabelled):
-/// point-wise rejection would otherwise eat into it and still leave it biased.
-const VIEW_MEDIAN_FACTOR: f64 = 3.0;
-
 fn err(message: impl Into<String>) -> Error {
     Error::Calibration(message.into())
 }
+
+/// Per camera, per view: the observations (point, pixel) calibration uses; a camera's view
+/// with fewer than 6 points is left out (empty), with a warning naming it.
+type ViewLists = [Vec<Vec<(usize, DVec2)>>; 2];
 
 /// Calibrate a stereo rig from target observations.
 pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Calibration> {
     let mut warnings = Vec::new();
     let mut views_skipped = Vec::new();
+    let lists = usable_views(obs, options, &mut warnings)?;
+    let Candidates { mut fits, mut meta, table, selection } = fit_every_model(obs, options, &lists)?;
+    let chosen = choose_model(&fits, options);
+    let (chosen_model, m) = fits.swap_remove(chosen);
+    let ModelFit { state, fit, kept, outliers: raw_outliers, terms, .. } = m;
+    let (used, skipped) = meta.swap_remove(chosen);
+    views_skipped.extend(skipped);
+    let outliers = raw_outliers
+        .into_iter()
+        .map(|(o, residual_px)| Outlier {
+            view: obs.views[used[o.view]].name.clone(),
+            camera: if o.cam == 0 { "left" } else { "right" },
+            point: o.point,
+            residual_px,
+        })
+        .collect::<Vec<_>>();
+    let views_used: Vec<String> = used.iter().map(|&j| obs.views[j].name.clone()).collect();
+    let residuals: Vec<(Obs, DVec2)> =
+        kept.iter().zip(&fit.residuals).filter_map(|(o, r)| r.map(|r| (*o, r))).collect();
+    let mut view_sq = vec![(0.0, 0usize); used.len()];
+    for (o, r) in &residuals {
+        view_sq[o.view].0 += r.length_squared();
+        view_sq[o.view].1 += 1;
+    }
+    let view_rms =
+        view_sq.iter().zip(&views_used).map(|((s, n), name)| (name.clone(), (s / (*n).max(1) as f64).sqrt())).collect();
+    let max_observed_angle = max_observed_angles(&state, &kept);
+    let mut rig = StereoRig::new(state.cameras[0], state.cameras[1], state.relative.unwrap());
+    let mut quality = quality_json(&state, &fit, terms, options, &views_used, &views_skipped, &outliers);
+    quality["max_observed_angle_deg"] =
+        json!({ "left": max_observed_angle[0].to_degrees(), "right": max_observed_angle[1].to_degrees() });
+    quality["distortion_terms"] = json!(terms.name());
+    rig.quality = Some(quality);
+    if options.model.is_none() || options.distortion.is_none() {
+        rig.model_selection = Some(selection_json(&selection, chosen_model, options));
+    }
+    Ok(Calibration {
+        rig,
+        fit,
+        views_used,
+        views_skipped,
+        warnings,
+        outliers,
+        model_table: table,
+        selection,
+        distortion_terms: terms,
+        max_observed_angle,
+        view_rms,
+        residuals,
+    })
+}
+
+/// The input checks and the [`ViewLists`] of the observations.
+fn usable_views(obs: &Observations, options: &CalibrationOptions, warnings: &mut Vec<String>) -> Result<ViewLists> {
     if !(options.max_outlier_fraction > 0.0 && options.max_outlier_fraction <= 0.5) {
         return Err(Error::InvalidArgument {
-            name: "--max-outlier-fraction".into(),
+            name: "max_outlier_fraction".into(),
             message: format!("{} is not within (0, 0.5]", options.max_outlier_fraction),
         });
     }
@@ -273,7 +307,7 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         return Err(err("the target points are collinear: they cannot fix a pose"));
     }
     // Per camera, per view: the observations kept (≥ 6 points).
-    let mut lists: [Vec<Vec<(usize, DVec2)>>; 2] = [Vec::new(), Vec::new()];
+    let mut lists: ViewLists = [Vec::new(), Vec::new()];
     for v in &obs.views {
         for (c, side) in [(0, "left"), (1, "right")] {
             let list: Vec<(usize, DVec2)> = v.camera(c == 1).iter().map(|o| (o.point, o.pixel)).collect();
@@ -291,13 +325,31 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
             return Err(err(format!("the {side} camera has {} usable views; at least 3 are needed", usable(c))));
         }
     }
+    Ok(lists)
+}
+
+/// The views a fit used (indices into the observations) and those it skipped (name, why).
+type ViewsUsed = (Vec<usize>, Vec<(String, String)>);
+
+/// Every model tried: the fits that worked (with the views each used and skipped), and per
+/// model its σ̂0 or why it failed.
+struct Candidates {
+    fits: Vec<(ProjectionModel, ModelFit)>,
+    /// Per fit: the views it used (indices into the observations) and those skipped, named.
+    meta: Vec<ViewsUsed>,
+    table: Vec<(ProjectionModel, std::result::Result<f64, String>)>,
+    selection: Vec<ModelCandidate>,
+}
+
+/// Start and fit every model of `options` (all of them for `--model auto`), in parallel.
+fn fit_every_model(obs: &Observations, options: &CalibrationOptions, lists: &ViewLists) -> Result<Candidates> {
     let models: Vec<ProjectionModel> = match options.model {
         Some(m) => vec![m],
         // Every model gets its own start and fit; one that cannot image the field fails there.
         None => ProjectionModel::EVERY.to_vec(),
     };
     let starts: Vec<(ProjectionModel, std::result::Result<Start, String>)> =
-        models.par_iter().map(|&m| (m, start_for_model(m, obs, &lists))).collect();
+        models.par_iter().map(|&m| (m, start_for_model(m, obs, lists))).collect();
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
@@ -351,6 +403,11 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
             table.iter().map(|(m, r)| format!("{m}: {}", r.as_ref().err().cloned().unwrap_or_default())).collect();
         return Err(err(format!("no model could be fitted ({})", reasons.join("; "))));
     }
+    Ok(Candidates { fits, meta, table, selection })
+}
+
+/// The index of the winning fit.
+fn choose_model(fits: &[(ProjectionModel, ModelFit)], options: &CalibrationOptions) -> usize {
     // The smallest σ̂0 wins (paper section 4). Distortion terms can bend one model into
     // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so among models
     // within 1 % of the best σ̂0 the one whose distortion moves the points least wins.
@@ -362,60 +419,13 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     // Among those, the model with fewer shape parameters first (ucm's ξ, eucm's and ds' two
     // can imitate Table 1's models and their distortion), then the least distortion.
     let n_shape = |i: usize| fits[i].0.shape_names().len();
-    let chosen = if close.len() == 1 {
+    if close.len() == 1 {
         close[0]
     } else if options.distortion == Some(DistortionTerms::None) {
         *close.iter().min_by_key(|&&i| n_shape(i)).unwrap()
     } else {
         *close.iter().min_by(|&&a, &&b| n_shape(a).cmp(&n_shape(b)).then(bend[a].total_cmp(&bend[b]))).unwrap()
-    };
-    let (chosen_model, m) = fits.swap_remove(chosen);
-    let ModelFit { state, fit, kept, outliers: raw_outliers, terms, .. } = m;
-    let (used, skipped) = meta.swap_remove(chosen);
-    views_skipped.extend(skipped);
-    let outliers = raw_outliers
-        .into_iter()
-        .map(|(o, residual_px)| Outlier {
-            view: obs.views[used[o.view]].name.clone(),
-            camera: if o.cam == 0 { "left" } else { "right" },
-            point: o.point,
-            residual_px,
-        })
-        .collect::<Vec<_>>();
-    let views_used: Vec<String> = used.iter().map(|&j| obs.views[j].name.clone()).collect();
-    let residuals: Vec<(Obs, DVec2)> =
-        kept.iter().zip(&fit.residuals).filter_map(|(o, r)| r.map(|r| (*o, r))).collect();
-    let mut view_sq = vec![(0.0, 0usize); used.len()];
-    for (o, r) in &residuals {
-        view_sq[o.view].0 += r.length_squared();
-        view_sq[o.view].1 += 1;
     }
-    let view_rms =
-        view_sq.iter().zip(&views_used).map(|((s, n), name)| (name.clone(), (s / (*n).max(1) as f64).sqrt())).collect();
-    let max_observed_angle = max_observed_angles(&state, &kept);
-    let mut rig = StereoRig::new(state.cameras[0], state.cameras[1], state.relative.unwrap());
-    let mut quality = quality_json(&state, &fit, terms, options, &views_used, &views_skipped, &outliers);
-    quality["max_observed_angle_deg"] =
-        json!({ "left": max_observed_angle[0].to_degrees(), "right": max_observed_angle[1].to_degrees() });
-    quality["distortion_terms"] = json!(terms.name());
-    rig.quality = Some(quality);
-    if options.model.is_none() || options.distortion.is_none() {
-        rig.model_selection = Some(selection_json(&selection, chosen_model, options));
-    }
-    Ok(Calibration {
-        rig,
-        fit,
-        views_used,
-        views_skipped,
-        warnings,
-        outliers,
-        model_table: table,
-        selection,
-        distortion_terms: terms,
-        max_observed_angle,
-        view_rms,
-        residuals,
-    })
 }
 
 /// Per camera, the largest angle φ = atan2(ρ, Z) of the kept observations' rays.
@@ -433,54 +443,6 @@ fn max_observed_angles(state: &State, kept: &[Obs]) -> [f64; 2] {
         max[o.cam] = max[o.cam].max(phi);
     }
     max
-}
-
-/// calibration@1's `model_selection`: per projection model its σ̂0, its distortion terms and
-/// every distortion candidate with Ω, redundancy, σ̂0, the F-test and the verdict.
-fn selection_json(selection: &[ModelCandidate], chosen: ProjectionModel, options: &CalibrationOptions) -> Value {
-    Value::Array(
-        selection
-            .iter()
-            .map(|m| {
-                let mut v = match &m.sigma0 {
-                    Ok(s) => json!({ "model": m.model.name(), "sigma0_px": s }),
-                    Err(e) => json!({ "model": m.model.name(), "error": e }),
-                };
-                if let Some(t) = m.terms {
-                    v["distortion"] = json!(t.name());
-                }
-                if let Some(b) = m.distortion_rms_px {
-                    v["distortion_rms_px"] = json!(b);
-                }
-                v["selected"] = json!(m.model == chosen && m.sigma0.is_ok());
-                if !m.candidates.is_empty() {
-                    v["significance"] = json!(options.significance);
-                    v["candidates"] = Value::Array(
-                        m.candidates
-                            .iter()
-                            .map(|c| {
-                                let mut e = json!({ "distortion": c.terms.name(), "verdict": c.verdict });
-                                match &c.fit {
-                                    Ok((omega, r, s0)) => {
-                                        e["omega_px2"] = json!(omega);
-                                        e["redundancy"] = json!(r);
-                                        e["sigma0_px"] = json!(s0);
-                                    }
-                                    Err(why) => e["error"] = json!(why),
-                                }
-                                if let Some((f, p)) = c.test {
-                                    e["f_statistic"] = json!(f);
-                                    e["p_value"] = json!(p);
-                                }
-                                e
-                            })
-                            .collect(),
-                    );
-                }
-                v
-            })
-            .collect(),
-    )
 }
 
 /// The target coordinates estimated with `refine_target`: all but the datum (the first
@@ -507,394 +469,4 @@ fn collinear(points: &[DVec3]) -> bool {
     let d = (p1 - p0).normalize();
     let scale = points.iter().map(|p| (*p - p0).length()).fold(0.0, f64::max);
     points.iter().all(|p| (*p - p0).cross(d).length() <= 1e-9 * scale)
-}
-
-/// RMS over the observations of how far the distortion moves them, in pixels:
-/// |c · (x_d − x*)| with x* the ideal point of the observed x_d.
-fn distortion_rms_px(state: &State, obs: &[Obs]) -> f64 {
-    let mut sum = 0.0;
-    let mut n = 0usize;
-    for o in obs {
-        let cam = &state.cameras[o.cam];
-        let xd = DVec2::new((o.pixel.x - cam.xh) / cam.cx, (o.pixel.y - cam.yh) / cam.cy);
-        if let Some(ideal) = cam.distortion.remove(xd) {
-            let d = (xd - ideal) * DVec2::new(cam.cx, cam.cy);
-            sum += d.length_squared();
-            n += 1;
-        }
-    }
-    if n == 0 {
-        f64::INFINITY
-    } else {
-        (sum / n as f64).sqrt()
-    }
-}
-
-/// A model's start: the state and the observations of the views that could be started.
-struct Start {
-    state: State,
-    obs: Vec<Obs>,
-    used: Vec<usize>,
-    skipped: Vec<(String, String)>,
-}
-
-/// The start for `model` (paper section 4: a DLT-like start): each camera on its own
-/// ([`init_camera`]), then the relative orientation from the views both cameras saw.
-fn start_for_model(
-    model: ProjectionModel,
-    obs: &Observations,
-    lists: &[Vec<Vec<(usize, DVec2)>>; 2],
-) -> std::result::Result<Start, String> {
-    let (l, r) = rayon::join(
-        || init_camera(model, obs.image_size[0], &obs.target, &lists[0]),
-        || init_camera(model, obs.image_size[1], &obs.target, &lists[1]),
-    );
-    let (cam_l, poses_l, _) = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
-    let (cam_r, poses_r, _) = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
-    let cams = [cam_l, cam_r];
-    let poses: Vec<[Option<Pose>; 2]> = (0..obs.views.len())
-        .map(|j| {
-            let has = |c: usize| !lists[c][j].is_empty();
-            [poses_l[j].filter(|_| has(0)), poses_r[j].filter(|_| has(1))]
-        })
-        .collect();
-    let both: Vec<(Pose, Pose)> = poses.iter().filter_map(|p| Some((p[0]?, p[1]?))).collect();
-    let relative = relative_from_poses(&both).ok_or_else(|| "no view is seen by both cameras".to_string())?;
-    let mut used = Vec::new();
-    let mut state_poses = Vec::new();
-    let mut skipped = Vec::new();
-    for (j, v) in obs.views.iter().enumerate() {
-        let pose = match poses[j] {
-            [Some(p), _] => Some(p),
-            [None, Some((rr, tr))] => {
-                let rl = relative.rotation.transpose() * rr;
-                Some((rl, tr - rl.transpose() * relative.translation))
-            }
-            [None, None] => None,
-        };
-        match pose {
-            Some(p) => {
-                used.push(j);
-                state_poses.push(p);
-            }
-            None if !lists[0][j].is_empty() || !lists[1][j].is_empty() => {
-                skipped.push((v.name.clone(), format!("no start pose found ({model} start)")))
-            }
-            None => skipped.push((v.name.clone(), "no camera has ≥ 6 points".to_string())),
-        }
-    }
-    if used.len() < 3 {
-        return Err(format!("only {} views could be started; at least 3 are needed", used.len()));
-    }
-    let mut all_obs = Vec::new();
-    for (k, &j) in used.iter().enumerate() {
-        for (c, list) in lists.iter().enumerate() {
-            for &(p, px) in &list[j] {
-                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
-            }
-        }
-    }
-    let state =
-        State { cameras: cams.to_vec(), relative: Some(relative), poses: state_poses, target: obs.target.clone() };
-    Ok(Start { state, obs: all_obs, used, skipped })
-}
-
-/// What every fit of one model shares: the options and the free target coordinates (their
-/// datum chosen once, on the given target).
-struct FitContext<'a> {
-    options: &'a CalibrationOptions,
-    free_target: Vec<(usize, usize)>,
-}
-
-/// Adjust `state` on `obs` with `terms` free; an error where it fails or does not converge.
-fn adjust_terms(
-    state: &mut State,
-    obs: &[Obs],
-    terms: DistortionTerms,
-    ctx: &FitContext,
-) -> std::result::Result<Fit, String> {
-    let free = terms.free_for(state.cameras[0].model);
-    let settings = Settings {
-        free_intrinsics: vec![free.clone(), free],
-        free_target: ctx.free_target.clone(),
-        max_iterations: ctx.options.max_iterations,
-    };
-    let fit = adjust(state, obs, &settings)
-        .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
-    if !fit.converged {
-        return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
-    }
-    if !fit.sigma0.is_finite() {
-        return Err("no redundancy: too few observations for the parameters".into());
-    }
-    Ok(fit)
-}
-
-/// Fit one projection model: the first fit drops whole views that do not fit
-/// ([`bad_views`]), then outliers are removed until none is left. With `terms` = `None` the
-/// outlier rejection runs with the radial terms, then every set of [`DistortionTerms::ALL`]
-/// is fitted to the same observations and [`select_terms`] chooses; the rejection then goes
-/// on with the chosen terms.
-fn fit_model(
-    start: &State,
-    obs: &[Obs],
-    terms: Option<DistortionTerms>,
-    options: &CalibrationOptions,
-) -> std::result::Result<ModelFit, String> {
-    // the models of other tools start without distortion terms (as their tools use them):
-    // their shape would be nearly degenerate with the radial terms in a first fit
-    let shaped = !start.cameras[0].model.shape_names().is_empty();
-    let base = terms.unwrap_or(if shaped { DistortionTerms::None } else { DistortionTerms::Radial });
-    let ctx = FitContext {
-        options,
-        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
-    };
-    let ctx = &ctx;
-    let mut state = start.clone();
-    for c in state.cameras.iter_mut() {
-        // fit the full model's domain; the trusted field is cut once the fit is done
-        *c = Camera { max_angle: c.domain_angle(), ..base.restrict(c) };
-    }
-    let mut kept = obs.to_vec();
-    let mut outliers = Vec::new();
-    let mut fit = adjust_terms(&mut state, &kept, base, ctx)?;
-    let bad = bad_views(&kept, &fit, state.poses.len());
-    let mut dropped_views: Vec<(usize, String)> = Vec::new();
-    if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
-        for &(k, _) in bad.iter().rev() {
-            state.poses.remove(k);
-        }
-        let drop: Vec<usize> = bad.iter().map(|b| b.0).collect();
-        kept = kept
-            .into_iter()
-            .filter(|o| !drop.contains(&o.view))
-            .map(|mut o| {
-                o.view -= drop.iter().filter(|&&d| d < o.view).count();
-                o
-            })
-            .collect();
-        dropped_views = bad;
-        fit = adjust_terms(&mut state, &kept, base, ctx)?;
-    }
-    reject_outliers(&mut state, &mut kept, &mut fit, base, &mut outliers, obs.len(), ctx)?;
-    let (terms, candidates) = match terms {
-        Some(t) => (t, Vec::new()),
-        None => {
-            let (chosen, candidates, fitted) = select_terms(&state, &fit, &kept, base, ctx);
-            if let Some((s, f)) = fitted {
-                state = s;
-                fit = f;
-                reject_outliers(&mut state, &mut kept, &mut fit, chosen, &mut outliers, obs.len(), ctx)?;
-            }
-            (chosen, candidates)
-        }
-    };
-    Ok(ModelFit { state, fit, kept, outliers, dropped_views, terms, candidates })
-}
-
-/// Remove observations beyond the outlier limit and refit, until none is beyond it.
-fn reject_outliers(
-    state: &mut State,
-    kept: &mut Vec<Obs>,
-    fit: &mut Fit,
-    terms: DistortionTerms,
-    outliers: &mut Vec<(Obs, f64)>,
-    n_total: usize,
-    ctx: &FitContext,
-) -> std::result::Result<(), String> {
-    for _ in 0..10 {
-        let limit = ctx.options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
-        let mut next = Vec::with_capacity(kept.len());
-        let mut removed = 0;
-        for (o, r) in kept.iter().zip(&fit.residuals) {
-            match r {
-                Some(r) if r.length() > limit && fit.sigma0 > 0.0 => {
-                    outliers.push((*o, r.length()));
-                    removed += 1;
-                }
-                _ => next.push(*o),
-            }
-        }
-        if removed == 0 {
-            return Ok(());
-        }
-        if outliers.len() as f64 > ctx.options.max_outlier_fraction * n_total as f64 {
-            return Err(format!(
-                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px), more than {:.0} % \
-(--max-outlier-fraction; corners whose precision varies, e.g. small board squares at the rim, can be that \
-heavy-tailed)",
-                outliers.len(),
-                n_total,
-                limit,
-                fit.sigma0,
-                100.0 * ctx.options.max_outlier_fraction
-            ));
-        }
-        *kept = next;
-        *fit = adjust_terms(state, kept, terms, ctx)?;
-    }
-    Err("outlier rejection did not settle in 10 rounds".into())
-}
-
-/// `--distortion auto`: fit every set of [`DistortionTerms::ALL`] to the same observations
-/// (each started from the `base` fit, so the richer sets need a few iterations only) and take
-/// the smallest set the data cannot reject. A set with p parameters is tested against the
-/// largest set that could be fitted (q > p parameters, both cameras counted) by
-/// F = ((Ω_p − Ω_q) / (q − p)) / (Ω_q / r_q), which is F(q − p, r_q)-distributed when the
-/// smaller set is the true model and the noise Gaussian; it is rejected when P(F' > F) < α.
-/// Returns the chosen terms, every candidate with its verdict, and the chosen fit where it is
-/// not the base's.
-fn select_terms(
-    state: &State,
-    fit: &Fit,
-    kept: &[Obs],
-    base: DistortionTerms,
-    ctx: &FitContext,
-) -> (DistortionTerms, Vec<TermsCandidate>, Option<(State, Fit)>) {
-    type Fitted = std::result::Result<(State, Fit), String>;
-    // the models of other tools: none or radtan (Kalibr omni + radtan; eucm and ds are used
-    // without distortion); Table 1's: every set
-    let candidates: &[DistortionTerms] = if state.cameras[0].model.shape_names().is_empty() {
-        &DistortionTerms::ALL
-    } else {
-        &[DistortionTerms::None, DistortionTerms::RadTan]
-    };
-    let mut fits: Vec<(DistortionTerms, Fitted)> = candidates
-        .par_iter()
-        .map(|&t| {
-            if t == base {
-                return (t, Ok((state.clone(), fit.clone())));
-            }
-            let mut s = state.clone();
-            for c in s.cameras.iter_mut() {
-                *c = t.restrict(c);
-            }
-            (t, adjust_terms(&mut s, kept, t, ctx).map(|f| (s, f)))
-        })
-        .collect();
-    let n_params = |t: DistortionTerms| 2 * t.len();
-    // the reference: the largest set that could be fitted (the base always was)
-    let reference = fits.iter().rev().find(|(_, r)| r.is_ok()).map(|(t, _)| *t).unwrap_or(base);
-    let (ref_omega, ref_r) = match &fits.iter().find(|(t, _)| *t == reference).unwrap().1 {
-        Ok((_, f)) => (f.omega, f.redundancy),
-        Err(_) => unreachable!("the reference was fitted"),
-    };
-    let mut chosen = None;
-    let mut candidates = Vec::new();
-    for (t, r) in &fits {
-        let candidate = match r {
-            Err(why) => TermsCandidate { terms: *t, fit: Err(why.clone()), test: None, verdict: "failed".into() },
-            Ok((_, f)) => {
-                let stats = Ok((f.omega, f.redundancy, f.sigma0));
-                if *t == reference {
-                    let verdict = if chosen.is_none() { "chosen (largest set)" } else { "reference (largest set)" };
-                    chosen.get_or_insert(*t);
-                    TermsCandidate { terms: *t, fit: stats, test: None, verdict: verdict.into() }
-                } else {
-                    let d1 = (n_params(reference) - n_params(*t)) as f64;
-                    let d2 = ref_r as f64;
-                    let f_stat = ((f.omega - ref_omega).max(0.0) / d1) / (ref_omega / d2);
-                    let p = stats::f_upper_tail(f_stat, d1, d2);
-                    let alpha = ctx.options.significance;
-                    let verdict = if p < alpha {
-                        format!("rejected: p < {alpha} against {reference}")
-                    } else if chosen.is_none() {
-                        chosen = Some(*t);
-                        "chosen: the smallest set not rejected".to_string()
-                    } else {
-                        "not rejected, larger than the chosen set".to_string()
-                    };
-                    TermsCandidate { terms: *t, fit: stats, test: Some((f_stat, p)), verdict }
-                }
-            }
-        };
-        candidates.push(candidate);
-    }
-    let chosen = chosen.unwrap_or(reference);
-    let fitted = if chosen == base {
-        None
-    } else {
-        let k = fits.iter().position(|(t, _)| *t == chosen).unwrap();
-        fits.swap_remove(k).1.ok()
-    };
-    (chosen, candidates, fitted)
-}
-
-/// Views (ascending index) whose median residual length exceeds [`VIEW_MEDIAN_FACTOR`] times
-/// the median of the views' medians, with the reason.
-fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, String)> {
-    let mut per_view: Vec<Vec<f64>> = vec![Vec::new(); n_views];
-    for (o, r) in obs.iter().zip(&fit.residuals) {
-        if let Some(r) = r {
-            per_view[o.view].push(r.length());
-        }
-    }
-    let median = |v: &mut Vec<f64>| -> Option<f64> {
-        v.sort_by(|a, b| a.total_cmp(b));
-        (!v.is_empty()).then(|| v[v.len() / 2])
-    };
-    let medians: Vec<Option<f64>> = per_view.iter_mut().map(median).collect();
-    let Some(overall) = median(&mut medians.iter().flatten().copied().collect()) else { return Vec::new() };
-    medians
-        .iter()
-        .enumerate()
-        .filter_map(|(k, m)| {
-            let m = (*m)?;
-            (m > VIEW_MEDIAN_FACTOR * overall && overall > 0.0).then(|| {
-                (k, format!("its median residual {m:.2} px is {:.1}× the median over all views ({overall:.2} px): the board moved between the two exposures, bent or was misdetected", m / overall))
-            })
-        })
-        .collect()
-}
-
-fn quality_json(
-    state: &State,
-    fit: &Fit,
-    terms: DistortionTerms,
-    options: &CalibrationOptions,
-    views_used: &[String],
-    views_skipped: &[(String, String)],
-    outliers: &[Outlier],
-) -> Value {
-    let sd = |i: usize| fit.covariance.at(i, i).max(0.0).sqrt();
-    let model = state.cameras[0].model;
-    let free = terms.free_for(model);
-    let mut std = serde_json::Map::new();
-    for (c, side) in ["left", "right"].iter().enumerate() {
-        let mut m = serde_json::Map::new();
-        for (k, &p) in free.iter().enumerate() {
-            // the shape parameters under their calibration@1 names (xi, alpha, beta)
-            let name = match p.checked_sub(crate::camera::SHAPE_START) {
-                Some(s) => model.shape_names()[s],
-                None => INTRINSIC_NAMES[p],
-            };
-            m.insert(name.to_string(), json!(sd(fit.layout.camera_start[c] + k)));
-        }
-        std.insert(side.to_string(), Value::Object(m));
-    }
-    if let Some(s) = fit.layout.relative_start {
-        std.insert(
-            "relative".into(),
-            json!({
-                "rotation_vector_deg": [sd(s).to_degrees(), sd(s + 1).to_degrees(), sd(s + 2).to_degrees()],
-                "translation": [sd(s + 3), sd(s + 4), sd(s + 5)],
-            }),
-        );
-    }
-    let rv = state.relative.map(|r| log_so3(r.rotation)).unwrap_or(DVec3::ZERO);
-    let mut q = json!({
-        "sigma0_px": fit.sigma0,
-        "redundancy": fit.redundancy,
-        "rms_px": fit.rms,
-        "iterations": fit.iterations,
-        "relative_rotation_vector_deg": [rv.x.to_degrees(), rv.y.to_degrees(), rv.z.to_degrees()],
-        "std": std,
-        "views_used": views_used.len(),
-        "views_skipped": skipped_json(views_skipped),
-        "outliers": outliers.iter().map(|o| json!({ "view": o.view, "camera": o.camera, "point": o.point, "residual_px": o.residual_px })).collect::<Vec<_>>(),
-    });
-    if options.refine_target {
-        q["target"] = Value::Array(state.target.iter().map(|p| json!([p.x, p.y, p.z])).collect());
-    }
-    q
 }

@@ -1,15 +1,16 @@
-//! Calibration of a fish-eye stereo rig (paper section 2 and 4): observations, synthetic
-//! data with known truth, initialisation without a guess, and the self-calibrating bundle
-//! adjustment.
+//! Calibration of a fish-eye stereo rig (paper section 2 and 4): observations,
+//! initialisation without a guess, and the self-calibrating bundle adjustment with model
+//! selection.
 
 pub mod observations;
-pub mod synth;
 
+pub use linalg::{exp_so3, log_so3};
 pub use observations::{Observation, Observations, View};
 pub mod bundle;
 pub mod calibrate;
 pub mod init;
-pub mod linalg;
+pub(crate) mod linalg;
+mod model_fit;
+mod quality;
 pub mod report;
-pub mod stats;
-pub mod sweep;
+pub(crate) mod stats;

@@ -7,6 +7,7 @@ use super::linalg::log_so3;
 use super::observations::Observations;
 use crate::camera::INTRINSIC_NAMES;
 use crate::error::{Error, Result};
+use crate::io::font::{register_font, FAMILY};
 use crate::io::image_io::Image8;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -150,22 +151,6 @@ pub fn write_report(dir: &Path, cal: &Calibration, obs: &Observations, overwrite
     radius_plot(cal)?.save_png(&files[2], true)?;
     histogram(cal)?.save_png(&files[3], true)?;
     Ok(files)
-}
-
-/// DejaVu Sans (Bitstream Vera licence, `src/calib/font/LICENSE-DejaVu.txt`): the plots'
-/// text, bundled so that reports look the same on every machine.
-static FONT: &[u8] = include_bytes!("font/DejaVuSans.ttf");
-pub(crate) const FAMILY: &str = "sans-serif";
-
-pub(crate) fn register_font() -> Result<()> {
-    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *REGISTERED
-        .get_or_init(|| plotters::style::register_font(FAMILY, plotters::style::FontStyle::Normal, FONT).is_ok());
-    if ok {
-        Ok(())
-    } else {
-        Err(plot_error("the bundled font cannot be read"))
-    }
 }
 
 fn plot_error(e: impl std::fmt::Display) -> Error {

@@ -1,47 +1,61 @@
 //! Equisolid-angle model, Table 1: r* = sin(φ/2), domain φ < 180°.
 
-use super::{Camera, Distortion, ProjectionModel};
+use super::{Camera, Distortion, Projection, ProjectionModel, Shape};
 
 pub const MAX_ANGLE: f64 = std::f64::consts::PI;
 
-pub fn in_domain(phi: f64) -> bool {
-    phi < MAX_ANGLE
-}
+/// The equisolid model's formulas ([`Projection`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Equisolid;
 
-pub fn radius(phi: f64) -> f64 {
-    (0.5 * phi).sin()
-}
-
-pub fn radius_derivative(phi: f64) -> f64 {
-    0.5 * (0.5 * phi).cos()
-}
-
-/// r*(φ)/ρ from ρ, Z and |X| without trigonometry: sin(φ/2) = ρ/sqrt(2|X|(|X| + Z)) =
-/// sqrt((|X| − Z)/(2|X|)), each where it has no cancellation.
-pub fn radial_scale(rho: f64, z: f64, n: f64) -> Option<f64> {
-    if z >= 0.0 {
-        Some(1.0 / (2.0 * n * (n + z)).sqrt())
-    } else {
-        (rho > 0.0).then(|| ((n - z) / (2.0 * n)).sqrt() / rho)
+impl Projection for Equisolid {
+    fn name(&self) -> &'static str {
+        "equisolid"
     }
-}
 
-pub fn angle(r: f64) -> Option<f64> {
-    (0.0..1.0).contains(&r).then(|| 2.0 * r.asin())
-}
+    fn max_angle(&self, _shape: Shape) -> f64 {
+        MAX_ANGLE
+    }
 
-/// Parameter sets for tests and examples: the paper's lens (Table 2) and a 200° lens.
-pub fn sample_cameras() -> Vec<Camera> {
-    vec![
-        Camera::new(ProjectionModel::Equisolid, [500, 260], 308.8, 308.3, 245.78, 129.20, Distortion::NONE),
-        Camera::new(
-            ProjectionModel::Equisolid,
-            [1280, 960],
-            600.0,
-            601.0,
-            642.5,
-            477.5,
-            Distortion { k1: 0.02, k2: -0.01, k3: 0.001, k4: 0.0, p1: 1e-4, p2: -3e-4 },
-        ),
-    ]
+    fn in_domain(&self, phi: f64, _shape: Shape) -> bool {
+        phi < MAX_ANGLE
+    }
+
+    fn radius(&self, phi: f64, _shape: Shape) -> f64 {
+        (0.5 * phi).sin()
+    }
+
+    fn radius_derivative(&self, phi: f64, _shape: Shape) -> f64 {
+        0.5 * (0.5 * phi).cos()
+    }
+
+    /// r*(φ)/ρ from ρ, Z and |X| without trigonometry: sin(φ/2) = ρ/sqrt(2|X|(|X| + Z)) =
+    /// sqrt((|X| − Z)/(2|X|)), each where it has no cancellation.
+    fn radial_scale(&self, rho: f64, z: f64, n: f64, _shape: Shape) -> Option<f64> {
+        if z >= 0.0 {
+            Some(1.0 / (2.0 * n * (n + z)).sqrt())
+        } else {
+            (rho > 0.0).then(|| ((n - z) / (2.0 * n)).sqrt() / rho)
+        }
+    }
+
+    fn angle(&self, r: f64, _shape: Shape) -> Option<f64> {
+        (0.0..1.0).contains(&r).then(|| 2.0 * r.asin())
+    }
+
+    /// Parameter sets for tests and examples: the paper's lens (Table 2) and a 200° lens.
+    fn sample_cameras(&self) -> Vec<Camera> {
+        vec![
+            Camera::new(ProjectionModel::Equisolid, [500, 260], 308.8, 308.3, 245.78, 129.20, Distortion::NONE),
+            Camera::new(
+                ProjectionModel::Equisolid,
+                [1280, 960],
+                600.0,
+                601.0,
+                642.5,
+                477.5,
+                Distortion { k1: 0.02, k2: -0.01, k3: 0.001, k4: 0.0, p1: 1e-4, p2: -3e-4 },
+            ),
+        ]
+    }
 }

@@ -25,58 +25,176 @@ use std::fmt;
 /// unused (zero) for Table 1's five models.
 pub type Shape = [f64; 2];
 
-/// A projection model: Table 1's five, and the unified, enhanced unified and double sphere
-/// models of other tools (INTEROP.md), whose [`Shape`] parameters live in the [`Camera`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ProjectionModel {
-    Perspective,
-    Stereographic,
-    Equidistant,
-    Orthogonal,
-    Equisolid,
+/// What each model's file provides: the radial law r*(φ) of the model (Table 1, or the
+/// unified family of INTEROP.md) with its derivatives, inverse and domain, the names and
+/// domain of its [`Shape`] parameters, and sample parameter sets for the generic tests.
+pub trait Projection {
+    /// The name used in calibration@1 files and on the command line.
+    fn name(&self) -> &'static str;
+
+    /// The calibration@1 keys of the shape parameters, in [`Shape`] order.
+    fn shape_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// The shape a camera of this model gets unless given one (a start that needs no guess).
+    fn default_shape(&self) -> Shape {
+        [0.0, 0.0]
+    }
+
+    /// Whether `shape` is inside the model's parameter domain; `Err` names the parameter and
+    /// the range.
+    fn check_shape(&self, _shape: Shape) -> Result<(), (&'static str, String)> {
+        Ok(())
+    }
+
+    /// Largest angle φ off the optical axis the model can image (at or past it: none).
+    fn max_angle(&self, shape: Shape) -> f64;
+
+    /// Whether a ray at angle φ ≥ 0 off the axis has an image.
+    fn in_domain(&self, phi: f64, shape: Shape) -> bool {
+        phi < self.max_angle(shape)
+    }
+
+    /// r*(φ) (no domain check).
+    fn radius(&self, phi: f64, shape: Shape) -> f64;
+
+    /// dr*/dφ.
+    fn radius_derivative(&self, phi: f64, shape: Shape) -> f64;
+
+    /// ∂r*/∂shape at fixed φ.
+    fn radius_shape_derivative(&self, _phi: f64, _shape: Shape) -> [f64; 2] {
+        [0.0, 0.0]
+    }
+
+    /// r*(φ)/ρ of a ray given by ρ = sqrt(X² + Y²), Z and |X|, in closed forms without
+    /// trigonometry where they exist; `None` outside the domain.
+    fn radial_scale(&self, rho: f64, z: f64, n: f64, shape: Shape) -> Option<f64>;
+
+    /// φ(r*), the inverse; `None` for a radius the model never reaches.
+    fn angle(&self, r: f64, shape: Shape) -> Option<f64>;
+
+    /// Parameter sets of this model for tests and examples.
+    fn sample_cameras(&self) -> Vec<Camera>;
+}
+
+/// The one list of models: the enum, [`ProjectionModel::EVERY`] and the one dispatch (each
+/// method a `match` that hands the call to the model file's [`Projection`], statically). A
+/// new model is a file implementing [`Projection`] and a line here (and its case in
+/// `shaders/camera.wgsl`, which switches on [`ProjectionModel::gpu_id`], the line's position).
+macro_rules! projection_models {
+    ($($(#[$attr:meta])* $variant:ident => $file:ident::$formulas:ident,)*) => {
+        /// A projection model: Table 1's five, and the unified, enhanced unified and double
+        /// sphere models of other tools (INTEROP.md), whose [`Shape`] parameters live in the
+        /// [`Camera`].
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum ProjectionModel {
+            $($(#[$attr])* $variant,)*
+        }
+
+        impl ProjectionModel {
+            /// Every model, in the order of the list (the GPU ids).
+            pub const EVERY: [ProjectionModel; [$(stringify!($variant)),*].len()] = [$(ProjectionModel::$variant,)*];
+
+            /// The model's formulas, for code generic over [`Projection`].
+            pub fn projection(self) -> &'static dyn Projection {
+                match self {
+                    $(ProjectionModel::$variant => &$file::$formulas,)*
+                }
+            }
+
+            /// See [`Projection::name`].
+            pub fn name(self) -> &'static str {
+                match self { $(ProjectionModel::$variant => $file::$formulas.name(),)* }
+            }
+
+            /// See [`Projection::shape_names`].
+            pub fn shape_names(self) -> &'static [&'static str] {
+                match self { $(ProjectionModel::$variant => $file::$formulas.shape_names(),)* }
+            }
+
+            /// See [`Projection::default_shape`].
+            pub fn default_shape(self) -> Shape {
+                match self { $(ProjectionModel::$variant => $file::$formulas.default_shape(),)* }
+            }
+
+            /// See [`Projection::check_shape`].
+            pub fn check_shape(self, shape: Shape) -> Result<(), (&'static str, String)> {
+                match self { $(ProjectionModel::$variant => $file::$formulas.check_shape(shape),)* }
+            }
+
+            /// See [`Projection::max_angle`].
+            pub fn max_angle(self, shape: Shape) -> f64 {
+                match self { $(ProjectionModel::$variant => $file::$formulas.max_angle(shape),)* }
+            }
+
+            /// Whether a ray at angle φ off the axis has an image ([`Projection::in_domain`]
+            /// for φ ≥ 0).
+            pub fn in_domain(self, phi: f64, shape: Shape) -> bool {
+                phi >= 0.0 && match self { $(ProjectionModel::$variant => $file::$formulas.in_domain(phi, shape),)* }
+            }
+
+            /// See [`Projection::radius`].
+            #[inline]
+            pub fn radius(self, phi: f64, shape: Shape) -> f64 {
+                match self { $(ProjectionModel::$variant => $file::$formulas.radius(phi, shape),)* }
+            }
+
+            /// See [`Projection::radius_derivative`].
+            #[inline]
+            pub fn radius_derivative(self, phi: f64, shape: Shape) -> f64 {
+                match self { $(ProjectionModel::$variant => $file::$formulas.radius_derivative(phi, shape),)* }
+            }
+
+            /// See [`Projection::radius_shape_derivative`].
+            pub fn radius_shape_derivative(self, phi: f64, shape: Shape) -> [f64; 2] {
+                match self { $(ProjectionModel::$variant => $file::$formulas.radius_shape_derivative(phi, shape),)* }
+            }
+
+            /// See [`Projection::radial_scale`]; equal to `radius(atan2(ρ, Z)) / ρ`
+            /// (tests/camera.rs checks it).
+            #[inline]
+            pub fn radial_scale(self, rho: f64, z: f64, n: f64, shape: Shape) -> Option<f64> {
+                match self { $(ProjectionModel::$variant => $file::$formulas.radial_scale(rho, z, n, shape),)* }
+            }
+
+            /// See [`Projection::angle`].
+            #[inline]
+            pub fn angle(self, r: f64, shape: Shape) -> Option<f64> {
+                match self { $(ProjectionModel::$variant => $file::$formulas.angle(r, shape),)* }
+            }
+
+            /// See [`Projection::sample_cameras`].
+            pub fn sample_cameras(self) -> Vec<Camera> {
+                match self { $(ProjectionModel::$variant => $file::$formulas.sample_cameras(),)* }
+            }
+        }
+    };
+}
+
+projection_models! {
+    Perspective => perspective::Perspective,
+    Stereographic => stereographic::Stereographic,
+    Equidistant => equidistant::Equidistant,
+    Orthogonal => orthogonal::Orthogonal,
+    Equisolid => equisolid::Equisolid,
     /// Unified camera model (Kalibr omni, OpenCV omnidir): ξ.
-    Ucm,
+    Ucm => ucm::Ucm,
     /// Enhanced unified camera model (basalt, Kalibr eucm): α, β.
-    Eucm,
+    Eucm => eucm::Eucm,
     /// Double sphere (basalt, Kalibr ds): ξ, α.
-    Ds,
+    Ds => ds::Ds,
 }
 
 impl ProjectionModel {
-    /// Table 1's models: what `--model auto` tries.
-    pub const ALL: [ProjectionModel; 5] = [
+    /// Table 1's five models, the paper's (`--model auto` tries [`EVERY`](Self::EVERY)).
+    pub const TABLE_1: [ProjectionModel; 5] = [
         ProjectionModel::Perspective,
         ProjectionModel::Stereographic,
         ProjectionModel::Equidistant,
         ProjectionModel::Orthogonal,
         ProjectionModel::Equisolid,
     ];
-
-    /// Every model, Table 1's and the three of other tools.
-    pub const EVERY: [ProjectionModel; 8] = [
-        ProjectionModel::Perspective,
-        ProjectionModel::Stereographic,
-        ProjectionModel::Equidistant,
-        ProjectionModel::Orthogonal,
-        ProjectionModel::Equisolid,
-        ProjectionModel::Ucm,
-        ProjectionModel::Eucm,
-        ProjectionModel::Ds,
-    ];
-
-    /// The name used in calibration@1 files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            ProjectionModel::Perspective => "perspective",
-            ProjectionModel::Stereographic => "stereographic",
-            ProjectionModel::Equidistant => "equidistant",
-            ProjectionModel::Orthogonal => "orthogonal",
-            ProjectionModel::Equisolid => "equisolid",
-            ProjectionModel::Ucm => "ucm",
-            ProjectionModel::Eucm => "eucm",
-            ProjectionModel::Ds => "ds",
-        }
-    }
 
     pub fn from_name(name: &str) -> Option<Self> {
         Self::EVERY.into_iter().find(|m| m.name() == name)
@@ -85,155 +203,6 @@ impl ProjectionModel {
     /// The id the WGSL camera code switches on (`shaders/camera.wgsl`).
     pub fn gpu_id(self) -> u32 {
         self as u32
-    }
-
-    /// The calibration@1 keys of the shape parameters, in [`Shape`] order.
-    pub fn shape_names(self) -> &'static [&'static str] {
-        match self {
-            ProjectionModel::Ucm => &["xi"],
-            ProjectionModel::Eucm => &["alpha", "beta"],
-            ProjectionModel::Ds => &["xi", "alpha"],
-            _ => &[],
-        }
-    }
-
-    /// The shape a camera of this model gets unless given one: ucm ξ = 1 and eucm α = ½,
-    /// β = 1 and ds ξ = 0, α = ½ are all the stereographic model (a start that needs no guess).
-    pub fn default_shape(self) -> Shape {
-        match self {
-            ProjectionModel::Ucm => [1.0, 0.0],
-            ProjectionModel::Eucm => [0.5, 1.0],
-            ProjectionModel::Ds => [0.0, 0.5],
-            _ => [0.0, 0.0],
-        }
-    }
-
-    /// Whether `shape` is inside the model's parameter domain (INTEROP.md); `Err` names the
-    /// parameter and the range.
-    pub fn check_shape(self, shape: Shape) -> Result<(), (&'static str, String)> {
-        let finite = shape.iter().all(|v| v.is_finite());
-        let bad = |k: &'static str, m: &str| Err((k, m.to_string()));
-        match self {
-            ProjectionModel::Ucm if !(finite && shape[0] >= 0.0) => bad("xi", "ξ must be ≥ 0"),
-            ProjectionModel::Eucm if !(finite && (0.0..=1.0).contains(&shape[0])) => {
-                bad("alpha", "α must lie in [0, 1]")
-            }
-            ProjectionModel::Eucm if shape[1].is_nan() || shape[1] <= 0.0 => bad("beta", "β must be > 0"),
-            ProjectionModel::Ds if !(finite && shape[0] > -1.0 && shape[0] <= 1.0) => {
-                bad("xi", "ξ must lie in (−1, 1]")
-            }
-            ProjectionModel::Ds if !(0.0..1.0).contains(&shape[1]) => bad("alpha", "α must lie in [0, 1)"),
-            _ => Ok(()),
-        }
-    }
-
-    /// Largest angle φ off the optical axis the model can image (at or past it: none).
-    pub fn max_angle(self, s: Shape) -> f64 {
-        match self {
-            ProjectionModel::Perspective => perspective::MAX_ANGLE,
-            ProjectionModel::Stereographic => stereographic::MAX_ANGLE,
-            ProjectionModel::Equidistant => equidistant::MAX_ANGLE,
-            ProjectionModel::Orthogonal => orthogonal::MAX_ANGLE,
-            ProjectionModel::Equisolid => equisolid::MAX_ANGLE,
-            ProjectionModel::Ucm => ucm::max_angle(s),
-            ProjectionModel::Eucm => eucm::max_angle(s),
-            ProjectionModel::Ds => ds::max_angle(s),
-        }
-    }
-
-    /// Whether a ray at angle φ off the axis has an image.
-    pub fn in_domain(self, phi: f64, s: Shape) -> bool {
-        phi >= 0.0
-            && match self {
-                ProjectionModel::Perspective => perspective::in_domain(phi),
-                ProjectionModel::Stereographic => stereographic::in_domain(phi),
-                ProjectionModel::Equidistant => equidistant::in_domain(phi),
-                ProjectionModel::Orthogonal => orthogonal::in_domain(phi),
-                ProjectionModel::Equisolid => equisolid::in_domain(phi),
-                ProjectionModel::Ucm | ProjectionModel::Eucm | ProjectionModel::Ds => phi < self.max_angle(s),
-            }
-    }
-
-    /// r*(φ) (no domain check).
-    pub fn radius(self, phi: f64, s: Shape) -> f64 {
-        match self {
-            ProjectionModel::Perspective => perspective::radius(phi),
-            ProjectionModel::Stereographic => stereographic::radius(phi),
-            ProjectionModel::Equidistant => equidistant::radius(phi),
-            ProjectionModel::Orthogonal => orthogonal::radius(phi),
-            ProjectionModel::Equisolid => equisolid::radius(phi),
-            ProjectionModel::Ucm => ucm::radius(phi, s),
-            ProjectionModel::Eucm => eucm::radius(phi, s),
-            ProjectionModel::Ds => ds::radius(phi, s),
-        }
-    }
-
-    /// dr*/dφ.
-    pub fn radius_derivative(self, phi: f64, s: Shape) -> f64 {
-        match self {
-            ProjectionModel::Perspective => perspective::radius_derivative(phi),
-            ProjectionModel::Stereographic => stereographic::radius_derivative(phi),
-            ProjectionModel::Equidistant => equidistant::radius_derivative(phi),
-            ProjectionModel::Orthogonal => orthogonal::radius_derivative(phi),
-            ProjectionModel::Equisolid => equisolid::radius_derivative(phi),
-            ProjectionModel::Ucm => ucm::radius_derivative(phi, s),
-            ProjectionModel::Eucm => eucm::radius_derivative(phi, s),
-            ProjectionModel::Ds => ds::radius_derivative(phi, s),
-        }
-    }
-
-    /// ∂r*/∂shape at fixed φ (zero for Table 1's models).
-    pub fn radius_shape_derivative(self, phi: f64, s: Shape) -> [f64; 2] {
-        match self {
-            ProjectionModel::Ucm => ucm::radius_shape_derivative(phi, s),
-            ProjectionModel::Eucm => eucm::radius_shape_derivative(phi, s),
-            ProjectionModel::Ds => ds::radius_shape_derivative(phi, s),
-            _ => [0.0, 0.0],
-        }
-    }
-
-    /// r*(φ)/ρ of a ray given by ρ = sqrt(X² + Y²), Z and |X|, in closed forms without
-    /// trigonometry where they exist (all but equidistant); `None` outside the domain.
-    /// Equal to `radius(atan2(ρ, Z)) / ρ` (tests/camera.rs checks it).
-    pub fn radial_scale(self, rho: f64, z: f64, n: f64, s: Shape) -> Option<f64> {
-        match self {
-            ProjectionModel::Perspective => perspective::radial_scale(rho, z, n),
-            ProjectionModel::Stereographic => stereographic::radial_scale(rho, z, n),
-            ProjectionModel::Equidistant => equidistant::radial_scale(rho, z, n),
-            ProjectionModel::Orthogonal => orthogonal::radial_scale(rho, z, n),
-            ProjectionModel::Equisolid => equisolid::radial_scale(rho, z, n),
-            ProjectionModel::Ucm => ucm::radial_scale(rho, z, n, s),
-            ProjectionModel::Eucm => eucm::radial_scale(rho, z, n, s),
-            ProjectionModel::Ds => ds::radial_scale(rho, z, n, s),
-        }
-    }
-
-    /// φ(r*), the inverse; `None` for a radius the model never reaches.
-    pub fn angle(self, r: f64, s: Shape) -> Option<f64> {
-        match self {
-            ProjectionModel::Perspective => perspective::angle(r),
-            ProjectionModel::Stereographic => stereographic::angle(r),
-            ProjectionModel::Equidistant => equidistant::angle(r),
-            ProjectionModel::Orthogonal => orthogonal::angle(r),
-            ProjectionModel::Equisolid => equisolid::angle(r),
-            ProjectionModel::Ucm => ucm::angle(r, s),
-            ProjectionModel::Eucm => eucm::angle(r, s),
-            ProjectionModel::Ds => ds::angle(r, s),
-        }
-    }
-
-    /// Parameter sets of this model for tests and examples.
-    pub fn sample_cameras(self) -> Vec<Camera> {
-        match self {
-            ProjectionModel::Perspective => perspective::sample_cameras(),
-            ProjectionModel::Stereographic => stereographic::sample_cameras(),
-            ProjectionModel::Equidistant => equidistant::sample_cameras(),
-            ProjectionModel::Orthogonal => orthogonal::sample_cameras(),
-            ProjectionModel::Equisolid => equisolid::sample_cameras(),
-            ProjectionModel::Ucm => ucm::sample_cameras(),
-            ProjectionModel::Eucm => eucm::sample_cameras(),
-            ProjectionModel::Ds => ds::sample_cameras(),
-        }
     }
 }
 

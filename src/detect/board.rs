@@ -63,6 +63,26 @@ pub fn dictionary(name: &str) -> Result<Dictionary> {
 }
 
 impl Board {
+    /// Whether (fx, fy) ∈ [0, 1)² of white board square (bx, by) falls on a black cell of its
+    /// marker (its border or a 1 bit; bit y·n + x of a code is cell (x, y), black = 1, as OpenCV
+    /// draws them), centred in the square as OpenCV's `CharucoBoard::generateImage` puts it.
+    pub fn marker_is_black(&self, bx: i64, by: i64, fx: f64, fy: f64) -> bool {
+        let Some(m) = &self.markers else { return false };
+        let Some(id) = self.marker_id(bx as usize, by as usize) else { return false };
+        let rel = m.size / self.square;
+        let (mx, my) = ((fx - 0.5) / rel + 0.5, (fy - 0.5) / rel + 0.5);
+        if !(0.0..1.0).contains(&mx) || !(0.0..1.0).contains(&my) {
+            return false;
+        }
+        let n = m.dictionary.marker_size();
+        let cells = n + 2;
+        let (cx, cy) = ((mx * cells as f64) as usize, (my * cells as f64) as usize);
+        if cx == 0 || cy == 0 || cx == cells - 1 || cy == cells - 1 {
+            return true;
+        }
+        (m.dictionary.codes()[id] >> ((cy - 1) * n + cx - 1)) & 1 == 1
+    }
+
     /// A plain chessboard of `cols × rows` inner corners.
     pub fn new(cols: usize, rows: usize, square: f64) -> Result<Board> {
         if cols < 3 || rows < 3 {

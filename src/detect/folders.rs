@@ -127,7 +127,7 @@ pub fn pair_folders(left_dir: &Path, right_dir: &Path) -> Result<(Vec<ImagePair>
         left.iter().zip(&right).map(|(l, r)| pair(l, r)).collect()
     } else {
         return Err(Error::InvalidArgument {
-            name: "--left-dir/--right-dir".into(),
+            name: "left_dir/right_dir".into(),
             message: format!(
                 "{} holds {} images and {} holds {}, and their names do not pair up (e.g. `{}` and `{}`)",
                 left_dir.display(),

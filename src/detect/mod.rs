@@ -13,7 +13,6 @@ pub mod folders;
 pub mod grid;
 pub mod overlay;
 pub mod printable;
-pub mod render;
 pub mod subpix;
 
 pub use board::{Board, Markers};

@@ -5,7 +5,6 @@
 //! resolution, so that "print at actual size" gives the board's true dimensions.
 
 use super::board::Board;
-use super::render::marker_is_black;
 use crate::error::{Error, Result};
 use image::GrayImage;
 use std::path::Path;
@@ -34,13 +33,13 @@ pub fn board_is_black(board: &Board, x: f64, y: f64) -> Option<bool> {
         return None;
     }
     let (bx, by) = (bx as i64, by as i64);
-    Some((bx + by) % 2 == 0 || marker_is_black(board, bx, by, x / s - bx as f64, y / s - by as f64))
+    Some((bx + by) % 2 == 0 || board.marker_is_black(bx, by, x / s - bx as f64, y / s - by as f64))
 }
 
 /// Render `board` at `dpi` with a margin of max(10 mm, half a square) and the caption below.
 pub fn render_printable(board: &Board, dpi: f64) -> Result<PrintableBoard> {
     if !(dpi.is_finite() && (50.0..=2400.0).contains(&dpi)) {
-        return Err(Error::InvalidArgument { name: "--dpi".into(), message: format!("{dpi} is not within 50–2400") });
+        return Err(Error::InvalidArgument { name: "dpi".into(), message: format!("{dpi} is not within 50–2400") });
     }
     let px_per_mm = dpi / 25.4;
     let (nx, ny) = board.squares();
@@ -51,8 +50,10 @@ pub fn render_printable(board: &Board, dpi: f64) -> Result<PrintableBoard> {
     let (w, h) = ((w_mm * px_per_mm).round() as u64, (h_mm * px_per_mm).round() as u64);
     if w > 40_000 || h > 40_000 || w * h > 600_000_000 {
         return Err(Error::InvalidArgument {
-            name: "--dpi".into(),
-            message: format!("a {w_mm:.0} × {h_mm:.0} mm page at {dpi} dpi is {w} × {h} pixels; use a lower --dpi"),
+            name: "dpi".into(),
+            message: format!(
+                "a {w_mm:.0} × {h_mm:.0} mm page at {dpi} dpi is {w} × {h} pixels; use a lower option `dpi`"
+            ),
         });
     }
     let (w, h) = (w as u32, h as u32);
@@ -106,12 +107,12 @@ pub fn render_printable(board: &Board, dpi: f64) -> Result<PrintableBoard> {
 /// The caption in the bundled font (the calibration report's).
 fn draw_caption(image: &mut GrayImage, text: &str, x: u32, y: u32, size: f64) -> Result<()> {
     use plotters::prelude::*;
-    crate::calib::report::register_font()?;
+    crate::io::font::register_font()?;
     let (w, h) = image.dimensions();
     let mut rgb: Vec<u8> = image.as_raw().iter().flat_map(|&v| [v, v, v]).collect();
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        let style = (crate::calib::report::FAMILY, size).into_font().color(&BLACK);
+        let style = (crate::io::font::FAMILY, size).into_font().color(&BLACK);
         root.draw_text(text, &style, (x as i32, y as i32))
             .map_err(|e| Error::Image { path: "<board caption>".into(), message: e.to_string() })?;
         root.present().map_err(|e| Error::Image { path: "<board caption>".into(), message: e.to_string() })?;

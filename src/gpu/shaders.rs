@@ -27,7 +27,7 @@ pub enum Kernel {
     /// `shaders/sgm.wgsl`: census and semi-global matching (CPU twin: `stereo::cpu`).
     Sgm,
     /// `shaders/render_scene.wgsl`: forward fish-eye rendering of the stereo test scene
-    /// (CPU twin: `stereo::scene::Scene::render`).
+    /// (CPU twin: `testbench::render_scene::Scene::render`).
     RenderScene,
     /// `shaders/bench_floor.wgsl`: lower bounds of the sampling kernel for `bench` (no twin:
     /// it measures, its output is not used).

@@ -330,12 +330,15 @@ fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(St
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let hint = match nearest {
                 Some((n, max)) if max <= 5.0 => {
-                    format!(" (the nearest, {n}, is written with --max-refit-error {:.2})", (max * 1.01).max(0.01))
+                    format!(
+                        " (the nearest, {n}, is written with option `max_refit_error` {:.2})",
+                        (max * 1.01).max(0.01)
+                    )
                 }
                 _ => String::new(),
             };
             return Err(Error::arg(
-                "--max-refit-error",
+                "max_refit_error",
                 format!(
                     "{what} has no exact counterpart in {}, and no model it offers comes within the tolerance {tolerance} px: {}{hint}",
                     format.name(),
@@ -352,7 +355,7 @@ fn exact_or_refit(rig: &StereoRig, format: Format, tolerance: f64) -> Result<(St
             })
             .collect();
         notes.push(format!(
-            "note: {what} refitted as {} {name}: RMS {:.2e} px, max {:.2e} px over {} directions (--max-refit-error {tolerance}; also tried: {})",
+            "note: {what} refitted as {} {name}: RMS {:.2e} px, max {:.2e} px over {} directions (option `max_refit_error` {tolerance}; also tried: {})",
             format.name(),
             r.rms_px,
             r.max_px,
@@ -567,7 +570,7 @@ impl ToolCamera {
                     Distortion::NAMES.iter().zip(d.to_array()).filter(|(_, v)| *v != 0.0).map(|(n, _)| *n).collect();
                 let terms = if terms.is_empty() { "no distortion".to_string() } else { terms.join(" ") };
                 Err(Error::arg(
-                    "--to",
+                    "format",
                     format!(
                         "the {} camera ({} with {terms}) has no exact counterpart in {tool}'s models; \
                          refitting is not implemented yet",
@@ -590,7 +593,7 @@ pub(crate) fn kb_or_pinhole_pair(rig: &StereoRig, tool: &str) -> Result<[ToolCam
     ];
     if cams[0].size != cams[1].size {
         return Err(Error::arg(
-            "--to",
+            "format",
             format!(
                 "{tool} stereo files hold one image size; the cameras' are {:?} and {:?}",
                 cams[0].size, cams[1].size

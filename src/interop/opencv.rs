@@ -219,7 +219,7 @@ impl Nodes {
             None => Err(Error::field(
                 &self.where_missing(),
                 key,
-                "missing (other spellings map with --opencv-keys; a rig split over two files: give both)",
+                "missing (other spellings map with option `opencv_keys`; a rig split over two files: give both)",
             )),
             Some((Node::Text(_), label)) => Err(Error::field(label, key, "expected numbers")),
             Some((Node::Numbers { data, .. }, label)) => {
@@ -288,7 +288,7 @@ pub fn read(files: &[(&str, &str)], options: &ReadOptions, notes: &mut Vec<Strin
         Error::field(
             &nodes.where_missing(),
             "image_width",
-            "the file gives no image size (image_width/image_height, imageSize): pass --image-size WxH",
+            "the file gives no image size (image_width/image_height, imageSize): give it (option `image_size`)",
         )
     })?;
     // a file written here says its unit
@@ -340,7 +340,7 @@ pub fn read(files: &[(&str, &str)], options: &ReadOptions, notes: &mut Vec<Strin
     let t_file = DVec3::new(t[0], t[1], t[2]);
     if options.units.is_none() && file_units.is_none() && t_file.length() < 1.0 {
         notes.push(format!(
-            "note: {t_label}: the baseline is {:.4} mm when read as mm, as OpenCV files carry no unit: a file in metres? pass --units m",
+            "note: {t_label}: the baseline is {:.4} mm when read as mm, as OpenCV files carry no unit: a file in metres? give option `units` m",
             t_file.length()
         ));
     }
@@ -407,7 +407,7 @@ fn matrix(out: &mut String, key: &str, rows: usize, cols: usize, data: &[f64]) {
 pub fn write(rig: &StereoRig, units: Units) -> Result<String> {
     let cams = super::kb_or_pinhole_pair(rig, "OpenCV")?;
     if std::mem::discriminant(&cams[0].lens) != std::mem::discriminant(&cams[1].lens) {
-        return Err(Error::arg("--to", "OpenCV stereo files hold one lens model for both cameras"));
+        return Err(Error::arg("format", "OpenCV stereo files hold one lens model for both cameras"));
     }
     let mut out = String::from("%YAML:1.0\n---\n");
     out.push_str(&format!("image_width: {}\nimage_height: {}\n", cams[0].size[0], cams[0].size[1]));

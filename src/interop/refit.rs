@@ -158,13 +158,13 @@ pub fn pinhole_of_rational(f: [f64; 2], c: [f64; 2], d: [f64; 8], size: [u32; 2]
 /// `refit` if its largest error is within `tolerance`, else an error naming `what`, both
 /// numbers and the flag.
 pub fn accept(refit: Option<Refit>, tolerance: f64, what: &str) -> Result<Refit> {
-    let r = refit.ok_or_else(|| Error::arg("--max-refit-error", format!("{what}: the refit found no model")))?;
+    let r = refit.ok_or_else(|| Error::arg("max_refit_error", format!("{what}: the refit found no model")))?;
     if r.samples < 100 {
-        return Err(Error::arg("--max-refit-error", format!("{what}: only {} directions to fit over", r.samples)));
+        return Err(Error::arg("max_refit_error", format!("{what}: only {} directions to fit over", r.samples)));
     }
     if r.max_px.is_nan() || r.max_px > tolerance {
         return Err(Error::arg(
-            "--max-refit-error",
+            "max_refit_error",
             format!(
                 "{what}: the nearest model misses by {:.2e} px RMS, {:.2e} px at most over {} directions, above the tolerance {tolerance} px",
                 r.rms_px, r.max_px, r.samples

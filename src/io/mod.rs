@@ -1,5 +1,6 @@
 //! File formats of FORMATS.md: JSON helpers, PFM maps, images, and safe writing.
 
+pub(crate) mod font;
 pub mod image_io;
 pub(crate) mod json;
 pub mod outputs;

@@ -84,7 +84,7 @@ pub fn check_outputs(outputs: &[Output], overwrite: bool) -> Result<()> {
                 return Err(out.error(format!("`{}` is a folder where a file is written", t.display())));
             }
             if !overwrite && t.exists() {
-                return Err(out.error(format!("`{}` exists already; pass --force to replace it", t.display())));
+                return Err(out.error(format!("`{}` exists already (option `overwrite` replaces it)", t.display())));
             }
             if seen.contains(&t) {
                 return Err(out.error(format!("`{}` is written by another output too", t.display())));

@@ -56,12 +56,12 @@ impl VirtualOptions {
         yh: Option<f64>,
     ) -> Result<Self> {
         let max = MAX_VIRTUAL_SIDE;
-        for (flag, v) in [("--width", width), ("--height", height)] {
+        for (flag, v) in [("width", width), ("height", height)] {
             if let Some(v) = v.filter(|&v| v == 0 || v > max) {
                 return Err(Error::arg(flag, format!("{v} pixels: use 1 to {max}")));
             }
         }
-        for (flag, v) in [("--cx", cx), ("--cy", cy)] {
+        for (flag, v) in [("cx", cx), ("cy", cy)] {
             if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(Error::arg(
                     flag,
@@ -69,7 +69,7 @@ impl VirtualOptions {
                 ));
             }
         }
-        for (flag, v) in [("--xh", xh), ("--yh", yh)] {
+        for (flag, v) in [("xh", xh), ("yh", yh)] {
             if let Some(v) = v.filter(|v| !v.is_finite()) {
                 return Err(Error::arg(flag, format!("must be finite, got {v}")));
             }
@@ -77,13 +77,53 @@ impl VirtualOptions {
         let size = match (width, height) {
             (Some(w), Some(h)) => Some([w, h]),
             (None, None) => None,
-            _ => return Err(Error::arg("--width/--height", "give both or neither")),
+            _ => return Err(Error::arg("width/height", "give both or neither")),
         };
         Ok(VirtualOptions { size, cx, cy, xh, yh })
     }
 }
 
 impl VirtualStereo {
+    /// A one-line note where this virtual camera samples a camera of `rig` at angles beyond
+    /// those at which the calibration saw target points (the model is extrapolated there).
+    pub fn extrapolation_note(&self, rig: &StereoRig) -> Option<String> {
+        let rect = self;
+        let observed = rig.max_observed_angles()?;
+        let reach = Side::BOTH.map(|side| {
+            let cam = rig.camera(side);
+            let mut max = 0.0f64;
+            let step = (rect.size[0].max(rect.size[1]) / 256).max(1) as usize;
+            for y in (0..rect.size[1]).step_by(step) {
+                for x in (0..rect.size[0]).step_by(step) {
+                    let Some(ray) = rect.camera_ray(side, glam::DVec2::new(x as f64, y as f64)) else { continue };
+                    if cam.project(ray).is_some_and(|p| cam.contains(p)) {
+                        max = max.max((ray.x * ray.x + ray.y * ray.y).sqrt().atan2(ray.z));
+                    }
+                }
+            }
+            max
+        });
+        let margin = 0.5f64.to_radians();
+        let beyond: Vec<String> = Side::BOTH
+            .iter()
+            .filter(|s| reach[**s as usize] > observed[**s as usize] + margin)
+            .map(|s| {
+                format!(
+                    "{} camera to {:.1}° off its axis (target points seen up to {:.1}°)",
+                    s.name(),
+                    reach[*s as usize].to_degrees(),
+                    observed[*s as usize].to_degrees()
+                )
+            })
+            .collect();
+        (!beyond.is_empty()).then(|| {
+            format!(
+                "note: the virtual field reaches the {}: the lens model is extrapolated there (option `limit_to_observed` cuts it)",
+                beyond.join(" and the ")
+            )
+        })
+    }
+
     /// The default virtual camera of a rig.
     ///
     /// * Orientation: x along the baseline (towards the right camera), z the mean of the

@@ -2,16 +2,15 @@
 //! matching of a rectified pair, a left-right check, and triangulation in the epipolar plane
 //! (ERRATA.md), giving disparity and depth maps (PFM) and a coloured point cloud (PLY).
 //!
-//! The matcher runs on the GPU (`shaders/sgm.wgsl`, [`crate::gpu::StereoMatcher`]) or on the
-//! CPU (`cpu/`, its twin and reference: the integer stages agree exactly, tests/stereo.rs).
+//! This layer is the CPU's: `cpu/` holds the twins of `shaders/sgm.wgsl` (the reference:
+//! the integer stages agree exactly, tests/stereo.rs), `fast/` the CPU matcher users run.
+//! [`crate::matcher`] runs either, or the GPU's [`crate::gpu::StereoMatcher`].
 
 pub mod cpu {
     pub mod census;
     pub mod sgm;
 }
-pub mod eval;
 pub mod fast;
-pub mod scene;
 pub mod triangulate;
 
 pub use cpu::sgm::{SgmParams, SgmPaths};
@@ -19,7 +18,7 @@ pub use cpu::sgm::{SgmParams, SgmPaths};
 use crate::error::Result;
 use crate::io::image_io::Image8;
 use crate::io::pfm::FloatImage;
-use crate::rectify::{RectificationMap, VirtualStereo};
+use crate::rectify::VirtualStereo;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
@@ -66,78 +65,22 @@ pub fn luma_into(img: &Image8, out: &mut Vec<u8>) {
     });
 }
 
-/// Match a rectified pair (same size as `rect`) on the CPU; `maps` say which virtual pixels
-/// have a source in each camera.
-pub fn match_pair(
-    rect: &VirtualStereo,
-    left: &Image8,
-    right: &Image8,
-    maps: &[RectificationMap; 2],
-    params: &SgmParams,
-) -> Result<StereoResult> {
-    match_pair_on(rect, left, right, maps, params, crate::backend::Backend::Cpu)
-}
-
-/// [`match_pair`] on either backend: [`Backend::Gpu`](crate::backend::Backend::Gpu) opens a
-/// headless device and runs `shaders/sgm.wgsl` (a real-time app keeps a
-/// [`crate::gpu::StereoMatcher`] on its own device instead).
-pub fn match_pair_on(
-    rect: &VirtualStereo,
-    left: &Image8,
-    right: &Image8,
-    maps: &[RectificationMap; 2],
-    params: &SgmParams,
-    backend: crate::backend::Backend,
-) -> Result<StereoResult> {
-    let [w, h] = rect.size;
-    let (gl, gr) = (luma(left), luma(right));
-    let (vl, vr) = (maps[0].source_mask(), maps[1].source_mask());
-    let disp = disparities_on((&gl, &vl), (&gr, &vr), w as usize, h as usize, params, backend)?;
-    Ok(triangulate_all(rect, &disp, left, params.max_depth_error))
-}
-
-/// Disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks, on `backend`.
-fn disparities_on(
-    left: (&[u8], &[bool]),
-    right: (&[u8], &[bool]),
-    w: usize,
-    h: usize,
-    params: &SgmParams,
-    backend: crate::backend::Backend,
-) -> Result<Vec<f32>> {
-    Engine::new(w as u32, h as u32, params, backend)?.disparities(left, right, w, h)
-}
-
 /// The disparity range the matchers take: 2 to 1024 pixels (`--max-disparity`).
 pub fn check_max_disparity(max_disparity: usize) -> Result<()> {
     if !(2..=1024).contains(&max_disparity) {
         return Err(crate::Error::InvalidArgument {
-            name: "--max-disparity".into(),
+            name: "max_disparity".into(),
             message: format!("{max_disparity} pixels: use 2 to 1024"),
         });
     }
     Ok(())
 }
 
-/// Match a pair rectified elsewhere (e.g. by a [`crate::gpu::StereoRectifier`] in the
-/// user's app), given as images only: every pixel counts as having a source. The disparity
-/// (x_L − x_R in pixels, ∞ where unknown); an error naming `--left`/`--right` where the
-/// sizes differ. One call, one [`PairMatcher`]: a caller with a stream of pairs keeps one.
-pub fn match_images(
-    left: &Image8,
-    right: &Image8,
-    params: &SgmParams,
-    backend: crate::backend::Backend,
-) -> Result<FloatImage> {
-    check_pair_size(left, right)?;
-    PairMatcher::new(left.width, left.height, params, backend)?.match_images(left, right)
-}
-
-/// An error naming `--left/--right` where a rectified pair's images differ in size.
+/// An error naming `left/right` where a rectified pair's images differ in size.
 pub fn check_pair_size(left: &Image8, right: &Image8) -> Result<()> {
     if (left.width, left.height) != (right.width, right.height) {
         return Err(crate::Error::InvalidArgument {
-            name: "--left/--right".into(),
+            name: "left/right".into(),
             message: format!(
                 "a rectified pair has one size; the left is {}×{}, the right {}×{}",
                 left.width, left.height, right.width, right.height
@@ -145,95 +88,6 @@ pub fn check_pair_size(left: &Image8, right: &Image8) -> Result<()> {
         });
     }
     Ok(())
-}
-
-/// A matcher for pairs of one size whose buffers (on the CPU) or device resources (on the
-/// GPU) are made once: what a real-time caller keeps from frame to frame.
-pub struct PairMatcher {
-    width: u32,
-    height: u32,
-    /// Every pixel counts as having a source.
-    all: Vec<bool>,
-    /// The pair's luma where it comes in colour (kept from frame to frame).
-    luma: [Vec<u8>; 2],
-    engine: Engine,
-}
-
-enum Engine {
-    Fast(fast::FastMatcher),
-    /// Penalties beyond the fast path's bytes: the reference twin.
-    Reference(SgmParams),
-    Gpu {
-        matcher: Box<crate::gpu::StereoMatcher>,
-        _device: Box<crate::gpu::GpuContext>,
-    },
-}
-
-impl Engine {
-    fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
-        Ok(match backend {
-            crate::backend::Backend::Cpu => match fast::FastMatcher::new(width as usize, height as usize, params) {
-                Some(m) => Engine::Fast(m),
-                None => Engine::Reference(*params),
-            },
-            crate::backend::Backend::Gpu => {
-                let (matcher, ctx) = crate::gpu::StereoMatcher::headless(width, height, params)?;
-                Engine::Gpu { matcher: Box::new(matcher), _device: Box::new(ctx) }
-            }
-        })
-    }
-
-    fn disparities(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool]), w: usize, h: usize) -> Result<Vec<f32>> {
-        Ok(match self {
-            Engine::Fast(m) => m.match_gray(left, right)?.to_vec(),
-            Engine::Reference(p) => {
-                let cl = cpu::census::census(left.0, left.1, w, h);
-                let cr = cpu::census::census(right.0, right.1, w, h);
-                let s = cpu::sgm::aggregate(&cl, &cr, left.0, w, h, p);
-                cpu::sgm::disparities(&s, &cl, (left.0, right.0), w, h, p).0
-            }
-            Engine::Gpu { matcher, .. } => matcher.match_gray(left, right)?,
-        })
-    }
-}
-
-impl PairMatcher {
-    /// A matcher for `width × height` pairs on `backend` (the GPU one on a headless device
-    /// of its own).
-    pub fn new(width: u32, height: u32, params: &SgmParams, backend: crate::backend::Backend) -> Result<Self> {
-        check_max_disparity(params.max_disparity)?;
-        let engine = Engine::new(width, height, params, backend)?;
-        let all = vec![true; width as usize * height as usize];
-        Ok(PairMatcher { width, height, all, luma: [Vec::new(), Vec::new()], engine })
-    }
-
-    /// The left disparity map of a rectified pair (gray or colour) of the matcher's size; an
-    /// error naming `--left`/`--right` where a size differs.
-    pub fn match_images(&mut self, left: &Image8, right: &Image8) -> Result<FloatImage> {
-        for (name, image) in [("left", left), ("right", right)] {
-            if (image.width, image.height) != (self.width, self.height) {
-                return Err(crate::Error::InvalidArgument {
-                    name: format!("--{name}"),
-                    message: format!(
-                        "{}×{}, the matcher was made for {}×{} pairs",
-                        image.width, image.height, self.width, self.height
-                    ),
-                });
-            }
-        }
-        let (w, h) = (self.width as usize, self.height as usize);
-        // a gray image is its own luma
-        for (image, buffer) in [left, right].into_iter().zip(&mut self.luma) {
-            if image.channels != 1 {
-                luma_into(image, buffer);
-            }
-        }
-        let [gl, gr] = [left, right].map(|image| image.channels == 1);
-        let gl: &[u8] = if gl { &left.data } else { &self.luma[0] };
-        let gr: &[u8] = if gr { &right.data } else { &self.luma[1] };
-        let disp = self.engine.disparities((gl, &self.all), (gr, &self.all), w, h)?;
-        Ok(FloatImage::new(self.width, self.height, disp))
-    }
 }
 
 /// Depth, its σ and coloured points of every finite disparity (∞ where the rays do not meet

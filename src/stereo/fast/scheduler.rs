@@ -133,6 +133,47 @@ pub(super) fn run_downward(
         census_rows.append(&mut lock(census).free);
         return;
     }
+    let frame = Frame { isa, left: left.0, right: right.0, width, height, p };
+    let two = TwoThreads { census, jobs, paths, scratch, refined, consumer_scratch };
+    sweep_on_two_threads(&frame, two, rows, make_census, produce, consume);
+    // the census rows come back too (any the consumer made beyond a stopped sweep's rows)
+    let mut queue = lock(census);
+    census_rows.append(&mut queue.free);
+    census_rows.extend(queue.ready.drain(..).map(|(_, row)| row));
+}
+
+/// What the two threads read of a frame.
+struct Frame<'a> {
+    isa: Kernels,
+    left: &'a [u8],
+    right: &'a [u8],
+    width: usize,
+    height: usize,
+    p: &'a SgmParams,
+}
+
+/// What the two threads share or hand over besides the rows.
+struct TwoThreads<'a> {
+    census: &'a Mutex<CensusQueue>,
+    jobs: &'a mut Vec<RowJob>,
+    paths: &'a mut (PathRow, PathRow),
+    scratch: &'a mut FinishScratch,
+    refined: &'a mut [bool],
+    consumer_scratch: &'a mut CensusScratch,
+}
+
+/// The sweep on two threads: the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest
+/// (finishing each row, census rows ahead, refinement while waiting) on this one.
+fn sweep_on_two_threads<'r>(
+    frame: &Frame,
+    two: TwoThreads,
+    rows: std::slice::ChunksExactMut<'r, f32>,
+    make_census: impl Fn(usize, CensusRow, &mut CensusScratch) -> CensusRow + Copy,
+    mut produce: impl FnMut(&mut (PathRow, PathRow), &mut RowJob, usize) -> CensusRow + Send,
+    mut consume: impl FnMut(&mut FinishScratch, &mut RowJob, CensusRow, &mut [f32]),
+) {
+    let Frame { isa, left, right, width, height, p } = *frame;
+    let TwoThreads { census, jobs, paths, scratch, refined, consumer_scratch } = two;
     // the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest here; buffers go round
     let (full_tx, full_rx) = mpsc::sync_channel::<(RowJob, CensusRow)>(RING);
     let (free_tx, free_rx) = mpsc::sync_channel::<RowJob>(RING);
@@ -178,7 +219,7 @@ pub(super) fn run_downward(
                 }
                 match unrefined.pop() {
                     Some((y, row)) => {
-                        refine_row(isa, left.0, right.0, (width, height), p.refine_radius, y, row);
+                        refine_row(isa, left, right, (width, height), p.refine_radius, y, row);
                         refined[y] = true;
                         true
                     }
@@ -196,10 +237,6 @@ pub(super) fn run_downward(
             Err(panic) => std::panic::resume_unwind(panic),
         }
     });
-    // the census rows come back too (any the consumer made beyond a stopped sweep's rows)
-    let mut queue = lock(census);
-    census_rows.append(&mut queue.free);
-    census_rows.extend(queue.ready.drain(..).map(|(_, row)| row));
 }
 
 /// How many rows beyond its own the consumer makes census rows for the producer (which is

@@ -91,8 +91,8 @@ pub fn run(args: Args) -> Result<(), Error> {
         EpipolarModelArg::EpipolarStereographic => RectificationModel::EpipolarStereographic,
     };
     let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default())?;
-    if let Some(note) = rig.extrapolation_note(&rect) {
-        eprintln!("{note}");
+    if let Some(note) = rect.extrapolation_note(&rig) {
+        note!("{note}");
     }
     let bad = |m: String| Error::InvalidArgument { name: "--max-disparity".into(), message: m };
     let text = max_disparity.trim().to_ascii_lowercase();
@@ -112,7 +112,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     let pair = with_fallback(backend_of(backend), |b| rectify_pair(&rig, &rect, &l, &r, b, SamplingMode::Lut))?;
     let params = fisheye_stereo::stereo::SgmParams { max_depth_error, ..invalidation.params(px as usize)? };
     let t = std::time::Instant::now();
-    let result = fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
+    let result = fisheye_stereo::matcher::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
     let known = result.disparity.data.iter().filter(|d| d.is_finite()).count();
     let valid = pair.maps[0].source_mask().iter().filter(|&&v| v).count();
     say!(

@@ -1,9 +1,9 @@
 //! Accuracy of a stereo result against the rendered scene's truth.
 
-use super::scene::Scene;
-use super::StereoResult;
+use super::render_scene::Scene;
 use crate::rectify::{RectificationMap, VirtualStereo};
 use crate::rig::{Side, StereoRig};
+use crate::stereo::StereoResult;
 use glam::{DVec2, DVec3};
 
 /// How well a disparity map matches the scene (pixels within `max_range` of the left centre).

@@ -113,7 +113,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     let inputs: Vec<PathBuf> = std::iter::once(input.clone()).chain(input2).collect();
     let imported = interop::read(&inputs, &options)?;
     for note in &imported.notes {
-        eprintln!("{note}");
+        note!("{note}");
     }
     let rig = &imported.rig;
     say!("read {} ({}): {} mm", input.display(), imported.format.name(), rig.summary());
@@ -121,7 +121,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     let (files, notes) =
         interop::write(rig, format, &out, &interop::WriteOptions { units, overwrite: force, max_refit_error })?;
     for note in notes {
-        eprintln!("{note}");
+        note!("{note}");
     }
     for f in files {
         say!("wrote {}", f.display());

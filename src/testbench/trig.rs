@@ -1,10 +1,10 @@
 //! Runs the WGSL trigonometry of `shaders/trig.wgsl` (through `shaders/trig_test.wgsl`),
 //! so tests can hold it against f64.
 
-use super::context::{read_buffer, wait, GpuContext};
-use super::rectifier::storage_pipeline;
-use super::shaders::Kernel;
 use crate::error::Result;
+use crate::gpu::context::{read_buffer, wait, GpuContext};
+use crate::gpu::rectifier::storage_pipeline;
+use crate::gpu::shaders::Kernel;
 use wgpu::util::DeviceExt;
 
 /// For each (x, y): (fs_atan2(y, x), fs_sin(x), fs_cos(x), fs_atan(x)) evaluated on the GPU.

@@ -1,8 +1,8 @@
 //! `fisheye-stereo`: a thin command line over the library; each subcommand is a module of
-//! `cli/` (its arguments and its `run`).
+//! `commands/` (its arguments and its `run`).
 #![forbid(unsafe_code)]
 
-mod cli;
+mod commands;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -27,34 +27,34 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    Rectify(cli::rectify::Args),
-    Virtual(cli::virtual_camera::Args),
-    Demo(cli::demo::Args),
-    Stereo(cli::stereo::Args),
-    Detect(cli::detect::Args),
-    Calibrate(cli::calibrate::Args),
-    Match(cli::match_pair::Args),
-    Convert(cli::convert::Args),
-    Board(cli::board::Args),
-    Synth(cli::synth::Args),
-    Info(cli::info::Args),
-    Bench(cli::bench::Args),
+    Rectify(commands::rectify::Args),
+    Virtual(commands::virtual_camera::Args),
+    Demo(commands::demo::Args),
+    Stereo(commands::stereo::Args),
+    Detect(commands::detect::Args),
+    Calibrate(commands::calibrate::Args),
+    Match(commands::match_pair::Args),
+    Convert(commands::convert::Args),
+    Board(commands::board::Args),
+    Synth(commands::synth::Args),
+    Info(commands::info::Args),
+    Bench(commands::bench::Args),
 }
 
 fn run(cli: Cli) -> Result<(), fisheye_stereo::Error> {
     match cli.command {
-        Command::Rectify(args) => cli::rectify::run(args),
-        Command::Virtual(args) => cli::virtual_camera::run(args),
-        Command::Demo(args) => cli::demo::run(args),
-        Command::Stereo(args) => cli::stereo::run(args),
-        Command::Detect(args) => cli::detect::run(args),
-        Command::Calibrate(args) => cli::calibrate::run(args),
-        Command::Match(args) => cli::match_pair::run(args),
-        Command::Convert(args) => cli::convert::run(args),
-        Command::Board(args) => cli::board::run(args),
-        Command::Synth(args) => cli::synth::run(args),
-        Command::Info(args) => cli::info::run(args),
-        Command::Bench(args) => cli::bench::run(args),
+        Command::Rectify(args) => commands::rectify::run(args),
+        Command::Virtual(args) => commands::virtual_camera::run(args),
+        Command::Demo(args) => commands::demo::run(args),
+        Command::Stereo(args) => commands::stereo::run(args),
+        Command::Detect(args) => commands::detect::run(args),
+        Command::Calibrate(args) => commands::calibrate::run(args),
+        Command::Match(args) => commands::match_pair::run(args),
+        Command::Convert(args) => commands::convert::run(args),
+        Command::Board(args) => commands::board::run(args),
+        Command::Synth(args) => commands::synth::run(args),
+        Command::Info(args) => commands::info::run(args),
+        Command::Bench(args) => commands::bench::run(args),
     }
 }
 
@@ -86,7 +86,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", commands::cli_words(&e.to_string()));
             ExitCode::FAILURE
         }
     }

@@ -11,7 +11,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/writers")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/writers")
 }
 
 fn expected() -> Value {

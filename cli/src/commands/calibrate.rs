@@ -131,10 +131,10 @@ pub fn run(args: Args) -> Result<(), Error> {
     let cal = fisheye_stereo::pipeline::calibrate_observations(&obs, &options, &source, &skipped_before)?;
     // the detection's own were reported as it ran
     for (name, why) in &cal.views_skipped[skipped_before.len()..] {
-        eprintln!("warning: view `{name}` left out: {why}");
+        note!("warning: view `{name}` left out: {why}");
     }
     for w in &cal.warnings {
-        eprintln!("warning: {w}");
+        note!("warning: {w}");
     }
     say_text!("{}", fisheye_stereo::calib::report::summary(&cal));
     say!("({:.0} ms)", start.elapsed().as_secs_f64() * 1e3);

@@ -45,7 +45,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<(), Error> {
     let Args { out, truth, model, half_fov, views, noise, missing, outliers, baseline, three_plane, seed, force } =
         args;
-    use fisheye_stereo::calib::synth::{generate, Board, SynthConfig};
+    use fisheye_stereo::testbench::synth::{generate, Board, SynthConfig};
     let mut outputs = vec![Output::file("--out", &out)];
     if let Some(t) = &truth {
         outputs.push(Output::file("--truth", t));

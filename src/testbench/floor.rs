@@ -2,11 +2,11 @@
 //! for `fisheye-stereo bench`: the same dispatch and output as the RGBA sampling kernel with
 //! less work per pixel. Measures only; the output is read back only by a test.
 
-use super::context::{read_buffer, wait};
-use super::rectifier::{pipeline, storage_entry, texture_entry, uniform_entry, WORKGROUP};
-use super::shaders::Kernel;
 use crate::error::Result;
+use crate::gpu::context::{read_buffer, wait};
 use crate::gpu::params::FloorParams;
+use crate::gpu::rectifier::{pipeline, storage_entry, texture_entry, uniform_entry, WORKGROUP};
+use crate::gpu::shaders::Kernel;
 use wgpu::util::DeviceExt;
 
 /// Which reduced kernel to run.

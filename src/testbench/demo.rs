@@ -1,14 +1,15 @@
 //! `fisheye-stereo demo`: a built-in rig with > 180° lenses looking into a procedural
 //! room, rectified with both epipolar models, with epipolar rows drawn across each pair.
 
+use crate::backend::Backend;
 use crate::camera::{Camera, Distortion, ProjectionModel};
 use crate::error::Result;
 use crate::gpu::SamplingMode;
 use crate::io::image_io::Image8;
-use crate::pipeline::{rectify_pair, Backend};
+use crate::pipeline::rectify_pair;
 use crate::rectify::{RectificationModel, VirtualOptions, VirtualStereo};
 use crate::rig::{RelativeOrientation, StereoRig};
-use crate::synth::Room;
+use crate::testbench::room::Room;
 use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
@@ -133,22 +134,29 @@ pub fn run_demo(dir: &Path, backend: Backend, overwrite: bool) -> Result<DemoRep
 /// into `dir`; the files in that order.
 pub fn run_stereo_demo(
     dir: &Path,
-    scene: &crate::stereo::scene::Scene,
+    scene: &crate::testbench::render_scene::Scene,
     rig: &crate::StereoRig,
     images: &[Image8; 2],
     model: crate::RectificationModel,
     backend: Backend,
     overwrite: bool,
-) -> Result<(crate::stereo::eval::Accuracy, f64, Vec<PathBuf>)> {
+) -> Result<(crate::testbench::stereo_eval::Accuracy, f64, Vec<PathBuf>)> {
     let rect = VirtualStereo::for_rig(rig, model, &crate::VirtualOptions::default())?;
     let pair =
         crate::pipeline::rectify_pair(rig, &rect, &images[0], &images[1], backend, crate::gpu::SamplingMode::Lut)?;
     let params = crate::stereo::SgmParams::default();
     let t = std::time::Instant::now();
-    let result = crate::stereo::match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
+    let result = crate::matcher::match_pair_on(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params, backend)?;
     let secs = t.elapsed().as_secs_f64();
-    let acc =
-        crate::stereo::eval::evaluate(scene, rig, &rect, &pair.maps, &result, params.max_disparity as f64, 3000.0);
+    let acc = crate::testbench::stereo_eval::evaluate(
+        scene,
+        rig,
+        &rect,
+        &pair.maps,
+        &result,
+        params.max_disparity as f64,
+        3000.0,
+    );
     let png = dir.join(format!("stereo-{}-disparity.png", model.name()));
     let ply = dir.join(format!("stereo-{}-points.ply", model.name()));
     side_by_side(&pair.images[0], &crate::stereo::false_colour(&result.disparity, params.max_disparity as f32))

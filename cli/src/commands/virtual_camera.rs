@@ -26,8 +26,8 @@ pub fn run(args: Args) -> Result<(), Error> {
     check_outputs(&[Output::file("--out", &out)], force)?;
     let rig = load_rig_from(&calibration, virt.limit_to_observed, virt.units, None)?;
     let rect = virt.build(&rig)?;
-    if let Some(note) = rig.extrapolation_note(&rect) {
-        eprintln!("{note}");
+    if let Some(note) = rect.extrapolation_note(&rig) {
+        note!("{note}");
     }
     rect.save(&out, force)?;
     say!(

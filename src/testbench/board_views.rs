@@ -1,9 +1,9 @@
 //! Rendered chessboard views through a fish-eye camera, with their exact corner positions:
 //! the test bed of the detector (the truth of a real image is never known).
 
-use super::board::Board;
-use crate::calib::synth::Rng;
+use super::Rng;
 use crate::camera::Camera;
+use crate::detect::Board;
 use glam::{DMat3, DVec2, DVec3};
 use image::GrayImage;
 use rayon::prelude::*;
@@ -46,7 +46,7 @@ fn board_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
     let inside_squares = sx >= -1.0 && sy >= -1.0 && sx <= board.cols as f64 - 1.0 && sy <= board.rows as f64 - 1.0;
     if inside_squares {
         let black_square = (sx as i64 + sy as i64).rem_euclid(2) == 0;
-        if black_square || marker_is_black(board, sx as i64 + 1, sy as i64 + 1, x / s - sx, y / s - sy) {
+        if black_square || board.marker_is_black(sx as i64 + 1, sy as i64 + 1, x / s - sx, y / s - sy) {
             o.black
         } else {
             o.white
@@ -64,26 +64,6 @@ fn board_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
             o.background
         }
     }
-}
-
-/// Whether (fx, fy) ∈ [0, 1)² of white board square (bx, by) falls on a black cell of its
-/// marker (its border or a 1 bit; bit y·n + x of a code is cell (x, y), black = 1, as OpenCV
-/// draws them), centred in the square as OpenCV's `CharucoBoard::generateImage` puts it.
-pub fn marker_is_black(board: &Board, bx: i64, by: i64, fx: f64, fy: f64) -> bool {
-    let Some(m) = &board.markers else { return false };
-    let Some(id) = board.marker_id(bx as usize, by as usize) else { return false };
-    let rel = m.size / board.square;
-    let (mx, my) = ((fx - 0.5) / rel + 0.5, (fy - 0.5) / rel + 0.5);
-    if !(0.0..1.0).contains(&mx) || !(0.0..1.0).contains(&my) {
-        return false;
-    }
-    let n = m.dictionary.marker_size();
-    let cells = n + 2;
-    let (cx, cy) = ((mx * cells as f64) as usize, (my * cells as f64) as usize);
-    if cx == 0 || cy == 0 || cx == cells - 1 || cy == cells - 1 {
-        return true;
-    }
-    (m.dictionary.codes()[id] >> ((cy - 1) * n + cx - 1)) & 1 == 1
 }
 
 /// Render the board seen by `camera` with X_C = rotation · X_board + offset; pixels whose ray
@@ -139,7 +119,7 @@ pub fn corner_truth(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Boa
 }
 
 /// Render both cameras' images of every pose (X_CL = R (X − t), as in
-/// [`crate::calib::synth::SynthData::poses`]); image `2k + c` gets noise seed `seed + 2k + c`.
+/// [`crate::testbench::synth::SynthData::poses`]); image `2k + c` gets noise seed `seed + 2k + c`.
 pub fn render_stereo_views(
     rig: &crate::StereoRig,
     poses: &[(DMat3, DVec3)],
@@ -219,7 +199,7 @@ impl RimScene {
                 let alpha = rng.range(0.0, std::f64::consts::TAU);
                 let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
                 let centre = dir * rng.range(near, far);
-                let r = crate::calib::synth::facing_board(&mut rng, dir, 30.0);
+                let r = crate::testbench::synth::facing_board(&mut rng, dir, 30.0);
                 (r, centroid - r.transpose() * centre)
             })
             .collect();

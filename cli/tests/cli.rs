@@ -1,11 +1,12 @@
 //! The command line end to end: rectify writes what FORMATS.md says, matches the CPU
 //! twin, never overwrites without --force, and bad input gives one clear error.
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use fisheye_stereo::io::pfm;
 use fisheye_stereo::rectify::cpu;
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{Image8, ProjectionModel, Side, StereoRig, VirtualStereo};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -238,8 +239,8 @@ fn synth_then_calibrate() {
 
 /// Rendered board images of a small equidistant rig in `dir/left`, `dir/right`.
 fn board_folders(dir: &Path, views: usize) {
-    use fisheye_stereo::calib::synth::{generate, Board as SynthBoard, SynthConfig};
-    use fisheye_stereo::detect::render::{render_stereo_views, RenderOptions};
+    use fisheye_stereo::testbench::board_views::{render_stereo_views, RenderOptions};
+    use fisheye_stereo::testbench::synth::{generate, Board as SynthBoard, SynthConfig};
     let board = fisheye_stereo::detect::Board::new(9, 6, 24.23).unwrap();
     let data = generate(&SynthConfig {
         model: ProjectionModel::Equidistant,
@@ -333,7 +334,7 @@ fn stereo_writes_disparity_depth_and_points() {
     let dir = scratch("stereo");
     let rig = inputs(&dir);
     // a scene with depth instead of the far room
-    let ([l, r], _) = fisheye_stereo::stereo::scene::Scene::default().render_pair(&rig);
+    let ([l, r], _) = fisheye_stereo::testbench::render_scene::Scene::default().render_pair(&rig);
     l.save_png(&dir.join("sl.png"), false).unwrap();
     r.save_png(&dir.join("sr.png"), false).unwrap();
     let out = dir.join("stereo");
@@ -434,7 +435,7 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     // a textured image and the same shifted by 7 px: x_R = x_L − 7, disparity 7
     let (w, h) = (160u32, 96u32);
     let mut left = Image8::new(w, h, 1);
-    let mut rng = fisheye_stereo::calib::synth::Rng::new(3);
+    let mut rng = fisheye_stereo::testbench::synth::Rng::new(3);
     for v in left.data.iter_mut() {
         *v = (rng.uniform() * 255.0) as u8;
     }

@@ -3,8 +3,8 @@
 //! exact corners — recall, id correctness, sub-pixel error — and the rig recovered by
 //! `calibrate` from those partial views.
 
-use fisheye_stereo::detect::render::RimScene;
 use fisheye_stereo::detect::{detect_board, Board, DetectOptions, Miss};
+use fisheye_stereo::testbench::board_views::RimScene;
 use glam::DVec2;
 use std::path::PathBuf;
 use std::process::Command;
@@ -97,7 +97,7 @@ fn charuco_corners_through_a_200_degree_rig_also_where_the_image_circle_cuts_the
     for k in 0..scene.poses.len() {
         for (cam, img) in scene.render(k, &board).iter().enumerate() {
             let truth = scene.visible_corners(k, cam, &board);
-            let (rot, off) = fisheye_stereo::detect::render::view_transforms(&scene.rig, &scene.poses[k])[cam];
+            let (rot, off) = fisheye_stereo::testbench::board_views::view_transforms(&scene.rig, &scene.poses[k])[cam];
             let camera = if cam == 0 { &scene.rig.left } else { &scene.rig.right };
             let projected: Vec<Option<DVec2>> = board.points().iter().map(|p| camera.project(rot * *p + off)).collect();
             let found = detect_board(img, &board, &DetectOptions::default()).map(|d| d.corners).unwrap_or_default();
@@ -288,7 +288,8 @@ fn charuco_corners_through_other_lens_models_beyond_180_degrees() {
         let (mut hits, mut visible, mut wrong) = (0, 0, 0);
         for k in 0..scene.poses.len() {
             for (cam, img) in scene.render(k, &board).iter().enumerate() {
-                let (rot, off) = fisheye_stereo::detect::render::view_transforms(&scene.rig, &scene.poses[k])[cam];
+                let (rot, off) =
+                    fisheye_stereo::testbench::board_views::view_transforms(&scene.rig, &scene.poses[k])[cam];
                 let camera = if cam == 0 { &scene.rig.left } else { &scene.rig.right };
                 let projected: Vec<Option<DVec2>> =
                     board.points().iter().map(|p| camera.project(rot * *p + off)).collect();

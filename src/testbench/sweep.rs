@@ -4,9 +4,9 @@
 //! the true model (the true projection model with the distortion terms that contain the
 //! truth). `bench --calibration-sweep` prints the table; the tests run a part of it.
 
-use super::calibrate::{calibrate, Calibration, CalibrationOptions, DistortionTerms};
-use super::linalg::log_so3;
 use super::synth::{generate, Board, SynthConfig, SynthData};
+use crate::calib::calibrate::{calibrate, Calibration, CalibrationOptions, DistortionTerms};
+use crate::calib::linalg::log_so3;
 use crate::camera::{Distortion, ProjectionModel, INTRINSIC_NAMES};
 use crate::error::Result;
 
@@ -77,7 +77,7 @@ pub fn sweep_fovs(model: ProjectionModel) -> [f64; 3] {
 pub fn all_cases() -> Vec<SweepCase> {
     let mut cases = Vec::new();
     let mut seed = 1000;
-    for model in ProjectionModel::ALL {
+    for model in ProjectionModel::TABLE_1 {
         for half_fov_deg in sweep_fovs(model) {
             for three_plane in [false, true] {
                 for decentred in [false, true] {

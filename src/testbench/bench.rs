@@ -1,14 +1,14 @@
 //! `fisheye-stereo bench`: rectification speed for a 1280×960 RGB pair → 1280×960
 //! virtual pair, printed as a Markdown table.
 
-use crate::demo::demo_rig;
 use crate::error::Result;
-use crate::gpu::floor::{FloorKernel, SamplingFloor};
 use crate::gpu::{GpuContext, PixelFormat, RectifierOptions, SamplingMode, StereoRectifier};
+use crate::testbench::demo::demo_rig;
+use crate::testbench::floor::{FloorKernel, SamplingFloor};
 
 use crate::rectify::{cpu, RectificationModel, VirtualOptions, VirtualStereo};
 use crate::rig::Side;
-use crate::synth::Room;
+use crate::testbench::room::Room;
 use std::time::Instant;
 
 /// One row of the table.
@@ -51,16 +51,7 @@ pub fn run(
     progress("rendering the test pair");
     let [left, right] = Room::default().render_pair(&rig);
     if let Some(dir) = inputs_out {
-        std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
-        left.save_png(&dir.join("fisheye_left.png"), true)?;
-        right.save_png(&dir.join("fisheye_right.png"), true)?;
-        for s in Side::BOTH {
-            let m = cpu::rectify_map(rig.camera(s), &rect, s);
-            for (axis, img) in [("x", m.map_x()), ("y", m.map_y())] {
-                let path = dir.join(format!("{}_map_{axis}.pfm", s.name()));
-                crate::io::write_file(&path, &crate::io::pfm::encode(&img, &path.display().to_string())?, true)?;
-            }
-        }
+        write_inputs(dir, &rig, &rect, [&left, &right])?;
     }
     let pair_mpx = 2.0 * (rect.size[0] * rect.size[1]) as f64 / 1e6;
     let mut rows = Vec::new();
@@ -118,53 +109,82 @@ pub fn run(
     })?;
     push("CPU: rectify RGB pair (on the fly, f64)", t, true);
 
-    let mut adapter = None;
-    if gpu {
-        let ctx = GpuContext::headless()?;
-        adapter = Some(ctx.describe());
-        for (format, name, l, rimg) in [
-            (PixelFormat::Rgba8, "RGB", left.to_rgba(), right.to_rgba()),
-            (PixelFormat::Gray8, "gray", gl.clone(), gr.clone()),
-        ] {
-            progress(&format!("GPU {name}"));
-            for (mode, mode_name) in [(SamplingMode::Lut, "LUT"), (SamplingMode::OnTheFly, "on the fly")] {
-                let options = RectifierOptions { mode, format };
-                let r = StereoRectifier::new(&ctx.device, &ctx.queue, &rig, &rect, options)?;
-                if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
-                    let t = median_ms(runs, || r.build_luts())?;
-                    push("GPU: build both LUTs", t, false);
-                }
-                let (tl, tr) = (r.upload(&l)?, r.upload(&rimg)?);
-                let t = median_ms(runs, || {
-                    r.rectify(&tl, &tr)?;
-                    r.wait()
-                })?;
-                push(&format!("GPU: rectify {name} pair ({mode_name}, resident)"), t, true);
-                let t = median_ms(runs, || {
-                    r.write_texture(&tl, &l)?;
-                    r.write_texture(&tr, &rimg)?;
-                    r.rectify(&tl, &tr)?;
-                    r.download().map(|_| ())
-                })?;
-                push(&format!("GPU: rectify {name} pair ({mode_name}, + upload/download)"), t, true);
-                if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
-                    // what the device's floor is for a kernel of this shape (bench_floor.wgsl)
-                    let floor = SamplingFloor::new(&ctx.device, &ctx.queue, [&tl, &tr], rect.size);
-                    for (kernel, what) in [
-                        (FloorKernel::Store, "GPU floor: a kernel that only stores one word per pixel (pair)"),
-                        (
-                            FloorKernel::Bilinear,
-                            "GPU floor: 4 textureLoads at computed positions + store, no LUT (pair)",
-                        ),
-                    ] {
-                        let t = median_ms(runs, || floor.run(kernel))?;
-                        push(what, t, true);
-                    }
+    let adapter =
+        if gpu { Some(gpu_rows(runs, &rig, &rect, [&left, &right], &mut push, &mut progress)?) } else { None };
+    Ok((rows, adapter))
+}
+
+/// The bench's inputs for another tool: the fish-eye pair and its f32 maps.
+fn write_inputs(
+    dir: &std::path::Path,
+    rig: &crate::StereoRig,
+    rect: &VirtualStereo,
+    [left, right]: [&crate::Image8; 2],
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
+    left.save_png(&dir.join("fisheye_left.png"), true)?;
+    right.save_png(&dir.join("fisheye_right.png"), true)?;
+    for s in Side::BOTH {
+        let m = cpu::rectify_map(rig.camera(s), rect, s);
+        for (axis, img) in [("x", m.map_x()), ("y", m.map_y())] {
+            let path = dir.join(format!("{}_map_{axis}.pfm", s.name()));
+            crate::io::write_file(&path, &crate::io::pfm::encode(&img, &path.display().to_string())?, true)?;
+        }
+    }
+    Ok(())
+}
+
+/// The GPU rows of the bench table (RGBA and gray, LUT and on the fly, the device's
+/// floors); the adapter's description.
+fn gpu_rows(
+    runs: usize,
+    rig: &crate::StereoRig,
+    rect: &VirtualStereo,
+    [left, right]: [&crate::Image8; 2],
+    push: &mut dyn FnMut(&str, f64, bool),
+    progress: &mut dyn FnMut(&str),
+) -> Result<String> {
+    let (gl, gr) = (left.with_channels(1), right.with_channels(1));
+    let ctx = GpuContext::headless()?;
+    for (format, name, l, rimg) in [
+        (PixelFormat::Rgba8, "RGB", left.to_rgba(), right.to_rgba()),
+        (PixelFormat::Gray8, "gray", gl.clone(), gr.clone()),
+    ] {
+        progress(&format!("GPU {name}"));
+        for (mode, mode_name) in [(SamplingMode::Lut, "LUT"), (SamplingMode::OnTheFly, "on the fly")] {
+            let options = RectifierOptions { mode, format };
+            let r = StereoRectifier::new(&ctx.device, &ctx.queue, rig, rect, options)?;
+            if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
+                let t = median_ms(runs, || r.build_luts())?;
+                push("GPU: build both LUTs", t, false);
+            }
+            let (tl, tr) = (r.upload(&l)?, r.upload(&rimg)?);
+            let t = median_ms(runs, || {
+                r.rectify(&tl, &tr)?;
+                r.wait()
+            })?;
+            push(&format!("GPU: rectify {name} pair ({mode_name}, resident)"), t, true);
+            let t = median_ms(runs, || {
+                r.write_texture(&tl, &l)?;
+                r.write_texture(&tr, &rimg)?;
+                r.rectify(&tl, &tr)?;
+                r.download().map(|_| ())
+            })?;
+            push(&format!("GPU: rectify {name} pair ({mode_name}, + upload/download)"), t, true);
+            if format == PixelFormat::Rgba8 && mode == SamplingMode::Lut {
+                // what the device's floor is for a kernel of this shape (bench_floor.wgsl)
+                let floor = SamplingFloor::new(&ctx.device, &ctx.queue, [&tl, &tr], rect.size);
+                for (kernel, what) in [
+                    (FloorKernel::Store, "GPU floor: a kernel that only stores one word per pixel (pair)"),
+                    (FloorKernel::Bilinear, "GPU floor: 4 textureLoads at computed positions + store, no LUT (pair)"),
+                ] {
+                    let t = median_ms(runs, || floor.run(kernel))?;
+                    push(what, t, true);
                 }
             }
         }
     }
-    Ok((rows, adapter))
+    Ok(ctx.describe())
 }
 
 /// The rows as a Markdown table.
@@ -180,7 +200,7 @@ pub fn table(rows: &[BenchRow]) -> String {
 /// Calibration speed: 11×8-point board, 2 cameras, 0.1 px noise, equisolid 190° lenses.
 pub fn run_calibration(runs: usize, mut progress: impl FnMut(&str)) -> Result<Vec<BenchRow>> {
     use crate::calib::calibrate::{calibrate, CalibrationOptions};
-    use crate::calib::synth::{generate, SynthConfig};
+    use crate::testbench::synth::{generate, SynthConfig};
     let mut rows = Vec::new();
     use crate::calib::calibrate::DistortionTerms;
     let radial = Some(DistortionTerms::Radial);
@@ -242,8 +262,8 @@ pub fn run_detection(
             (imgs, d.display().to_string())
         }
         None => {
-            use crate::calib::synth::{generate, Board as SynthBoard, SynthConfig};
-            use crate::detect::render::RenderOptions;
+            use crate::testbench::board_views::RenderOptions;
+            use crate::testbench::synth::{generate, Board as SynthBoard, SynthConfig};
             progress("rendering 8 fish-eye board images (1280×960, 200° equisolid)");
             let data = generate(&SynthConfig {
                 half_fov_deg: 100.0,
@@ -252,11 +272,15 @@ pub fn run_detection(
                 board: SynthBoard::Planar { cols: board.cols, rows: board.rows, square: board.square },
                 ..Default::default()
             });
-            let imgs =
-                crate::detect::render::render_stereo_views(&data.rig, &data.poses, board, &RenderOptions::default())
-                    .into_iter()
-                    .flatten()
-                    .collect();
+            let imgs = crate::testbench::board_views::render_stereo_views(
+                &data.rig,
+                &data.poses,
+                board,
+                &RenderOptions::default(),
+            )
+            .into_iter()
+            .flatten()
+            .collect();
             (imgs, "rendered 1280×960 fish-eye boards".into())
         }
     };
@@ -311,7 +335,8 @@ pub fn run_stereo(
     inputs_out: Option<&std::path::Path>,
     mut progress: impl FnMut(&str),
 ) -> Result<(Vec<BenchRow>, Option<String>)> {
-    use crate::stereo::{cpu as scpu, luma, scene::Scene, SgmParams};
+    use crate::stereo::{cpu as scpu, luma, SgmParams};
+    use crate::testbench::render_scene::Scene;
     progress("rendering and rectifying the demo scene");
     let rig = demo_rig();
     let (images, _) = Scene::default().render_pair(&rig);
@@ -321,7 +346,7 @@ pub fn run_stereo(
         &rect,
         &images[0],
         &images[1],
-        crate::pipeline::Backend::Cpu,
+        crate::backend::Backend::Cpu,
         SamplingMode::Lut,
     )?;
     if let Some(dir) = inputs_out {

@@ -53,14 +53,14 @@ pub fn run(args: Args) -> Result<(), Error> {
         Some(path) => {
             let rect = VirtualStereo::load(path)?;
             if let Some(note) = rect.mismatch_with(&rig) {
-                eprintln!("warning: {}: {note}", path.display());
+                note!("warning: {}: {note}", path.display());
             }
             rect
         }
         None => virt.build(&rig)?,
     };
-    if let Some(note) = rig.extrapolation_note(&rect) {
-        eprintln!("{note}");
+    if let Some(note) = rect.extrapolation_note(&rig) {
+        note!("{note}");
     }
     let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
     check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;

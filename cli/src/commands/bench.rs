@@ -45,30 +45,35 @@ pub fn run(args: Args) -> Result<(), Error> {
     }
     match args {
         Args { runs, stereo: true, cpu_only, inputs_out, .. } => {
-            let (rows, adapter) =
-                fisheye_stereo::bench::run_stereo(runs.clamp(1, 10), !cpu_only, inputs_out.as_deref(), |s| {
-                    eprintln!("… {s}")
-                })?;
+            let (rows, adapter) = fisheye_stereo::testbench::bench::run_stereo(
+                runs.clamp(1, 10),
+                !cpu_only,
+                inputs_out.as_deref(),
+                |s| eprintln!("… {s}"),
+            )?;
             say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
             if let Some(a) = adapter {
                 say!("GPU adapter: {a}");
             }
             say_text!(
                 "{}",
-                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "dense matching")
+                fisheye_stereo::testbench::bench::table(&rows)
+                    .replace("1280×960 pair → 1280×960 virtual pair", "dense matching")
             );
         }
         Args { runs, detection: true, detect_dir, board, .. } => {
-            let rows =
-                fisheye_stereo::bench::run_detection(detect_dir.as_deref(), &board, runs, |s| eprintln!("… {s}"))?;
+            let rows = fisheye_stereo::testbench::bench::run_detection(detect_dir.as_deref(), &board, runs, |s| {
+                eprintln!("… {s}")
+            })?;
             say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
             say_text!(
                 "{}",
-                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "detection")
+                fisheye_stereo::testbench::bench::table(&rows)
+                    .replace("1280×960 pair → 1280×960 virtual pair", "detection")
             );
         }
         Args { calibration_sweep: true, .. } => {
-            use fisheye_stereo::calib::sweep::{all_cases, run_case, sweep_table};
+            use fisheye_stereo::testbench::sweep::{all_cases, run_case, sweep_table};
             let cases = all_cases();
             let bar = indicatif::ProgressBar::new(cases.len() as u64);
             let mut rows = Vec::new();
@@ -82,21 +87,24 @@ pub fn run(args: Args) -> Result<(), Error> {
             say_text!("{}", sweep_table(&rows));
         }
         Args { runs, calibration: true, .. } => {
-            let rows = fisheye_stereo::bench::run_calibration(runs.clamp(1, 5), |s| eprintln!("… {s}"))?;
+            let rows = fisheye_stereo::testbench::bench::run_calibration(runs.clamp(1, 5), |s| eprintln!("… {s}"))?;
             say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
             say_text!(
                 "{}",
-                fisheye_stereo::bench::table(&rows).replace("1280×960 pair → 1280×960 virtual pair", "calibration")
+                fisheye_stereo::testbench::bench::table(&rows)
+                    .replace("1280×960 pair → 1280×960 virtual pair", "calibration")
             );
         }
         Args { runs, cpu_only, inputs_out, .. } => {
             let (rows, adapter) =
-                fisheye_stereo::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| eprintln!("… {s}"))?;
+                fisheye_stereo::testbench::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| {
+                    eprintln!("… {s}")
+                })?;
             say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
             if let Some(a) = adapter {
                 say!("GPU adapter: {a}");
             }
-            say_text!("{}", fisheye_stereo::bench::table(&rows));
+            say_text!("{}", fisheye_stereo::testbench::bench::table(&rows));
         }
     }
     Ok(())

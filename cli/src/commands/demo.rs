@@ -25,7 +25,7 @@ pub struct Args {
 /// OpenCV's StereoSGBM (MODE_SGBM_3WAY, the same range, as many threads as cores) on a
 /// rectified pair, through `python3` (or `$FISHEYE_PYTHON`) with cv2: the median of 5 runs in
 /// ms and OpenCV's version; None where that Python or cv2 is missing.
-const OPENCV_SGBM: &str = include_str!("../../benches/demo_opencv_sgbm.py");
+const OPENCV_SGBM: &str = include_str!("../../../benches/demo_opencv_sgbm.py");
 
 fn opencv_sgbm_ms(
     left: &std::path::Path,
@@ -55,8 +55,8 @@ fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Resu
     use fisheye_stereo::io::image_io::Image8;
     let (l, r) = (Image8::load(left)?, Image8::load(right)?);
     let params = fisheye_stereo::stereo::SgmParams::default();
-    let backend = fisheye_stereo::pipeline::Backend::Cpu;
-    let mut matcher = fisheye_stereo::stereo::PairMatcher::new(l.width, l.height, &params, backend)?;
+    let backend = fisheye_stereo::backend::Backend::Cpu;
+    let mut matcher = fisheye_stereo::matcher::PairMatcher::new(l.width, l.height, &params, backend)?;
     matcher.match_images(&l, &r)?;
     let mut ours = Vec::new();
     for _ in 0..5 {
@@ -84,9 +84,9 @@ fn match_against_opencv(left: &std::path::Path, right: &std::path::Path) -> Resu
 
 pub fn run(args: Args) -> Result<(), Error> {
     let Args { out, backend, force } = args;
-    check_outputs(&[Output::folder("--out", &out, &fisheye_stereo::demo::demo_files())], force)?;
-    eprintln!("rendering a 1280×960 fish-eye pair of the built-in room and rectifying it …");
-    let report = with_fallback(backend_of(backend), |b| fisheye_stereo::demo::run_demo(&out, b, force))?;
+    check_outputs(&[Output::folder("--out", &out, &fisheye_stereo::testbench::demo::demo_files())], force)?;
+    note!("rendering a 1280×960 fish-eye pair of the built-in room and rectifying it …");
+    let report = with_fallback(backend_of(backend), |b| fisheye_stereo::testbench::demo::run_demo(&out, b, force))?;
     say!("backend: {}", report.adapter.as_deref().unwrap_or("CPU"));
     for (m, size, cov) in &report.models {
         say!("{m}: {}×{} virtual image, {:.1} % with a source", size[0], size[1], 100.0 * cov);
@@ -95,25 +95,23 @@ pub fn run(args: Args) -> Result<(), Error> {
         say!("wrote {}", f.display());
     }
     say!("open the *-equidistant.png / *-stereographic.png pairs: each drawn row crosses the same scene points in both images");
-    eprintln!(
-        "dense stereo: render a room with boxes and spheres (true depth known) → rectify → match → triangulate …"
-    );
-    let rig = fisheye_stereo::demo::demo_rig();
-    let scene = fisheye_stereo::stereo::scene::Scene::default();
+    note!("dense stereo: render a room with boxes and spheres (true depth known) → rectify → match → triangulate …");
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
+    let scene = fisheye_stereo::testbench::render_scene::Scene::default();
     // rendered on the GPU (shaders/render_scene.wgsl) when there is one
     let mut match_backend = report.backend;
     let images = match (report.backend, fisheye_stereo::gpu::GpuContext::headless()) {
-        (fisheye_stereo::pipeline::Backend::Gpu, Ok(ctx)) => {
+        (fisheye_stereo::backend::Backend::Gpu, Ok(ctx)) => {
             if ctx.adapter_info.device_type == wgpu::DeviceType::Cpu {
                 // On a software adapter the CPU twin matches ~5× faster, bit for bit
                 // the same (tests/stereo.rs); `fisheye-stereo stereo --backend gpu` forces the kernels.
-                eprintln!(
+                note!(
                     "note: {} is a software adapter: matching on the CPU twin (same result, faster here)",
                     ctx.adapter_info.name
                 );
-                match_backend = fisheye_stereo::pipeline::Backend::Cpu;
+                match_backend = fisheye_stereo::backend::Backend::Cpu;
             }
-            fisheye_stereo::gpu::scene_renderer::render_scene_pair(&ctx, &scene, &rig)?.0
+            fisheye_stereo::testbench::scene_renderer::render_scene_pair(&ctx, &scene, &rig)?.0
         }
         _ => scene.render_pair(&rig).0,
     };
@@ -122,7 +120,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     let mut files = Vec::new();
     for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
         let (acc, secs, f) = with_fallback(match_backend, |b| {
-            fisheye_stereo::demo::run_stereo_demo(&out, &scene, &rig, &images, model, b, force)
+            fisheye_stereo::testbench::demo::run_stereo_demo(&out, &scene, &rig, &images, model, b, force)
         })?;
         say!(
             "| {model} | {} | {:.2} % | {} | {:.1} % | {:.2} % | {:.2} % | {:.1} % of {} | {:.1} s ({}) |",
@@ -135,7 +133,7 @@ pub fn run(args: Args) -> Result<(), Error> {
             100.0 * acc.occluded_kept,
             acc.occluded,
             secs,
-            if match_backend == fisheye_stereo::pipeline::Backend::Gpu { "GPU" } else { "CPU" }
+            if match_backend == fisheye_stereo::backend::Backend::Gpu { "GPU" } else { "CPU" }
         );
         files.extend(f);
     }

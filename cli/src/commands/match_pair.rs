@@ -35,7 +35,7 @@ pub struct Args {
     invalidation: InvalidationArgs,
     /// Match the pair this many times with one matcher and print each time: the first
     /// includes making the matcher's buffers, the others are what a real-time caller
-    /// keeping a matcher (fisheye_stereo::stereo::PairMatcher) gets per frame
+    /// keeping a matcher (fisheye_stereo::matcher::PairMatcher) gets per frame
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     repeat: u32,
     /// Replace existing output files
@@ -53,7 +53,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     fisheye_stereo::stereo::check_pair_size(&l, &r)?;
     let t = std::time::Instant::now();
     let mut matcher = with_fallback(backend_of(backend), |b| {
-        fisheye_stereo::stereo::PairMatcher::new(l.width, l.height, &params, b)
+        fisheye_stereo::matcher::PairMatcher::new(l.width, l.height, &params, b)
     })?;
     let disparity = matcher.match_images(&l, &r)?;
     let secs = t.elapsed().as_secs_f64();

@@ -3,9 +3,10 @@
 //! half-way: the files written before are complete, no temporary file is left, and a
 //! successful headless run prints no `error:` line.
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
-use fisheye_stereo::synth::Room;
+use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{Image8, ProjectionModel, RectificationModel, StereoRig, VirtualOptions, VirtualStereo};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -36,7 +37,7 @@ fn setup(name: &str) -> (PathBuf, StereoRig) {
         .unwrap()
         .scaled(0.25);
     rect.save(&dir.join("rect.json"), false).unwrap();
-    let data = fisheye_stereo::calib::synth::generate(&fisheye_stereo::calib::synth::SynthConfig {
+    let data = fisheye_stereo::testbench::synth::generate(&fisheye_stereo::testbench::synth::SynthConfig {
         views: 4,
         ..Default::default()
     });
@@ -390,13 +391,13 @@ fn a_run_failing_half_way_leaves_complete_files_and_no_temporary_ones() {
         &rect,
         &l,
         &r,
-        fisheye_stereo::pipeline::Backend::Cpu,
+        fisheye_stereo::backend::Backend::Cpu,
         fisheye_stereo::gpu::SamplingMode::Lut,
     )
     .unwrap();
     let params = fisheye_stereo::stereo::SgmParams { max_disparity: 16, ..Default::default() };
     let result =
-        fisheye_stereo::stereo::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
+        fisheye_stereo::matcher::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params).unwrap();
     fisheye_stereo::pipeline::write_rectification(&out, &rect, &pair, true).unwrap();
     let e = fisheye_stereo::stereo::write_result(&out, &result, 16.0, true).unwrap_err().to_string();
     assert!(e.contains("points.ply"), "{e}");

@@ -1,15 +1,15 @@
 //! Forward fish-eye rendering of [`Scene`] on the GPU (`shaders/render_scene.wgsl`; CPU twin
 //! [`Scene::render`]): the stereo test bed and the demo's input.
 
-use super::context::{read_buffer, GpuContext};
-use super::params::{RealCameraParams, RenderParams, ShapeParams};
-use super::rectifier::{pipeline, storage_entry, uniform_entry};
-use super::shaders::Kernel;
 use crate::camera::Camera;
 use crate::error::Result;
+use crate::gpu::context::{read_buffer, GpuContext};
+use crate::gpu::params::{RealCameraParams, RenderParams, ShapeParams};
+use crate::gpu::rectifier::{pipeline, storage_entry, uniform_entry};
+use crate::gpu::shaders::Kernel;
 use crate::io::image_io::Image8;
 use crate::rig::StereoRig;
-use crate::stereo::scene::{Scene, Shape};
+use crate::testbench::render_scene::{Scene, Shape};
 use glam::{DMat3, DVec3};
 use wgpu::util::DeviceExt;
 

@@ -6,12 +6,18 @@
 /// `println!` that ends the program quietly, as a Unix tool does, where stdout is a pipe whose
 /// reader has gone (`fisheye-stereo … | head`): Rust's `println!` panics there.
 macro_rules! say {
-    ($($arg:tt)*) => { $crate::cli::write_stdout(format_args!($($arg)*), "\n") };
+    ($($arg:tt)*) => { $crate::commands::write_stdout(format_args!($($arg)*), "\n") };
 }
 
 /// `print!` with [`say!`]'s broken-pipe rule.
 macro_rules! say_text {
-    ($($arg:tt)*) => { $crate::cli::write_stdout(format_args!($($arg)*), "") };
+    ($($arg:tt)*) => { $crate::commands::write_stdout(format_args!($($arg)*), "") };
+}
+
+/// `eprintln!` of a library note, warning or error in the command line's words
+/// ([`cli_words`]).
+macro_rules! note {
+    ($($arg:tt)*) => { eprintln!("{}", $crate::commands::cli_words(&format!($($arg)*))) };
 }
 
 pub mod args;
@@ -29,7 +35,7 @@ pub mod synth;
 pub mod virtual_camera;
 
 use args::{BackendArg, UnitsArg};
-use fisheye_stereo::pipeline::Backend;
+use fisheye_stereo::backend::Backend;
 use fisheye_stereo::{Error, Side, StereoRig};
 use std::path::PathBuf;
 
@@ -55,7 +61,7 @@ pub fn detect_images(
     let (pairs, warnings) = pair_folders(left_dir, right_dir)?;
     check_before(&pairs)?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        note!("warning: {w}");
     }
     let bar = indicatif::ProgressBar::new(2 * pairs.len() as u64);
     bar.set_style(
@@ -67,10 +73,10 @@ pub fn detect_images(
     bar.finish_and_clear();
     let found = found?;
     for w in &found.warnings {
-        eprintln!("warning: {w}");
+        note!("warning: {w}");
     }
     for (name, why) in &found.skipped {
-        eprintln!("warning: view `{name}` skipped: {why}");
+        note!("warning: view `{name}` skipped: {why}");
     }
     let images = 2 * pairs.len();
     say!(
@@ -124,7 +130,7 @@ pub fn load_rig_from(
         fisheye_stereo::pipeline::LoadOptions { units: units.map(UnitsArg::units), image_size, limit_to_observed };
     let (rig, notes) = fisheye_stereo::pipeline::load_calibration(paths, &options)?;
     for note in &notes {
-        eprintln!("{note}");
+        note!("{note}");
     }
     Ok(rig)
 }
@@ -132,8 +138,8 @@ pub fn load_rig_from(
 pub fn backend_of(b: BackendArg) -> Backend {
     match b {
         BackendArg::Auto => {
-            let (backend, why) = fisheye_stereo::pipeline::auto_backend();
-            eprintln!("{why}");
+            let (backend, why) = fisheye_stereo::backend::auto_backend();
+            note!("{why}");
             backend
         }
         BackendArg::Gpu => Backend::Gpu,
@@ -145,7 +151,7 @@ pub fn backend_of(b: BackendArg) -> Backend {
 pub fn with_fallback<T>(backend: Backend, mut f: impl FnMut(Backend) -> Result<T, Error>) -> Result<T, Error> {
     match f(backend) {
         Err(Error::NoAdapter(why)) if backend == Backend::Gpu => {
-            eprintln!("warning: no GPU adapter ({why}); using the CPU backend");
+            note!("warning: no GPU adapter ({why}); using the CPU backend");
             f(Backend::Cpu)
         }
         r => r,
@@ -178,5 +184,69 @@ pub fn write_stdout(args: std::fmt::Arguments<'_>, end: &str) {
             std::process::exit(1)
         }
         Ok(()) => {}
+    }
+}
+
+/// The flag that sets a library option (`max_disparity` → `--max-disparity`).
+fn flag_of(option: &str) -> String {
+    match option {
+        "overwrite" => "--force".to_string(),
+        "format" => "--to".to_string(),
+        _ => format!("--{}", option.replace('_', "-")),
+    }
+}
+
+/// A library message in the command line's words: the library names its options
+/// (``invalid argument `max_disparity` ``, ``option `units` ``); the command line says the flags
+/// that set them (`--max-disparity`, `--units`).
+pub fn cli_words(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some((at, prefix)) =
+        ["invalid argument `", "option `"].iter().filter_map(|p| rest.find(p).map(|i| (i, *p))).min()
+    {
+        let start = at + prefix.len();
+        let Some(len) = rest[start..].find('`') else { break };
+        let names = &rest[start..start + len];
+        let is_option = !names.is_empty() && names.chars().all(|c| c.is_ascii_lowercase() || c == '_' || c == '/');
+        out.push_str(&rest[..at]);
+        if !is_option {
+            out.push_str(&rest[..start + len + 1][at..]);
+        } else if prefix == "option `" {
+            out.push_str(&names.split('/').map(flag_of).collect::<Vec<_>>().join("/"));
+        } else {
+            out.push_str(prefix);
+            out.push_str(&names.split('/').map(flag_of).collect::<Vec<_>>().join("/"));
+            out.push('`');
+        }
+        rest = &rest[start + len + 1..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cli_words;
+
+    #[test]
+    fn library_option_names_become_flags() {
+        assert_eq!(
+            cli_words("invalid argument `max_disparity`: 0 pixels: use 2 to 1024"),
+            "invalid argument `--max-disparity`: 0 pixels: use 2 to 1024"
+        );
+        assert_eq!(
+            cli_words("a.json exists already (option `overwrite` replaces it)"),
+            "a.json exists already (--force replaces it)"
+        );
+        assert_eq!(cli_words("invalid argument `left/right`: sizes"), "invalid argument `--left/--right`: sizes");
+        assert_eq!(
+            cli_words("f.yml: key `K1`: in metres? give option `units` m"),
+            "f.yml: key `K1`: in metres? give --units m"
+        );
+        assert_eq!(cli_words("invalid argument `format`: one lens"), "invalid argument `--to`: one lens");
+        // what is not a library option name stays as it is
+        assert_eq!(cli_words("invalid argument `--to`: x; option `K1`"), "invalid argument `--to`: x; option `K1`");
+        assert_eq!(cli_words("an option `"), "an option `");
     }
 }

@@ -5,6 +5,7 @@
 // The reference values are the tools' printouts, digit for digit.
 #![allow(clippy::excessive_precision)]
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use fisheye_stereo::interop::{self, Format, ReadOptions, Units};
@@ -155,7 +156,7 @@ fn the_real_opencv_file_converts_and_projects_as_opencv_does() {
     // no image size in the file: refused by name, then given
     let e = interop::read(std::slice::from_ref(&path), &ReadOptions { units: Some(Units::M), ..Default::default() })
         .unwrap_err();
-    assert!(e.to_string().contains("image_width") && e.to_string().contains("--image-size"), "{e}");
+    assert!(e.to_string().contains("image_width") && e.to_string().contains("option `image_size`"), "{e}");
     let options = ReadOptions { units: Some(Units::M), image_size: Some([960, 600]), ..Default::default() };
     let imported = interop::read(std::slice::from_ref(&path), &options).unwrap();
     assert_eq!(imported.format, Format::OpenCv);
@@ -175,7 +176,7 @@ fn the_real_opencv_file_converts_and_projects_as_opencv_does() {
     // without --units a baseline below one unit is noted
     let notes =
         interop::read(&[path], &ReadOptions { image_size: Some([960, 600]), ..Default::default() }).unwrap().notes;
-    assert!(notes.iter().any(|n| n.contains("--units m")), "{notes:?}");
+    assert!(notes.iter().any(|n| n.contains("option `units` m")), "{notes:?}");
 }
 
 /// `text` with its first line that starts with `prefix` replaced by `line`.
@@ -409,7 +410,7 @@ fn rectify_through_kalibr(index: usize, backend: &str) {
     .map(|w| w.0)
     .unwrap();
     let small = StereoRig { left: rig.left.binned(3), right: rig.right.binned(3), ..rig.clone() };
-    let [l, r] = fisheye_stereo::synth::Room::default().render_pair(&small);
+    let [l, r] = fisheye_stereo::testbench::room::Room::default().render_pair(&small);
     // the camchain holds the full-size rig; write the binned one to match the images
     let files_small = interop::write(
         &small,
@@ -486,7 +487,7 @@ const STEREOGRAPHIC_RIGHT: [[f64; 2]; 5] = [
 
 #[test]
 fn mrcal_models_project_as_mrcal_does() {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mrcal");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/mrcal");
     for (name, want) in
         [("opencv5", [OPENCV5_LEFT, OPENCV5_RIGHT]), ("stereographic", [STEREOGRAPHIC_LEFT, STEREOGRAPHIC_RIGHT])]
     {
@@ -501,7 +502,7 @@ fn mrcal_models_project_as_mrcal_does() {
             }
         }
         // the pair's extrinsics: right rt_cam_ref = (0.011, −0.032, 0.007 | −0.1202, 0.0011, 0.0023 m)
-        let r = fisheye_stereo::calib::linalg::exp_so3(DVec3::new(0.011, -0.032, 0.007));
+        let r = fisheye_stereo::calib::exp_so3(DVec3::new(0.011, -0.032, 0.007));
         let t = -(r.transpose() * DVec3::new(-0.1202, 0.0011, 0.0023)) * 1000.0;
         assert!((rig.relative.rotation - r).to_cols_array().iter().all(|v| v.abs() < 1e-14));
         assert!((rig.relative.translation - t).length() < 1e-12);
@@ -527,7 +528,7 @@ fn mrcal_models_project_as_mrcal_does() {
 fn opencv_xml_written_by_cv2_reads() {
     // tests/fixtures/opencv/stereo-fisheye.xml: written by cv2 5.1's FileStorage (K1 D1 K2 D2,
     // R = Rodrigues(0.01, −0.02, 0.005), T in mm, image size, and an R1 that is ignored)
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/opencv/stereo-fisheye.xml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/opencv/stereo-fisheye.xml");
     let imported = interop::read(&[path], &ReadOptions::default()).unwrap();
     assert_eq!(imported.format, Format::OpenCv);
     let rig = imported.rig;
@@ -535,7 +536,7 @@ fn opencv_xml_written_by_cv2_reads() {
     assert_eq!([rig.left.cx, rig.left.cy, rig.left.xh, rig.left.yh], [300.5, 301.0, 640.25, 480.75]);
     assert_eq!(rig.right.distortion.to_array(), [0.011, -0.0021, 0.00031, -0.000041, 0.0, 0.0]);
     assert_eq!(rig.left.image_size, [1280, 960]);
-    let r = fisheye_stereo::calib::linalg::exp_so3(DVec3::new(0.01, -0.02, 0.005));
+    let r = fisheye_stereo::calib::exp_so3(DVec3::new(0.01, -0.02, 0.005));
     assert!((rig.relative.rotation - r).to_cols_array().iter().all(|v| v.abs() < 1e-15));
     let t = -(r.transpose() * DVec3::new(-120.0, 0.5, 1.25));
     assert!((rig.relative.translation - t).length() < 1e-12);
@@ -543,7 +544,7 @@ fn opencv_xml_written_by_cv2_reads() {
 
 /// Largest pixel difference between two cameras over directions that land in `a`'s frame.
 fn max_difference(a: &Camera, b: &dyn Fn(DVec3) -> Option<DVec2>, max_angle: f64) -> (f64, usize) {
-    let mut rng = fisheye_stereo::calib::synth::Rng::new(5);
+    let mut rng = fisheye_stereo::testbench::synth::Rng::new(5);
     let (mut worst, mut n) = (0f64, 0);
     for _ in 0..20_000 {
         let phi = max_angle * rng.uniform().sqrt();
@@ -581,7 +582,7 @@ fn models_without_an_exact_counterpart_are_refitted_within_the_tolerance_or_refu
         Camera::new(ProjectionModel::Equidistant, [1280, 960], 271.0, 270.5, 641.0, 479.0, kb.right.distortion),
     );
     let e = interop::write(&wide, Format::Mrcal, &dir.join("mr"), &options).unwrap_err().to_string();
-    assert!(e.contains("--max-refit-error") && e.contains("RMS") && e.contains("tolerance"), "{e}");
+    assert!(e.contains("max_refit_error") && e.contains("RMS") && e.contains("tolerance"), "{e}");
     assert!(!dir.join("mr").exists());
     // OpenCV's rational model (D of 8) is read as its nearest pinhole + k1..k4 p1 p2
     let d8 = [0.12, 0.015, 2e-4, -1e-4, 0.001, 0.1, 0.012, 0.0008];
@@ -628,7 +629,7 @@ const OPENCV8_RIGHT: [[f64; 2]; 2] = [[642.900000000000, 481.500000000000], [852
 
 #[test]
 fn mrcal_opencv8_is_refitted_within_the_tolerance() {
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mrcal");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/mrcal");
     let files = [fixtures.join("opencv8-left.cameramodel"), fixtures.join("opencv8-right.cameramodel")];
     let rig = interop::read(&files, &ReadOptions::default()).unwrap().rig;
     assert_eq!(rig.left.model, ProjectionModel::Perspective);
@@ -654,7 +655,7 @@ fn ds_pixel(f: [f64; 2], c: [f64; 2], xi: f64, alpha: f64, p: DVec3) -> DVec2 {
 #[test]
 fn basalts_real_double_sphere_file_reads() {
     // tests/fixtures/basalt/euroc_ds_calib.json: the numbers of basalt's own EuRoC calibration
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/basalt/euroc_ds_calib.json");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/basalt/euroc_ds_calib.json");
     let imported = interop::read(&[path], &ReadOptions::default()).unwrap();
     assert_eq!(imported.format, Format::Basalt);
     let rig = imported.rig;

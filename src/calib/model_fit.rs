@@ -1,0 +1,368 @@
+//! Fitting one projection model (paper section 4): its start without a guess, the bundle
+//! adjustment, whole views and single observations that do not fit left out, and the choice
+//! of distortion terms by the F-test (`--distortion auto`).
+
+use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
+use super::calibrate::{free_target_coordinates, CalibrationOptions, DistortionTerms, TermsCandidate};
+use super::init::{init_camera, relative_from_poses};
+use super::observations::Observations;
+use super::stats;
+use crate::camera::{Camera, ProjectionModel};
+use glam::DVec2;
+use rayon::prelude::*;
+
+/// One model's adjusted state and fit, the observations kept, the outliers removed, the
+/// views dropped as a whole (index into the start's `used`, reason), the distortion terms
+/// and the candidates tried for them.
+pub(super) struct ModelFit {
+    pub(super) state: State,
+    pub(super) fit: Fit,
+    pub(super) kept: Vec<Obs>,
+    pub(super) outliers: Vec<(Obs, f64)>,
+    pub(super) dropped_views: Vec<(usize, String)>,
+    pub(super) terms: DistortionTerms,
+    pub(super) candidates: Vec<TermsCandidate>,
+}
+
+/// A view whose median residual exceeds this many times the median over all views is left
+/// out as a whole (its board moved between the two exposures, bent, or was mislabelled):
+/// point-wise rejection would otherwise eat into it and still leave it biased.
+pub(super) const VIEW_MEDIAN_FACTOR: f64 = 3.0;
+
+/// RMS over the observations of how far the distortion moves them, in pixels:
+/// |c · (x_d − x*)| with x* the ideal point of the observed x_d.
+pub(super) fn distortion_rms_px(state: &State, obs: &[Obs]) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for o in obs {
+        let cam = &state.cameras[o.cam];
+        let xd = DVec2::new((o.pixel.x - cam.xh) / cam.cx, (o.pixel.y - cam.yh) / cam.cy);
+        if let Some(ideal) = cam.distortion.remove(xd) {
+            let d = (xd - ideal) * DVec2::new(cam.cx, cam.cy);
+            sum += d.length_squared();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        f64::INFINITY
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
+/// A model's start: the state and the observations of the views that could be started.
+pub(super) struct Start {
+    pub(super) state: State,
+    pub(super) obs: Vec<Obs>,
+    pub(super) used: Vec<usize>,
+    pub(super) skipped: Vec<(String, String)>,
+}
+
+/// The start for `model` (paper section 4: a DLT-like start): each camera on its own
+/// ([`init_camera`]), then the relative orientation from the views both cameras saw.
+pub(super) fn start_for_model(
+    model: ProjectionModel,
+    obs: &Observations,
+    lists: &[Vec<Vec<(usize, DVec2)>>; 2],
+) -> std::result::Result<Start, String> {
+    let (l, r) = rayon::join(
+        || init_camera(model, obs.image_size[0], &obs.target, &lists[0]),
+        || init_camera(model, obs.image_size[1], &obs.target, &lists[1]),
+    );
+    let (cam_l, poses_l, _) = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
+    let (cam_r, poses_r, _) = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
+    let cams = [cam_l, cam_r];
+    let poses: Vec<[Option<Pose>; 2]> = (0..obs.views.len())
+        .map(|j| {
+            let has = |c: usize| !lists[c][j].is_empty();
+            [poses_l[j].filter(|_| has(0)), poses_r[j].filter(|_| has(1))]
+        })
+        .collect();
+    let both: Vec<(Pose, Pose)> = poses.iter().filter_map(|p| Some((p[0]?, p[1]?))).collect();
+    let relative = relative_from_poses(&both).ok_or_else(|| "no view is seen by both cameras".to_string())?;
+    let mut used = Vec::new();
+    let mut state_poses = Vec::new();
+    let mut skipped = Vec::new();
+    for (j, v) in obs.views.iter().enumerate() {
+        let pose = match poses[j] {
+            [Some(p), _] => Some(p),
+            [None, Some((rr, tr))] => {
+                let rl = relative.rotation.transpose() * rr;
+                Some((rl, tr - rl.transpose() * relative.translation))
+            }
+            [None, None] => None,
+        };
+        match pose {
+            Some(p) => {
+                used.push(j);
+                state_poses.push(p);
+            }
+            None if !lists[0][j].is_empty() || !lists[1][j].is_empty() => {
+                skipped.push((v.name.clone(), format!("no start pose found ({model} start)")))
+            }
+            None => skipped.push((v.name.clone(), "no camera has ≥ 6 points".to_string())),
+        }
+    }
+    if used.len() < 3 {
+        return Err(format!("only {} views could be started; at least 3 are needed", used.len()));
+    }
+    let mut all_obs = Vec::new();
+    for (k, &j) in used.iter().enumerate() {
+        for (c, list) in lists.iter().enumerate() {
+            for &(p, px) in &list[j] {
+                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
+            }
+        }
+    }
+    let state =
+        State { cameras: cams.to_vec(), relative: Some(relative), poses: state_poses, target: obs.target.clone() };
+    Ok(Start { state, obs: all_obs, used, skipped })
+}
+
+/// What every fit of one model shares: the options and the free target coordinates (their
+/// datum chosen once, on the given target).
+pub(super) struct FitContext<'a> {
+    pub(super) options: &'a CalibrationOptions,
+    pub(super) free_target: Vec<(usize, usize)>,
+}
+
+/// Adjust `state` on `obs` with `terms` free; an error where it fails or does not converge.
+pub(super) fn adjust_terms(
+    state: &mut State,
+    obs: &[Obs],
+    terms: DistortionTerms,
+    ctx: &FitContext,
+) -> std::result::Result<Fit, String> {
+    let free = terms.free_for(state.cameras[0].model);
+    let settings = Settings {
+        free_intrinsics: vec![free.clone(), free],
+        free_target: ctx.free_target.clone(),
+        max_iterations: ctx.options.max_iterations,
+    };
+    let fit = adjust(state, obs, &settings)
+        .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
+    if !fit.converged {
+        return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
+    }
+    if !fit.sigma0.is_finite() {
+        return Err("no redundancy: too few observations for the parameters".into());
+    }
+    Ok(fit)
+}
+
+/// Fit one projection model: the first fit drops whole views that do not fit
+/// ([`bad_views`]), then outliers are removed until none is left. With `terms` = `None` the
+/// outlier rejection runs with the radial terms, then every set of [`DistortionTerms::ALL`]
+/// is fitted to the same observations and [`select_terms`] chooses; the rejection then goes
+/// on with the chosen terms.
+pub(super) fn fit_model(
+    start: &State,
+    obs: &[Obs],
+    terms: Option<DistortionTerms>,
+    options: &CalibrationOptions,
+) -> std::result::Result<ModelFit, String> {
+    // the models of other tools start without distortion terms (as their tools use them):
+    // their shape would be nearly degenerate with the radial terms in a first fit
+    let shaped = !start.cameras[0].model.shape_names().is_empty();
+    let base = terms.unwrap_or(if shaped { DistortionTerms::None } else { DistortionTerms::Radial });
+    let ctx = FitContext {
+        options,
+        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
+    };
+    let ctx = &ctx;
+    let mut state = start.clone();
+    for c in state.cameras.iter_mut() {
+        // fit the full model's domain; the trusted field is cut once the fit is done
+        *c = Camera { max_angle: c.domain_angle(), ..base.restrict(c) };
+    }
+    let mut kept = obs.to_vec();
+    let mut outliers = Vec::new();
+    let mut fit = adjust_terms(&mut state, &kept, base, ctx)?;
+    let bad = bad_views(&kept, &fit, state.poses.len());
+    let mut dropped_views: Vec<(usize, String)> = Vec::new();
+    if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
+        for &(k, _) in bad.iter().rev() {
+            state.poses.remove(k);
+        }
+        let drop: Vec<usize> = bad.iter().map(|b| b.0).collect();
+        kept = kept
+            .into_iter()
+            .filter(|o| !drop.contains(&o.view))
+            .map(|mut o| {
+                o.view -= drop.iter().filter(|&&d| d < o.view).count();
+                o
+            })
+            .collect();
+        dropped_views = bad;
+        fit = adjust_terms(&mut state, &kept, base, ctx)?;
+    }
+    reject_outliers(&mut state, &mut kept, &mut fit, base, &mut outliers, obs.len(), ctx)?;
+    let (terms, candidates) = match terms {
+        Some(t) => (t, Vec::new()),
+        None => {
+            let (chosen, candidates, fitted) = select_terms(&state, &fit, &kept, base, ctx);
+            if let Some((s, f)) = fitted {
+                state = s;
+                fit = f;
+                reject_outliers(&mut state, &mut kept, &mut fit, chosen, &mut outliers, obs.len(), ctx)?;
+            }
+            (chosen, candidates)
+        }
+    };
+    Ok(ModelFit { state, fit, kept, outliers, dropped_views, terms, candidates })
+}
+
+/// Remove observations beyond the outlier limit and refit, until none is beyond it.
+pub(super) fn reject_outliers(
+    state: &mut State,
+    kept: &mut Vec<Obs>,
+    fit: &mut Fit,
+    terms: DistortionTerms,
+    outliers: &mut Vec<(Obs, f64)>,
+    n_total: usize,
+    ctx: &FitContext,
+) -> std::result::Result<(), String> {
+    for _ in 0..10 {
+        let limit = ctx.options.outlier_sigmas.max((2.0 * (kept.len() as f64).ln()).sqrt()) * fit.sigma0;
+        let mut next = Vec::with_capacity(kept.len());
+        let mut removed = 0;
+        for (o, r) in kept.iter().zip(&fit.residuals) {
+            match r {
+                Some(r) if r.length() > limit && fit.sigma0 > 0.0 => {
+                    outliers.push((*o, r.length()));
+                    removed += 1;
+                }
+                _ => next.push(*o),
+            }
+        }
+        if removed == 0 {
+            return Ok(());
+        }
+        if outliers.len() as f64 > ctx.options.max_outlier_fraction * n_total as f64 {
+            return Err(format!(
+                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px), more than {:.0} % \
+(--max-outlier-fraction; corners whose precision varies, e.g. small board squares at the rim, can be that \
+heavy-tailed)",
+                outliers.len(),
+                n_total,
+                limit,
+                fit.sigma0,
+                100.0 * ctx.options.max_outlier_fraction
+            ));
+        }
+        *kept = next;
+        *fit = adjust_terms(state, kept, terms, ctx)?;
+    }
+    Err("outlier rejection did not settle in 10 rounds".into())
+}
+
+/// `--distortion auto`: fit every set of [`DistortionTerms::ALL`] to the same observations
+/// (each started from the `base` fit, so the richer sets need a few iterations only) and take
+/// the smallest set the data cannot reject. A set with p parameters is tested against the
+/// largest set that could be fitted (q > p parameters, both cameras counted) by
+/// F = ((Ω_p − Ω_q) / (q − p)) / (Ω_q / r_q), which is F(q − p, r_q)-distributed when the
+/// smaller set is the true model and the noise Gaussian; it is rejected when P(F' > F) < α.
+/// Returns the chosen terms, every candidate with its verdict, and the chosen fit where it is
+/// not the base's.
+pub(super) fn select_terms(
+    state: &State,
+    fit: &Fit,
+    kept: &[Obs],
+    base: DistortionTerms,
+    ctx: &FitContext,
+) -> (DistortionTerms, Vec<TermsCandidate>, Option<(State, Fit)>) {
+    type Fitted = std::result::Result<(State, Fit), String>;
+    // the models of other tools: none or radtan (Kalibr omni + radtan; eucm and ds are used
+    // without distortion); Table 1's: every set
+    let candidates: &[DistortionTerms] = if state.cameras[0].model.shape_names().is_empty() {
+        &DistortionTerms::ALL
+    } else {
+        &[DistortionTerms::None, DistortionTerms::RadTan]
+    };
+    let mut fits: Vec<(DistortionTerms, Fitted)> = candidates
+        .par_iter()
+        .map(|&t| {
+            if t == base {
+                return (t, Ok((state.clone(), fit.clone())));
+            }
+            let mut s = state.clone();
+            for c in s.cameras.iter_mut() {
+                *c = t.restrict(c);
+            }
+            (t, adjust_terms(&mut s, kept, t, ctx).map(|f| (s, f)))
+        })
+        .collect();
+    let n_params = |t: DistortionTerms| 2 * t.len();
+    // the reference: the largest set that could be fitted (the base always was)
+    let reference = fits.iter().rev().find(|(_, r)| r.is_ok()).map(|(t, _)| *t).unwrap_or(base);
+    let (ref_omega, ref_r) = match &fits.iter().find(|(t, _)| *t == reference).unwrap().1 {
+        Ok((_, f)) => (f.omega, f.redundancy),
+        Err(_) => unreachable!("the reference was fitted"),
+    };
+    let mut chosen = None;
+    let mut candidates = Vec::new();
+    for (t, r) in &fits {
+        let candidate = match r {
+            Err(why) => TermsCandidate { terms: *t, fit: Err(why.clone()), test: None, verdict: "failed".into() },
+            Ok((_, f)) => {
+                let stats = Ok((f.omega, f.redundancy, f.sigma0));
+                if *t == reference {
+                    let verdict = if chosen.is_none() { "chosen (largest set)" } else { "reference (largest set)" };
+                    chosen.get_or_insert(*t);
+                    TermsCandidate { terms: *t, fit: stats, test: None, verdict: verdict.into() }
+                } else {
+                    let d1 = (n_params(reference) - n_params(*t)) as f64;
+                    let d2 = ref_r as f64;
+                    let f_stat = ((f.omega - ref_omega).max(0.0) / d1) / (ref_omega / d2);
+                    let p = stats::f_upper_tail(f_stat, d1, d2);
+                    let alpha = ctx.options.significance;
+                    let verdict = if p < alpha {
+                        format!("rejected: p < {alpha} against {reference}")
+                    } else if chosen.is_none() {
+                        chosen = Some(*t);
+                        "chosen: the smallest set not rejected".to_string()
+                    } else {
+                        "not rejected, larger than the chosen set".to_string()
+                    };
+                    TermsCandidate { terms: *t, fit: stats, test: Some((f_stat, p)), verdict }
+                }
+            }
+        };
+        candidates.push(candidate);
+    }
+    let chosen = chosen.unwrap_or(reference);
+    let fitted = if chosen == base {
+        None
+    } else {
+        let k = fits.iter().position(|(t, _)| *t == chosen).unwrap();
+        fits.swap_remove(k).1.ok()
+    };
+    (chosen, candidates, fitted)
+}
+
+/// Views (ascending index) whose median residual length exceeds [`VIEW_MEDIAN_FACTOR`] times
+/// the median of the views' medians, with the reason.
+pub(super) fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, String)> {
+    let mut per_view: Vec<Vec<f64>> = vec![Vec::new(); n_views];
+    for (o, r) in obs.iter().zip(&fit.residuals) {
+        if let Some(r) = r {
+            per_view[o.view].push(r.length());
+        }
+    }
+    let median = |v: &mut Vec<f64>| -> Option<f64> {
+        v.sort_by(|a, b| a.total_cmp(b));
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let medians: Vec<Option<f64>> = per_view.iter_mut().map(median).collect();
+    let Some(overall) = median(&mut medians.iter().flatten().copied().collect()) else { return Vec::new() };
+    medians
+        .iter()
+        .enumerate()
+        .filter_map(|(k, m)| {
+            let m = (*m)?;
+            (m > VIEW_MEDIAN_FACTOR * overall && overall > 0.0).then(|| {
+                (k, format!("its median residual {m:.2} px is {:.1}× the median over all views ({overall:.2} px): the board moved between the two exposures, bent or was misdetected", m / overall))
+            })
+        })
+        .collect()
+}
