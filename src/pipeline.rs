@@ -22,12 +22,12 @@ pub struct RectifiedPair {
 }
 
 /// Check that an image matches its camera's calibrated size; `label` names the image (its
-/// file on the command line), the error names the flag `--left`/`--right` too.
+/// file on the command line), the error names the side (`left`/`right`) too.
 pub fn check_image_size(rig: &StereoRig, side: Side, img: &Image8, label: &str) -> Result<()> {
     let cam = rig.camera(side);
     if [img.width, img.height] != cam.image_size {
         return Err(Error::arg(
-            &format!("--{}", side.name()),
+            side.name(),
             format!(
                 "{label} is {}×{}, the calibration's {} camera is {}×{}",
                 img.width,

@@ -210,7 +210,7 @@ def test_formats_round_trip(synthetic, tmp_path):
     assert fs.load_calibration(tmp_path / "rig.json").to_dict() == cal.to_dict()
     assert cal.to_dict()["format"] == "fisheye-stereo/calibration@1"
     # mrcal cannot hold a 174° equidistant lens within 0.05 px: refused, nothing written
-    with pytest.raises(ValueError, match="--max-refit-error"):
+    with pytest.raises(ValueError, match="max_refit_error"):
         cal.save(tmp_path / "mrcal-refused", format="mrcal")
     assert not (tmp_path / "mrcal-refused").exists()
     # a stereographic pair is mrcal's LENSMODEL_STEREOGRAPHIC exactly; read back as a pair
@@ -268,7 +268,7 @@ def test_bad_input_raises_with_the_clis_message(synthetic, tmp_path):
         fs.load_virtual(tmp_path / "missing.json")
     cal = fs.load_calibration(d / "truth.json")
     v = fs.load_virtual(d / "rectification.json")
-    with pytest.raises(ValueError, match="--left"):
+    with pytest.raises(ValueError, match="`left`"):
         fs.rectify(cal, v, np.zeros((10, 10), np.uint8), np.zeros((10, 10), np.uint8), backend="cpu")
     with pytest.raises(ValueError, match="shape"):
         fs.rectify(cal, v, np.zeros((10, 10, 2), np.uint8), np.zeros((10, 10), np.uint8))
@@ -276,7 +276,7 @@ def test_bad_input_raises_with_the_clis_message(synthetic, tmp_path):
         fs.rectify(cal, v, np.zeros((960, 1280), np.float64), np.zeros((960, 1280), np.uint8))
     with pytest.raises(ValueError, match="backend"):
         fs.rectify(cal, v, synthetic["left"], synthetic["right"], backend="cuda")
-    with pytest.raises(ValueError, match="--max-disparity"):
+    with pytest.raises(ValueError, match="max_disparity"):
         fs.match(np.zeros((8, 8), np.uint8), np.zeros((8, 8), np.uint8), max_disparity=1)
     with pytest.raises(ValueError, match="one size"):
         fs.match(np.zeros((8, 8), np.uint8), np.zeros((8, 9), np.uint8))
@@ -288,13 +288,13 @@ def test_bad_input_raises_with_the_clis_message(synthetic, tmp_path):
         cal.project("left", np.zeros((4, 2)))
     with pytest.raises(ValueError, match="side"):
         cal.project("middle", np.zeros((4, 3)))
-    with pytest.raises(ValueError, match="--width"):
+    with pytest.raises(ValueError, match="`width`"):
         fs.virtual_camera(cal, width=0, height=10)
     with pytest.raises(ValueError, match="model"):
         fs.virtual_camera(cal, model="fisheye")
     with pytest.raises(ValueError, match="observations"):
         fs.calibrate()
-    with pytest.raises(ValueError, match="--significance"):
+    with pytest.raises(ValueError, match="significance"):
         fs.calibrate(str(d / "obs.json"), significance=2.0)
     with pytest.raises(ValueError, match="format"):
         cal.save(tmp_path / "x", format="matlab")
