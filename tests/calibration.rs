@@ -22,7 +22,7 @@ fn truth_state(cfg: &SynthConfig) -> (State, Vec<Obs>) {
     let mut obs = Vec::new();
     for (j, v) in d.observations.views.iter().enumerate() {
         for (c, list) in [&v.left, &v.right].into_iter().enumerate() {
-            obs.extend(list.iter().map(|o| Obs { view: j, cam: c, point: o.point, pixel: o.pixel }));
+            obs.extend(list.iter().map(|o| Obs { view: j, cam: c, point: o.point, pixel: o.pixel, weight: 1.0 }));
         }
     }
     (state, obs)
@@ -209,6 +209,16 @@ fn degenerate_input_gives_clear_errors() {
     two.views.truncate(2);
     let e = calibrate(&two, &opts).unwrap_err().to_string();
     assert!(e.contains("left camera has 2 usable views") && e.contains("at least 3"), "{e}");
+    // a view left out is named, with why
+    let mut thin = small();
+    thin.views.truncate(3);
+    thin.views[1].left.truncate(1);
+    let e = calibrate(&thin, &opts).unwrap_err().to_string();
+    let name = &thin.views[1].name;
+    assert!(
+        e.contains("left camera has 2 usable views") && e.contains(&format!("`{name}` (1 of the 6 points needed)")),
+        "{e}"
+    );
 
     let mut line = small();
     for p in line.target.iter_mut() {

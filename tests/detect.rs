@@ -361,8 +361,9 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
     assert!(images >= 56, "board found in only {images} of 58 images");
     let cal = calibrate(&found.observations, &CalibrationOptions::default()).unwrap();
     let baseline = cal.rig.relative.translation.length();
+    eprintln!("real set: common σ {:.4} px; warnings {:?}", cal.common_sigma, cal.warnings);
     eprintln!(
-        "real set: model {}, rms {:.3} px, σ̂0 {:.3} px, {} views used, skipped {:?}, {} outliers, baseline {baseline:.2} mm",
+        "real set: model {}, rms {:.3} px, σ̂0 {:.3}, {} views used, skipped {:?}, {} outliers, baseline {baseline:.2} mm",
         cal.rig.left.model,
         cal.fit.rms,
         cal.fit.sigma0,
@@ -394,8 +395,9 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
     );
     assert!(all.outliers.is_empty());
     assert!(all.fit.rms <= 0.488, "rms {:.3} px over every corner, above OpenCV's 0.488", all.fit.rms);
-    // at least as good as the radial-only default before `--distortion auto` (0.310 px)
-    assert!(cal.fit.rms <= 0.311, "rms {:.3} px above the earlier default's 0.310", cal.fit.rms);
+    // at least as good as the radial-only default before `--distortion auto` (0.310 px) and
+    // as one σ for every corner before the detector's per-corner σ (0.295 px)
+    assert!(cal.fit.rms <= 0.2955, "rms {:.4} px above the one-σ default's 0.295", cal.fit.rms);
     // the trusted field: the fitted polynomials stop increasing somewhere; the default virtual
     // camera then samples nothing beyond (the folded rings of lens housing and mirrored board)
     eprintln!(
@@ -449,7 +451,8 @@ fn real_fisheye_pairs_calibrate_at_least_as_well_as_opencv() {
         );
         assert_eq!((given.0, default.0), (0, 0));
     }
-    assert!((baseline - reference_t).abs() < 1.0, "baseline {baseline:.2} mm vs reference {reference_t:.2} mm");
+    // no farther from the source's reference than with one σ for every corner (109.64 mm)
+    assert!((baseline - reference_t).abs() <= 0.325, "baseline {baseline:.2} mm vs reference {reference_t:.2} mm");
     assert!(cal.views_used.len() >= 25);
     let (l, r) = (&cal.rig.left, &cal.rig.right);
     // principal distance and point agree with the reference K1/K2 (fx ≈ 227.5/226.9, c ≈ (472.4, 307.4)/(477.8, 296.2));

@@ -312,7 +312,9 @@ fn charuco_corners_through_other_lens_models_beyond_180_degrees() {
 }
 
 #[test]
-fn few_views_of_small_squares_are_refused_by_name_and_fit_with_a_larger_outlier_fraction() {
+fn few_views_of_small_squares_at_the_rim_fit_with_the_defaults() {
+    // 8 pairs, 4 at the rim: one σ for every corner refused them (more than 5 % of the
+    // corners beyond the limit); weighed by each corner's σ they fit as they are
     let dir = tmp("few");
     let board = board();
     let scene = RimScene::new(&board, 8, 4, 7);
@@ -322,19 +324,15 @@ fn few_views_of_small_squares_are_refused_by_name_and_fit_with_a_larger_outlier_
         let extra: Vec<&std::ffi::OsStr> = extra.iter().map(|a| a.as_ref()).collect();
         calibrate_folders(&dir, &board, &out, &extra)
     };
-    // 5 % of the corners beyond the outlier limit: refused, naming the option
-    let refused = calibrate(&[]);
-    let text = String::from_utf8_lossy(&refused.stderr);
-    assert!(
-        !refused.status.success() && text.contains("does not fit") && text.contains("--max-outlier-fraction"),
-        "{text}"
-    );
-    let fitted = calibrate(&["--max-outlier-fraction", "0.1"]);
+    let fitted = calibrate(&[]);
     assert!(fitted.status.success(), "{}", String::from_utf8_lossy(&fitted.stderr));
     let est = fisheye_stereo::StereoRig::load(&out).unwrap();
     let t_err = (est.relative.translation - scene.rig.relative.translation).length();
     let c_err = (est.left.cx - scene.rig.left.cx).abs().max((est.right.cy - scene.rig.right.cy).abs());
-    eprintln!("8 ChArUco pairs with --max-outlier-fraction 0.1: t error {t_err:.3} mm, principal distance error {c_err:.3} px");
+    let sigma0 = est.quality.as_ref().and_then(|q| q["sigma0_px"].as_f64()).unwrap();
+    eprintln!(
+        "8 ChArUco pairs, defaults: t error {t_err:.3} mm, principal distance error {c_err:.3} px, σ̂0 {sigma0:.3}"
+    );
     assert!(t_err < 0.3 && c_err < 0.5);
     let bad = calibrate(&["--max-outlier-fraction", "0.9"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--max-outlier-fraction"));

@@ -23,6 +23,9 @@ pub struct Obs {
     pub cam: usize,
     pub point: usize,
     pub pixel: DVec2,
+    /// 1/σ of the observation (σ in pixels per coordinate; 1 where none is known): its
+    /// residual enters Ω as (weight · e)².
+    pub weight: f64,
 }
 
 /// Everything being estimated.
@@ -50,11 +53,14 @@ pub struct Settings {
 /// The outcome of an adjustment.
 #[derive(Debug, Clone)]
 pub struct Fit {
-    /// Ω, the sum of squared residuals over all coordinates.
+    /// Ω, the sum of squared weighted residuals over all coordinates (each divided by its
+    /// observation's σ; in px² where no σ is known).
     pub omega: f64,
     pub redundancy: i64,
+    /// sqrt(Ω / r): the noise of one coordinate in px without per-observation σ, the
+    /// unitless variance factor (≈ 1 when the σ are right) with them.
     pub sigma0: f64,
-    /// RMS of the residual vector length per observed point.
+    /// RMS of the residual vector length per observed point, in pixels (unweighted).
     pub rms: f64,
     pub iterations: usize,
     pub converged: bool,
@@ -167,7 +173,7 @@ fn linearise(
 }
 
 fn cost(state: &State, obs: &[Obs]) -> Option<f64> {
-    obs.iter().map(|o| predict(state, o).map(|p| (o.pixel - p).length_squared())).sum()
+    obs.iter().map(|o| predict(state, o).map(|p| (o.pixel - p).length_squared() * (o.weight * o.weight))).sum()
 }
 
 /// Which global slot each (point, axis) of the target has, if it is free.
@@ -206,9 +212,18 @@ fn build(
         omega: 0.0,
     };
     for o in obs {
-        let l = linearise(state, settings, layout, target_index, o)?;
-        let e = o.pixel - l.pixel;
+        let mut l = linearise(state, settings, layout, target_index, o)?;
+        // weighted: the residual and its Jacobian rows scaled by 1/σ
+        let e = (o.pixel - l.pixel) * o.weight;
         let e = [e.x, e.y];
+        if o.weight != 1.0 {
+            for (_, j) in l.global.iter_mut() {
+                *j = [j[0] * o.weight, j[1] * o.weight];
+            }
+            for row in l.pose.iter_mut() {
+                row.iter_mut().for_each(|v| *v *= o.weight);
+            }
+        }
         n.omega += e[0] * e[0] + e[1] * e[1];
         for &(i, ji) in &l.global {
             n.bg[i] += ji[0] * e[0] + ji[1] * e[1];
@@ -366,7 +381,9 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
     let residuals: Vec<Option<DVec2>> =
         obs.iter().map(|o| linearise(state, settings, &layout, &target_index, o).map(|l| o.pixel - l.pixel)).collect();
-    let rms = (n.omega / obs.len().max(1) as f64).sqrt();
+    // in pixels, unweighted (what OpenCV's calibration functions return)
+    let sum_sq: f64 = residuals.iter().flatten().map(|r| r.x * r.x + r.y * r.y).sum();
+    let rms = (sum_sq / obs.len().max(1) as f64).sqrt();
     Some(Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout })
 }
 

@@ -2,7 +2,7 @@
 //! iterative outlier rejection and the paper's quality figures.
 
 use super::bundle::{Fit, Obs, State};
-use super::model_fit::{distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
+use super::model_fit::{common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
 use crate::camera::{Camera, ProjectionModel};
@@ -122,10 +122,10 @@ pub struct CalibrationOptions {
     /// limit is raised to sqrt(2 ln N) σ̂0 for N observations where that is larger, so that
     /// fewer than one good observation is expected past it.
     pub outlier_sigmas: f64,
-    /// A model whose outliers exceed this fraction of the observations does not fit. 5 %:
-    /// a wrong model loses its periphery; the corners of small boards seen at the rim can
-    /// be that heavy-tailed too (their precision varies with the square size), where a
-    /// larger fraction lets the fit through.
+    /// Where the outliers exceed this fraction of the observations, the residual field
+    /// decides whether the model fits (`model_fit::residual_field_test`): a wrong model leaves
+    /// systematic residuals across the image and is refused; corners whose noise is merely
+    /// heavy-tailed leave none and fit. Within (0, 0.5].
     pub max_outlier_fraction: f64,
 }
 
@@ -213,9 +213,24 @@ pub struct Calibration {
     pub view_rms: Vec<(String, f64)>,
     /// The observations used in the final fit and their residuals (for reports).
     pub residuals: Vec<(Obs, DVec2)>,
+    /// Whether observations carried their own σ (observations@1's fourth number): Ω is then
+    /// weighted and σ̂0 the unitless variance factor (≈ 1 where the σ are right), else px.
+    pub weighted: bool,
+    /// With `weighted`: the common σ (px) added to every observation's own in quadrature,
+    /// estimated from the data (0 where their own σ explain the residuals).
+    pub common_sigma: f64,
 }
 
 impl Calibration {
+    /// The unit σ̂0 and Ω are in: "px" (and px²) without per-observation σ, none with them.
+    pub fn sigma0_unit(&self) -> &'static str {
+        if self.weighted {
+            "× σ"
+        } else {
+            "px"
+        }
+    }
+
     /// Record views that never reached the calibration (e.g. images without the board),
     /// in `views_skipped` and in `quality.views_skipped`, ahead of the calibration's own.
     pub fn add_skipped_views(&mut self, extra: &[(String, String)]) {
@@ -241,7 +256,27 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     let mut warnings = Vec::new();
     let mut views_skipped = Vec::new();
     let lists = usable_views(obs, options, &mut warnings)?;
-    let Candidates { mut fits, mut meta, table, selection } = fit_every_model(obs, options, &lists)?;
+    let weighted = obs.views.iter().any(|v| v.left.iter().chain(&v.right).any(|o| o.sigma.is_some()));
+    let mut candidates = fit_every_model(obs, options, &lists, 0.0)?;
+    // with the observations' own σ: what they leave out is estimated from the best fit and
+    // added to each (a variance component), and every model fitted again with it
+    let mut common = 0.0;
+    if weighted {
+        let best = choose_model(&candidates.fits, options);
+        common = common_sigma(&candidates.fits[best].1);
+        if common > 0.0 {
+            candidates = fit_every_model(obs, options, &lists, common)?;
+            let mut own: Vec<f64> =
+                obs.views.iter().flat_map(|v| v.left.iter().chain(&v.right)).filter_map(|o| o.sigma).collect();
+            own.sort_by(f64::total_cmp);
+            let median = own.get(own.len() / 2).copied().unwrap_or(0.0);
+            warnings.push(format!(
+                "the corners' own σ (median {median:.3} px) explain only part of the residuals: a common σ of {common:.3} px \
+is added to each (a board that is not flat, image noise, or a lens its model does not fit)"
+            ));
+        }
+    }
+    let Candidates { mut fits, mut meta, table, selection } = candidates;
     let chosen = choose_model(&fits, options);
     let (chosen_model, m) = fits.swap_remove(chosen);
     let ModelFit { state, fit, kept, outliers: raw_outliers, terms, .. } = m;
@@ -272,6 +307,12 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     quality["max_observed_angle_deg"] =
         json!({ "left": max_observed_angle[0].to_degrees(), "right": max_observed_angle[1].to_degrees() });
     quality["distortion_terms"] = json!(terms.name());
+    if weighted {
+        // sigma0_px is then the variance factor of the observations' own σ (FORMATS.md),
+        // each combined with the common σ the data asked for
+        quality["sigma0_of"] = json!("observation sigmas");
+        quality["common_sigma_px"] = json!(common);
+    }
     rig.quality = Some(quality);
     if options.model.is_none() || options.distortion.is_none() {
         rig.model_selection = Some(selection_json(&selection, chosen_model, options));
@@ -289,6 +330,8 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         max_observed_angle,
         view_rms,
         residuals,
+        weighted,
+        common_sigma: common,
     })
 }
 
@@ -308,11 +351,17 @@ fn usable_views(obs: &Observations, options: &CalibrationOptions, warnings: &mut
     }
     // Per camera, per view: the observations kept (≥ 6 points).
     let mut lists: ViewLists = [Vec::new(), Vec::new()];
+    // per camera, the views left out and why
+    let mut left_out: [Vec<String>; 2] = [Vec::new(), Vec::new()];
     for v in &obs.views {
         for (c, side) in [(0, "left"), (1, "right")] {
             let list: Vec<(usize, DVec2)> = v.camera(c == 1).iter().map(|o| (o.point, o.pixel)).collect();
-            if !list.is_empty() && list.len() < 6 {
+            if list.is_empty() {
+                left_out[c].push(format!("`{}` (no points)", v.name));
+                lists[c].push(Vec::new());
+            } else if list.len() < 6 {
                 warnings.push(format!("view `{}`: {side} camera has {} points (< 6), left out", v.name, list.len()));
+                left_out[c].push(format!("`{}` ({} of the 6 points needed)", v.name, list.len()));
                 lists[c].push(Vec::new());
             } else {
                 lists[c].push(list);
@@ -322,7 +371,9 @@ fn usable_views(obs: &Observations, options: &CalibrationOptions, warnings: &mut
     let usable = |c: usize| lists[c].iter().filter(|l| !l.is_empty()).count();
     for (c, side) in [(0, "left"), (1, "right")] {
         if usable(c) < 3 {
-            return Err(err(format!("the {side} camera has {} usable views; at least 3 are needed", usable(c))));
+            let why =
+                if left_out[c].is_empty() { String::new() } else { format!(" (left out: {})", left_out[c].join(", ")) };
+            return Err(err(format!("the {side} camera has {} usable views; at least 3 are needed{why}", usable(c))));
         }
     }
     Ok(lists)
@@ -342,14 +393,19 @@ struct Candidates {
 }
 
 /// Start and fit every model of `options` (all of them for `--model auto`), in parallel.
-fn fit_every_model(obs: &Observations, options: &CalibrationOptions, lists: &ViewLists) -> Result<Candidates> {
+fn fit_every_model(
+    obs: &Observations,
+    options: &CalibrationOptions,
+    lists: &ViewLists,
+    common_sigma: f64,
+) -> Result<Candidates> {
     let models: Vec<ProjectionModel> = match options.model {
         Some(m) => vec![m],
         // Every model gets its own start and fit; one that cannot image the field fails there.
         None => ProjectionModel::EVERY.to_vec(),
     };
     let starts: Vec<(ProjectionModel, std::result::Result<Start, String>)> =
-        models.par_iter().map(|&m| (m, start_for_model(m, obs, lists))).collect();
+        models.par_iter().map(|&m| (m, start_for_model(m, obs, lists, common_sigma))).collect();
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
@@ -406,13 +462,23 @@ fn fit_every_model(obs: &Observations, options: &CalibrationOptions, lists: &Vie
     Ok(Candidates { fits, meta, table, selection })
 }
 
+/// Models within this fraction of the best σ̂0 (at least; see [`choose_model`]) are a tie.
+const SELECTION_TOLERANCE: f64 = 0.01;
+
 /// The index of the winning fit.
 fn choose_model(fits: &[(ProjectionModel, ModelFit)], options: &CalibrationOptions) -> usize {
     // The smallest σ̂0 wins (paper section 4). Distortion terms can bend one model into
     // another (an odd polynomial in r* turns sin(φ/2) into φ almost exactly), so among models
-    // within 1 % of the best σ̂0 the one whose distortion moves the points least wins.
-    let best_sigma = fits.iter().map(|f| f.1.fit.sigma0).fold(f64::INFINITY, f64::min);
-    let close: Vec<usize> = (0..fits.len()).filter(|&i| fits[i].1.fit.sigma0 <= 1.01 * best_sigma).collect();
+    // whose σ̂0 the data cannot tell from the best one's the simplest wins: within 1 % or three
+    // standard errors of σ̂0 (its relative standard error is 1/sqrt(2r)), whichever is larger.
+    let (best, best_sigma) = fits
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (i, f.1.fit.sigma0))
+        .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    let tolerance = SELECTION_TOLERANCE.max(3.0 / (2.0 * fits[best].1.fit.redundancy.max(1) as f64).sqrt());
+    let close: Vec<usize> =
+        (0..fits.len()).filter(|&i| fits[i].1.fit.sigma0 <= (1.0 + tolerance) * best_sigma).collect();
     // Tie-break: the model that needs the least distortion to fit, measured as the RMS
     // displacement (px) its distortion applies to the observed points.
     let bend: Vec<f64> = fits.iter().map(|(_, f)| distortion_rms_px(&f.state, &f.kept)).collect();

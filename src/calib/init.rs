@@ -160,7 +160,9 @@ pub fn init_camera(
         let obs: Vec<Obs> = used
             .iter()
             .enumerate()
-            .flat_map(|(k, &j)| views[j].iter().map(move |&(p, px)| Obs { view: k, cam: 0, point: p, pixel: px }))
+            .flat_map(|(k, &j)| {
+                views[j].iter().map(move |&(p, px)| Obs { view: k, cam: 0, point: p, pixel: px, weight: 1.0 })
+            })
             .collect();
         let settings = Settings { free_intrinsics: vec![vec![0, 1, 2, 3]], free_target: vec![], max_iterations: 15 };
         let Some(fit) = adjust(&mut state, &obs, &settings) else { continue };

@@ -64,6 +64,7 @@ pub(super) fn start_for_model(
     model: ProjectionModel,
     obs: &Observations,
     lists: &[Vec<Vec<(usize, DVec2)>>; 2],
+    common_sigma: f64,
 ) -> std::result::Result<Start, String> {
     let (l, r) = rayon::join(
         || init_camera(model, obs.image_size[0], &obs.target, &lists[0]),
@@ -109,14 +110,53 @@ pub(super) fn start_for_model(
     let mut all_obs = Vec::new();
     for (k, &j) in used.iter().enumerate() {
         for (c, list) in lists.iter().enumerate() {
-            for &(p, px) in &list[j] {
-                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px });
+            // the list holds the view's observations in their order (or none)
+            let measured = obs.views[j].camera(c == 1);
+            for (&(p, px), m) in list[j].iter().zip(measured) {
+                let weight = match m.sigma {
+                    None => 1.0,
+                    Some(s) if common_sigma == 0.0 => 1.0 / s,
+                    Some(s) => 1.0 / (s * s + common_sigma * common_sigma).sqrt(),
+                };
+                all_obs.push(Obs { view: k, cam: c, point: p, pixel: px, weight });
             }
         }
     }
     let state =
         State { cameras: cams.to_vec(), relative: Some(relative), poses: state_poses, target: obs.target.clone() };
     Ok(Start { state, obs: all_obs, used, skipped })
+}
+
+/// The variance component the observations' own σ leave out (a board that is not quite
+/// flat, a lens that is not quite its model, image noise the renders did not have): the
+/// τ ≥ 0 (px) with Σ |e|² / (σ² + τ²) = r, the redundancy: σ̂0 = 1 with the weights
+/// 1/sqrt(σ² + τ²), from the residuals e of `fit` (0 where σ̂0 ≤ 1 already).
+pub(super) fn common_sigma(fit: &ModelFit) -> f64 {
+    let pairs: Vec<(f64, f64)> = fit
+        .kept
+        .iter()
+        .zip(&fit.fit.residuals)
+        .filter_map(|(o, r)| r.map(|r| (r.length_squared(), 1.0 / (o.weight * o.weight))))
+        .collect();
+    let redundancy = fit.fit.redundancy as f64;
+    let excess = |tau: f64| pairs.iter().map(|(e2, s2)| e2 / (s2 + tau * tau)).sum::<f64>() - redundancy;
+    if redundancy <= 0.0 || excess(0.0) <= 0.0 {
+        return 0.0;
+    }
+    let mut hi = pairs.iter().map(|(e2, _)| e2.sqrt()).fold(0.0, f64::max).max(1e-6);
+    while excess(hi) > 0.0 {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if excess(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 /// What every fit of one model shares: the options and the free target coordinates (their
@@ -212,7 +252,56 @@ pub(super) fn fit_model(
     Ok(ModelFit { state, fit, kept, outliers, dropped_views, terms, candidates })
 }
 
-/// Remove observations beyond the outlier limit and refit, until none is beyond it.
+/// The image of each camera is cut into `FIELD_CELLS` for the residual field test.
+const FIELD_CELLS: [usize; 2] = [8, 6];
+/// A cell counts in the field test with at least this many observations.
+const FIELD_MIN_PER_CELL: usize = 8;
+/// The field test's level: a model whose residual field has a smaller p-value leaves
+/// systematic residuals, as a wrong model does; noisy corners, however heavy-tailed, do not.
+pub(super) const FIELD_ALPHA: f64 = 1e-6;
+
+/// The test of the binned mean-residual field (the report's residual plot): per camera the
+/// image is cut into [`FIELD_CELLS`]; each cell with ≥ [`FIELD_MIN_PER_CELL`] observations
+/// gives the mean m of its weighted residuals and their spread S, and T² = n mᵀ S⁻¹ m, which
+/// is about χ²(2) where the residuals are zero-mean noise of any spread or tail (S is the
+/// cell's own). Returns (Σ T², its degrees of freedom 2K, the p-value), `None` without cells.
+pub(super) fn residual_field_test(state: &State, obs: &[Obs], fit: &Fit) -> Option<(f64, usize, f64)> {
+    let [nx, ny] = FIELD_CELLS;
+    let mut cells = vec![Vec::new(); 2 * nx * ny];
+    for (o, r) in obs.iter().zip(&fit.residuals) {
+        let Some(r) = r else { continue };
+        let [w, h] = state.cameras[o.cam].image_size;
+        let cx = ((o.pixel.x + 0.5) / w as f64 * nx as f64).clamp(0.0, nx as f64 - 1.0) as usize;
+        let cy = ((o.pixel.y + 0.5) / h as f64 * ny as f64).clamp(0.0, ny as f64 - 1.0) as usize;
+        cells[(o.cam * ny + cy) * nx + cx].push(*r * o.weight);
+    }
+    let (mut t2, mut k) = (0.0, 0usize);
+    for cell in cells.iter().filter(|c| c.len() >= FIELD_MIN_PER_CELL) {
+        let n = cell.len() as f64;
+        let m = cell.iter().copied().sum::<DVec2>() / n;
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for r in cell {
+            let d = *r - m;
+            sxx += d.x * d.x;
+            sxy += d.x * d.y;
+            syy += d.y * d.y;
+        }
+        let (sxx, sxy, syy) = (sxx / (n - 1.0), sxy / (n - 1.0), syy / (n - 1.0));
+        let det = sxx * syy - sxy * sxy;
+        if det.is_nan() || det <= 0.0 {
+            continue;
+        }
+        // n mᵀ S⁻¹ m
+        t2 += n * (syy * m.x * m.x - 2.0 * sxy * m.x * m.y + sxx * m.y * m.y) / det;
+        k += 2;
+    }
+    (k > 0).then(|| (t2, k, super::stats::chi2_upper_tail(t2, k as f64)))
+}
+
+/// Remove observations beyond the outlier limit and refit, until none is beyond it. Where
+/// more than [`CalibrationOptions::max_outlier_fraction`] of the observations went, the
+/// residual field decides ([`residual_field_test`]): systematic, the model does not fit;
+/// noise, the heavy tail is the corners' (rejection stops at half the observations).
 pub(super) fn reject_outliers(
     state: &mut State,
     kept: &mut Vec<Obs>,
@@ -228,7 +317,7 @@ pub(super) fn reject_outliers(
         let mut removed = 0;
         for (o, r) in kept.iter().zip(&fit.residuals) {
             match r {
-                Some(r) if r.length() > limit && fit.sigma0 > 0.0 => {
+                Some(r) if r.length() * o.weight > limit && fit.sigma0 > 0.0 => {
                     outliers.push((*o, r.length()));
                     removed += 1;
                 }
@@ -238,20 +327,27 @@ pub(super) fn reject_outliers(
         if removed == 0 {
             return Ok(());
         }
-        if outliers.len() as f64 > ctx.options.max_outlier_fraction * n_total as f64 {
+        if 2 * outliers.len() > n_total {
             return Err(format!(
-                "does not fit: {} of {} observations lie beyond {:.2} px (σ̂0 = {:.3} px), more than {:.0} % \
-(--max-outlier-fraction; corners whose precision varies, e.g. small board squares at the rim, can be that \
-heavy-tailed)",
-                outliers.len(),
-                n_total,
-                limit,
-                fit.sigma0,
-                100.0 * ctx.options.max_outlier_fraction
+                "does not fit: more than half of the {n_total} observations lie beyond the outlier limit {limit:.3} (σ̂0 = {:.3})",
+                fit.sigma0
             ));
         }
         *kept = next;
         *fit = adjust_terms(state, kept, terms, ctx)?;
+        if outliers.len() as f64 > ctx.options.max_outlier_fraction * n_total as f64 {
+            if let Some((t2, dof, p)) = residual_field_test(state, kept, fit).filter(|t| t.2 < FIELD_ALPHA) {
+                return Err(format!(
+                    "does not fit: {} of {} observations lie beyond the outlier limit, more than {:.0} % \
+(option `max_outlier_fraction`), and the residuals left form a systematic field (χ² = {t2:.0} over {} image \
+cells, p = {p:.1e}): the model, not the corners' noise",
+                    outliers.len(),
+                    n_total,
+                    100.0 * ctx.options.max_outlier_fraction,
+                    dof / 2
+                ));
+            }
+        }
     }
     Err("outlier rejection did not settle in 10 rounds".into())
 }
@@ -344,9 +440,11 @@ pub(super) fn select_terms(
 /// the median of the views' medians, with the reason.
 pub(super) fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, String)> {
     let mut per_view: Vec<Vec<f64>> = vec![Vec::new(); n_views];
+    let mut weighted = false;
     for (o, r) in obs.iter().zip(&fit.residuals) {
         if let Some(r) = r {
-            per_view[o.view].push(r.length());
+            per_view[o.view].push(r.length() * o.weight);
+            weighted |= o.weight != 1.0;
         }
     }
     let median = |v: &mut Vec<f64>| -> Option<f64> {
@@ -361,7 +459,8 @@ pub(super) fn bad_views(obs: &[Obs], fit: &Fit, n_views: usize) -> Vec<(usize, S
         .filter_map(|(k, m)| {
             let m = (*m)?;
             (m > VIEW_MEDIAN_FACTOR * overall && overall > 0.0).then(|| {
-                (k, format!("its median residual {m:.2} px is {:.1}× the median over all views ({overall:.2} px): the board moved between the two exposures, bent or was misdetected", m / overall))
+                let unit = if weighted { " σ" } else { " px" };
+                (k, format!("its median residual {m:.2}{unit} is {:.1}× the median over all views ({overall:.2}{unit}): the board moved between the two exposures, bent or was misdetected", m / overall))
             })
         })
         .collect()

@@ -8,11 +8,15 @@ use std::path::Path;
 
 pub const OBSERVATIONS_FORMAT: &str = "fisheye-stereo/observations@1";
 
-/// One image point: which target point, and where.
+/// One image point: which target point, where, and (where the detector knows it) its
+/// standard deviation in pixels per coordinate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
     pub point: usize,
     pub pixel: DVec2,
+    /// observations@1's optional fourth number: `None` is the file's common, unknown σ (what
+    /// σ̂0 estimates), weighted as 1 px.
+    pub sigma: Option<f64>,
 }
 
 /// One stereo view of the target: the observations of each camera (either may be empty).
@@ -92,15 +96,19 @@ impl Observations {
                     let bad = || {
                         root.err(
                             &format!("{k}[{oi}]"),
-                            format!("view `{name}`: expected [point_index, u, v] with finite u, v"),
+                            format!("view `{name}`: expected [point_index, u, v] or [point_index, u, v, sigma_px] with finite u, v and sigma_px > 0"),
                         )
                     };
-                    let a = ob.as_array().filter(|a| a.len() == 3).ok_or_else(bad)?;
+                    let a = ob.as_array().filter(|a| a.len() == 3 || a.len() == 4).ok_or_else(bad)?;
                     let idx = a[0].as_u64().ok_or_else(bad)? as usize;
                     let (u, vv) = (a[1].as_f64().ok_or_else(bad)?, a[2].as_f64().ok_or_else(bad)?);
                     if !(u.is_finite() && vv.is_finite()) {
                         return Err(bad());
                     }
+                    let sigma = match a.get(3) {
+                        None => None,
+                        Some(s) => Some(s.as_f64().filter(|s| s.is_finite() && *s > 0.0).ok_or_else(bad)?),
+                    };
                     let [w, h] = image_size[si];
                     if u < -0.5 || vv < -0.5 || u > w as f64 - 0.5 || vv > h as f64 - 0.5 {
                         return Err(root.err(
@@ -114,7 +122,7 @@ impl Observations {
                             format!("view `{name}`: point_index {idx} but the target has {} points", points.len()),
                         ));
                     }
-                    sides[si].push(Observation { point: idx, pixel: DVec2::new(u, vv) });
+                    sides[si].push(Observation { point: idx, pixel: DVec2::new(u, vv), sigma });
                 }
             }
             let [left, right] = sides;
@@ -129,7 +137,12 @@ impl Observations {
 
     pub fn to_json(&self) -> Value {
         let side = |obs: &[Observation]| -> Vec<Value> {
-            obs.iter().map(|o| json!([o.point, o.pixel.x, o.pixel.y])).collect()
+            obs.iter()
+                .map(|o| match o.sigma {
+                    Some(s) => json!([o.point, o.pixel.x, o.pixel.y, s]),
+                    None => json!([o.point, o.pixel.x, o.pixel.y]),
+                })
+                .collect()
         };
         json!({
             "format": OBSERVATIONS_FORMAT,

@@ -21,7 +21,7 @@ fn std_of(cal: &Calibration, side: &str, name: &str) -> Option<f64> {
 pub fn summary(cal: &Calibration) -> String {
     let mut s = String::new();
     if cal.selection.len() > 1 {
-        let _ = writeln!(s, "| model | distortion | σ̂0 (px) |\n|---|---|---:|");
+        let _ = writeln!(s, "| model | distortion | σ̂0 ({}) |\n|---|---|---:|", cal.sigma0_unit());
         for m in &cal.selection {
             let v = match &m.sigma0 {
                 Ok(x) => format!("{x:.4}"),
@@ -37,7 +37,9 @@ pub fn summary(cal: &Calibration) -> String {
         let _ = writeln!(
             s,
             "Distortion terms (per model, each set tested against the largest by an F-test on the same observations):\n\n\
-             | model | terms | Ω (px²) | redundancy | σ̂0 (px) | F | p | verdict |\n|---|---|---:|---:|---:|---:|---:|---|"
+             | model | terms | {} | redundancy | σ̂0 ({}) | F | p | verdict |\n|---|---|---:|---:|---:|---:|---:|---|",
+            if cal.weighted { "Ω" } else { "Ω (px²)" },
+            cal.sigma0_unit()
         );
         for m in cal.selection.iter().filter(|m| !m.candidates.is_empty()) {
             let selected = if m.model == cal.rig.left.model { " (selected)" } else { "" };
@@ -69,10 +71,11 @@ pub fn summary(cal: &Calibration) -> String {
     );
     let _ = writeln!(
         s,
-        "model {}, distortion {}, σ̂0 = {:.4} px, RMS = {:.4} px, redundancy {}, {} views used, {} skipped, {} outliers removed\n",
+        "model {}, distortion {}, σ̂0 = {:.4} {}, RMS = {:.4} px, redundancy {}, {} views used, {} skipped, {} outliers removed\n",
         cal.rig.left.model,
         cal.distortion_terms,
         cal.fit.sigma0,
+        cal.sigma0_unit(),
         cal.fit.rms,
         cal.fit.redundancy,
         cal.views_used.len(),

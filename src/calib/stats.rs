@@ -1,5 +1,6 @@
-//! The F distribution, for the test that chooses the distortion terms: is the drop of Ω
-//! from a smaller to a larger set of parameters more than the noise explains?
+//! The F distribution, for the test that chooses the distortion terms (is the drop of Ω
+//! from a smaller to a larger set of parameters more than the noise explains?), and the χ²
+//! distribution, for the test of the residual field (is it more than zero-mean noise?).
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error ~1e-15).
 pub fn ln_gamma(x: f64) -> f64 {
@@ -92,9 +93,70 @@ pub fn f_upper_tail(f: f64, d1: f64, d2: f64) -> f64 {
     incomplete_beta(0.5 * d2, 0.5 * d1, d2 / (d2 + d1 * f)).clamp(0.0, 1.0)
 }
 
+/// P(X > x) for X ~ χ²(k): the regularised upper incomplete gamma Q(k/2, x/2) (series
+/// below a + 1, Lentz's continued fraction above).
+pub fn chi2_upper_tail(x: f64, k: f64) -> f64 {
+    if x.is_nan() || x <= 0.0 {
+        return 1.0;
+    }
+    let (a, x) = (0.5 * k, 0.5 * x);
+    let front = (-x + a * x.ln() - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut term, mut sum) = (1.0 / a, 1.0 / a);
+        for n in 1..10_000 {
+            term *= x / (a + n as f64);
+            sum += term;
+            if term.abs() < sum.abs() * 1e-15 {
+                break;
+            }
+        }
+        (1.0 - front * sum).clamp(0.0, 1.0)
+    } else {
+        const TINY: f64 = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / TINY;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < TINY {
+                d = TINY;
+            }
+            c = b + an / c;
+            if c.abs() < TINY {
+                c = TINY;
+            }
+            d = 1.0 / d;
+            let step = d * c;
+            h *= step;
+            if (step - 1.0).abs() < 1e-15 {
+                break;
+            }
+        }
+        (front * h).clamp(0.0, 1.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chi2_tail_matches_closed_forms() {
+        for &x in &[0.01f64, 0.5, 1.0, 3.0, 10.0, 40.0, 120.0] {
+            // k = 2: exp(−x/2); k = 4: (1 + x/2) exp(−x/2)
+            let two = (-0.5 * x).exp();
+            assert!((chi2_upper_tail(x, 2.0) - two).abs() < 1e-12 * (1.0 + two), "χ²(2) at {x}");
+            let four = (1.0 + 0.5 * x) * (-0.5 * x).exp();
+            assert!((chi2_upper_tail(x, 4.0) - four).abs() < 1e-12 * (1.0 + four), "χ²(4) at {x}");
+        }
+        // and the F distribution's limit: χ²(4) tail at 13.277 is 0.01
+        assert!((chi2_upper_tail(13.2767, 4.0) - 0.01).abs() < 1e-5);
+        // a large k: the median of χ²(200) is about 199.33
+        assert!((chi2_upper_tail(199.3349, 200.0) - 0.5).abs() < 1e-4);
+    }
 
     #[test]
     fn ln_gamma_matches_factorials() {

@@ -45,6 +45,9 @@ pub struct DetectOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoardCorners {
     pub corners: Vec<(usize, DVec2)>,
+    /// Per corner, its σ in px per coordinate ([`subpix::corner_sigma`]) where the sub-pixel
+    /// refinement gave one; `None` where it did not (its detector position is kept then).
+    pub sigma: Vec<Option<f64>>,
     /// Mean spacing of neighbouring corners (px), from the detector (0 for ChArUco boards,
     /// whose corners come from several grids and the growing step).
     pub cell_size: f64,
@@ -92,11 +95,14 @@ pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) ->
         if options.refinement == Refinement::Saddle {
             // a corner the saddle cannot be found at (cut by the image circle or the frame,
             // a marker's bit taken for it) is left out rather than kept where ChESS put it
-            let refined = subpix::refine_all(gray, &mut corners, board);
-            let mut ok = refined.into_iter();
-            corners.retain(|_| ok.next().unwrap_or(false));
+            let (refined, sigmas) = subpix::refine_all(gray, &mut corners, board);
+            let mut ok = refined.iter();
+            corners.retain(|_| *ok.next().unwrap_or(&false));
+            let sigma = sigmas.into_iter().zip(&refined).filter(|(_, ok)| **ok).map(|(s, _)| s).collect();
+            return Ok(BoardCorners { corners, sigma, cell_size: 0.0 });
         }
-        return Ok(BoardCorners { corners, cell_size: 0.0 });
+        let sigma = vec![None; corners.len()];
+        return Ok(BoardCorners { corners, sigma, cell_size: 0.0 });
     }
     let frame = chessboard::detect_corner_frame(&ct::gray_view(gray), &ct::default_chess_config());
     let mut configs = ChessboardParams::sweep_default();
@@ -122,10 +128,12 @@ pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) ->
             .collect();
         match label_corners(&raw, board, |p| mean_around(gray, p, 1)) {
             Ok(mut corners) => {
-                if options.refinement == Refinement::Saddle {
-                    subpix::refine_all(gray, &mut corners, board);
-                }
-                return Ok(BoardCorners { corners, cell_size: found.cell_size.map(f64::from).unwrap_or(0.0) });
+                let sigma = match options.refinement {
+                    Refinement::Saddle => subpix::refine_all(gray, &mut corners, board).1,
+                    Refinement::Detector => vec![None; corners.len()],
+                };
+                let cell_size = found.cell_size.map(f64::from).unwrap_or(0.0);
+                return Ok(BoardCorners { corners, sigma, cell_size });
             }
             Err(e) => {
                 // a labelling reason says more than "not found"

@@ -93,6 +93,41 @@ pub fn refine_in(gray: &GrayImage, start: DVec2, half: f64, mask: Option<&Marker
     Some(q)
 }
 
+/// Förstner's precision of a corner at `q` in the window of [`refine_in`]: with
+/// A = Σ w g gᵀ and the residuals e = gᵀ(p − q) of the orthogonality condition,
+/// s² = Σ w e² / (Σ w − 2) and Cov(q) = s² A⁻¹; returns sqrt(trace Cov / 2), the σ per
+/// coordinate in px. Noise, weak or few gradients and edges that are not straight lines
+/// through q (blur, a strongly curved board at the rim) all raise it. None as [`refine_in`].
+pub fn precision_in(gray: &GrayImage, q: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<f64> {
+    let n = half.ceil() as i32;
+    let sigma2 = (0.5 * half).powi(2).max(0.5);
+    let (mut a, mut omega, mut weights) = (DMat2::ZERO, 0.0, 0.0);
+    for dy in -n..=n {
+        for dx in -n..=n {
+            let d = DVec2::new(dx as f64, dy as f64);
+            if d.length_squared() > half * half || mask.is_some_and(|m| !m.keeps(d)) {
+                continue;
+            }
+            // the same pixel grid as the refinement's last pass: q + d
+            let p = q + d;
+            let gx = sample(gray, p + DVec2::X)? - sample(gray, p - DVec2::X)?;
+            let gy = sample(gray, p + DVec2::Y)? - sample(gray, p - DVec2::Y)?;
+            let w = (-d.length_squared() / (2.0 * sigma2)).exp();
+            let e = gx * d.x + gy * d.y;
+            a += DMat2::from_cols(DVec2::new(gx * gx, gx * gy), DVec2::new(gx * gy, gy * gy)) * w;
+            omega += w * e * e;
+            weights += w;
+        }
+    }
+    let det = a.determinant();
+    if !det.is_finite() || det <= 1e-9 * (a.x_axis.x + a.y_axis.y).powi(2) || weights <= 2.0 {
+        return None;
+    }
+    let s2 = omega / (weights - 2.0);
+    let cov = a.inverse() * s2;
+    Some((0.5 * (cov.x_axis.x + cov.y_axis.y)).max(0.0).sqrt())
+}
+
 /// How far the window around `q` is from the point symmetry of a chessboard corner (every
 /// X-junction looks the same turned by 180°): the mean |I(q + d) − I(q − d)| over the disc of
 /// radius `half`, over the grey range in it. ≈ 0.02 on a clean corner, large where the
@@ -131,8 +166,9 @@ pub const MAX_WINDOW_SHIFT: f64 = 0.4;
 
 /// Refine every labelled corner, the window set from the distance to its nearest labelled
 /// neighbour on the board; a corner whose refinement fails keeps its detector position.
-/// Returns, per corner, whether its refinement succeeded.
-pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Board) -> Vec<bool> {
+/// Returns, per corner, whether its refinement succeeded, and its σ ([`corner_sigma`] of
+/// [`precision_in`]) where it did and the precision could be computed.
+pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Board) -> (Vec<bool>, Vec<Option<f64>>) {
     let by_index: HashMap<usize, DVec2> = corners.iter().copied().collect();
     // The window stays inside the squares around the corner: on a ChArUco board the marker
     // starts (1 − marker/square)/2 squares from each edge, so its nearest point is
@@ -142,7 +178,7 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
         Some(m) => (0.64 * (1.0 - m.size / board.square)).min(0.4),
     };
     let cols = board.cols;
-    let refined: Vec<Option<DVec2>> = corners
+    let refined: Vec<Option<(DVec2, Option<f64>)>> = corners
         .iter()
         .map(|&(k, p)| {
             let (j, i) = (k % cols, k / cols);
@@ -204,13 +240,25 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
                     return None;
                 }
             }
-            Some(q)
+            Some((q, precision_in(gray, q, half, mask.as_ref()).map(corner_sigma)))
         })
         .collect();
     for (c, r) in corners.iter_mut().zip(&refined) {
-        if let Some(r) = r {
-            c.1 = *r;
+        if let Some((q, _)) = r {
+            c.1 = *q;
         }
     }
-    refined.iter().map(Option::is_some).collect()
+    (refined.iter().map(Option::is_some).collect(), refined.iter().map(|r| r.and_then(|(_, s)| s)).collect())
 }
+
+/// The σ model of a refined corner (px per coordinate) from its Förstner precision
+/// `raw` ([`precision_in`]): `sqrt((SIGMA_SCALE · raw)² + SIGMA_FLOOR²)`, fitted on the
+/// rendered boards of tests/corner_sigma.rs, where the true errors are known.
+pub fn corner_sigma(raw: f64) -> f64 {
+    ((SIGMA_SCALE * raw).powi(2) + SIGMA_FLOOR * SIGMA_FLOOR).sqrt()
+}
+
+/// See [`corner_sigma`].
+pub const SIGMA_SCALE: f64 = 0.38;
+/// See [`corner_sigma`].
+pub const SIGMA_FLOOR: f64 = 0.01;

@@ -176,8 +176,22 @@ impl RimScene {
         views: usize,
         cut: usize,
         seed: u64,
+        distances: (f64, f64),
+        model: crate::ProjectionModel,
+    ) -> RimScene {
+        RimScene::with_rim_band(board, views, cut, seed, distances, model, (88.0, 104.0))
+    }
+
+    /// [`RimScene::with_model`] with the first `cut` boards centred `band` degrees off the
+    /// axis (e.g. 70–88°: at the rim, but inside the field, as a plain chessboard must be).
+    pub fn with_rim_band(
+        board: &Board,
+        views: usize,
+        cut: usize,
+        seed: u64,
         (near, far): (f64, f64),
         model: crate::ProjectionModel,
+        band: (f64, f64),
     ) -> RimScene {
         use crate::{Distortion, RelativeOrientation, StereoRig};
         let field_deg: f64 = 100.0;
@@ -195,7 +209,7 @@ impl RimScene {
         let mut rng = Rng::new(seed);
         let poses = (0..views)
             .map(|k| {
-                let phi = if k < cut { rng.range(88.0, 104.0) } else { rng.range(0.0, 60.0) }.to_radians();
+                let phi = if k < cut { rng.range(band.0, band.1) } else { rng.range(0.0, 60.0) }.to_radians();
                 let alpha = rng.range(0.0, std::f64::consts::TAU);
                 let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
                 let centre = dir * rng.range(near, far);

@@ -128,8 +128,8 @@ fn orientation_sigmas(cal: &Calibration) -> (f64, f64) {
     (norm("rotation_vector_deg"), norm("translation"))
 }
 
-/// (within 3σ, count) over the calibration's free parameters against the truth.
-pub fn parameters_within_3_sigma(cal: &Calibration, truth: &SynthData) -> (usize, usize) {
+/// (within 3σ, count) over the calibration's free parameters against the true rig.
+pub fn parameters_within_3_sigma(cal: &Calibration, truth: &crate::StereoRig) -> (usize, usize) {
     let Some(q) = cal.rig.quality.as_ref() else { return (0, 0) };
     let mut within = 0;
     let mut total = 0;
@@ -139,13 +139,13 @@ pub fn parameters_within_3_sigma(cal: &Calibration, truth: &SynthData) -> (usize
             within += (e.abs() <= 3.0 * sd) as usize;
         }
     };
-    for (side, est, tru) in [("left", cal.rig.left, truth.rig.left), ("right", cal.rig.right, truth.rig.right)] {
+    for (side, est, tru) in [("left", cal.rig.left, truth.left), ("right", cal.rig.right, truth.right)] {
         for (i, name) in INTRINSIC_NAMES.iter().enumerate() {
             count(est.intrinsics()[i] - tru.intrinsics()[i], q["std"][side][name].as_f64());
         }
     }
-    let rv = log_so3(cal.rig.relative.rotation * truth.rig.relative.rotation.transpose());
-    let dt = cal.rig.relative.translation - truth.rig.relative.translation;
+    let rv = log_so3(cal.rig.relative.rotation * truth.relative.rotation.transpose());
+    let dt = cal.rig.relative.translation - truth.relative.translation;
     for k in 0..3 {
         count(rv[k].to_degrees(), q["std"]["relative"]["rotation_vector_deg"][k].as_f64());
         count(dt[k], q["std"]["relative"]["translation"][k].as_f64());
@@ -172,7 +172,7 @@ pub fn run_case(case: &SweepCase) -> Result<SweepRow> {
     let (rotation_error_deg, translation_error) = orientation_errors(&cal, &data);
     let (reference_rotation_error_deg, reference_translation_error) = orientation_errors(&reference, &data);
     let (reference_rotation_sigma_deg, reference_translation_sigma) = orientation_sigmas(&reference);
-    let (within_3_sigma, parameters) = parameters_within_3_sigma(&cal, &data);
+    let (within_3_sigma, parameters) = parameters_within_3_sigma(&cal, &data.rig);
     Ok(SweepRow {
         case: *case,
         selected_model: cal.rig.left.model,

@@ -172,7 +172,7 @@ pub fn generate(cfg: &SynthConfig) -> SynthData {
                 }
                 let noisy = px + DVec2::new(rng.normal(), rng.normal()) * cfg.noise_px;
                 if camera.contains(noisy) {
-                    sides[si].push(Observation { point: i, pixel: noisy });
+                    sides[si].push(Observation { point: i, pixel: noisy, sigma: None });
                 }
             }
         }

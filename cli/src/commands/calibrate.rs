@@ -35,8 +35,8 @@ pub struct Args {
     /// Estimate the target points too (they are only approximately known); written to quality.target
     #[arg(long)]
     refine_target: bool,
-    /// A model whose outliers exceed this fraction of the observations does not fit; raise it (e.g.
-    /// 0.1) when few views of small squares at the rim make the corner noise heavy-tailed
+    /// Beyond this fraction of outliers the residual field decides whether a model fits: a
+    /// systematic field (χ² over image cells) refuses it, noisy corners do not
     #[arg(long, default_value_t = fisheye_stereo::calib::calibrate::DEFAULT_MAX_OUTLIER_FRACTION)]
     max_outlier_fraction: f64,
     /// Output calibration@1 file
