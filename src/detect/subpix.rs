@@ -54,28 +54,43 @@ impl MarkerFree {
     }
 }
 
-/// [`refine`] over the window's pixels that `mask` keeps (all without one).
-pub fn refine_in(gray: &GrayImage, start: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<DVec2> {
+/// Calls `each(d, p, g, w)` for every pixel p = q + d of the disc of radius `half` that
+/// `mask` keeps: g the central-difference gradient at p, w its Gaussian window weight. None
+/// where the window leaves the image.
+fn window_gradients(
+    gray: &GrayImage,
+    q: DVec2,
+    half: f64,
+    mask: Option<&MarkerFree>,
+    mut each: impl FnMut(DVec2, DVec2, DVec2, f64),
+) -> Option<()> {
     let n = half.ceil() as i32;
     let sigma2 = (0.5 * half).powi(2).max(0.5);
+    for dy in -n..=n {
+        for dx in -n..=n {
+            let d = DVec2::new(dx as f64, dy as f64);
+            if d.length_squared() > half * half || mask.is_some_and(|m| !m.keeps(d)) {
+                continue;
+            }
+            let p = q + d;
+            let gx = sample(gray, p + DVec2::X)? - sample(gray, p - DVec2::X)?;
+            let gy = sample(gray, p + DVec2::Y)? - sample(gray, p - DVec2::Y)?;
+            each(d, p, DVec2::new(gx, gy), (-d.length_squared() / (2.0 * sigma2)).exp());
+        }
+    }
+    Some(())
+}
+
+/// [`refine`] over the window's pixels that `mask` keeps (all without one).
+pub fn refine_in(gray: &GrayImage, start: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<DVec2> {
     let mut q = start;
     for _ in 0..30 {
         let (mut a, mut b) = (DMat2::ZERO, DVec2::ZERO);
-        for dy in -n..=n {
-            for dx in -n..=n {
-                let d = DVec2::new(dx as f64, dy as f64);
-                if d.length_squared() > half * half || mask.is_some_and(|m| !m.keeps(d)) {
-                    continue;
-                }
-                let p = q + d;
-                let gx = sample(gray, p + DVec2::X)? - sample(gray, p - DVec2::X)?;
-                let gy = sample(gray, p + DVec2::Y)? - sample(gray, p - DVec2::Y)?;
-                let w = (-d.length_squared() / (2.0 * sigma2)).exp();
-                let gg = DMat2::from_cols(DVec2::new(gx * gx, gx * gy), DVec2::new(gx * gy, gy * gy)) * w;
-                a += gg;
-                b += gg * p;
-            }
-        }
+        window_gradients(gray, q, half, mask, |_, p, g, w| {
+            let gg = DMat2::from_cols(DVec2::new(g.x * g.x, g.x * g.y), DVec2::new(g.x * g.y, g.y * g.y)) * w;
+            a += gg;
+            b += gg * p;
+        })?;
         let det = a.determinant();
         if !det.is_finite() || det <= 1e-9 * (a.x_axis.x + a.y_axis.y).powi(2) {
             return None;
@@ -99,26 +114,13 @@ pub fn refine_in(gray: &GrayImage, start: DVec2, half: f64, mask: Option<&Marker
 /// coordinate in px. Noise, weak or few gradients and edges that are not straight lines
 /// through q (blur, a strongly curved board at the rim) all raise it. None as [`refine_in`].
 pub fn precision_in(gray: &GrayImage, q: DVec2, half: f64, mask: Option<&MarkerFree>) -> Option<f64> {
-    let n = half.ceil() as i32;
-    let sigma2 = (0.5 * half).powi(2).max(0.5);
     let (mut a, mut omega, mut weights) = (DMat2::ZERO, 0.0, 0.0);
-    for dy in -n..=n {
-        for dx in -n..=n {
-            let d = DVec2::new(dx as f64, dy as f64);
-            if d.length_squared() > half * half || mask.is_some_and(|m| !m.keeps(d)) {
-                continue;
-            }
-            // the same pixel grid as the refinement's last pass: q + d
-            let p = q + d;
-            let gx = sample(gray, p + DVec2::X)? - sample(gray, p - DVec2::X)?;
-            let gy = sample(gray, p + DVec2::Y)? - sample(gray, p - DVec2::Y)?;
-            let w = (-d.length_squared() / (2.0 * sigma2)).exp();
-            let e = gx * d.x + gy * d.y;
-            a += DMat2::from_cols(DVec2::new(gx * gx, gx * gy), DVec2::new(gx * gy, gy * gy)) * w;
-            omega += w * e * e;
-            weights += w;
-        }
-    }
+    window_gradients(gray, q, half, mask, |d, _, g, w| {
+        let e = g.dot(d);
+        a += DMat2::from_cols(DVec2::new(g.x * g.x, g.x * g.y), DVec2::new(g.x * g.y, g.y * g.y)) * w;
+        omega += w * e * e;
+        weights += w;
+    })?;
     let det = a.determinant();
     if !det.is_finite() || det <= 1e-9 * (a.x_axis.x + a.y_axis.y).powi(2) || weights <= 2.0 {
         return None;
