@@ -469,9 +469,11 @@ fn triangulate<'py>(
 /// two folders of board images (`left_dir`, `right_dir`, `board` such as
 /// "chessboard:9x6:24.23" or "charuco:11x8:30:22:DICT_5X5_100", whose partial views count). `model`: auto (every model, the smallest σ̂0 wins) or a model
 /// name; `distortion`: auto (chosen by an F-test at level `significance`), none, radial,
-/// radial-k4, radtan, radtan-k4; `max_outlier_fraction`: a model with more outliers than
-/// that does not fit. Returns (Calibration, quality dict); warnings for skipped views and
-/// files.
+/// radial-k4, radtan, radtan-k4; `max_outlier_fraction`: beyond that fraction of outliers the
+/// residual field decides whether a model fits (systematic: refused). Corners found in
+/// image folders carry their own σ, by which the fit weighs them. Returns (Calibration,
+/// quality dict); warnings for skipped views and files (and for a common σ the corners' own
+/// do not explain).
 #[pyfunction]
 #[pyo3(signature = (observations = None, *, left_dir = None, right_dir = None, board = None, model = "auto", distortion = "auto", significance = 0.01, refine_target = false, max_outlier_fraction = 0.05))]
 #[allow(clippy::too_many_arguments)]

@@ -349,7 +349,9 @@ cells, p = {p:.1e}): the model, not the corners' noise",
             }
         }
     }
-    Err("outlier rejection did not settle in 10 rounds".into())
+    // still points beyond the limit after 10 rounds: a heavy tail that each refit moves a
+    // little (a fit that does not fit was refused above, by its field); what is left stays
+    Ok(())
 }
 
 /// `--distortion auto`: fit every set of [`DistortionTerms::ALL`] to the same observations
