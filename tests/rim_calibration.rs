@@ -3,7 +3,7 @@
 //! pick the true model and recover the rig; a wrong model is refused or loses.
 
 use fisheye_stereo::calib::calibrate::{calibrate, CalibrationOptions, DistortionTerms};
-use fisheye_stereo::calib::{log_so3, Observation, Observations, View};
+use fisheye_stereo::calib::{log_so3, Observations, View};
 use fisheye_stereo::detect::{detect_board, Board, DetectOptions};
 use fisheye_stereo::testbench::board_views::RimScene;
 use fisheye_stereo::testbench::sweep::parameters_within_3_sigma;
@@ -15,12 +15,7 @@ fn observations(scene: &RimScene, board: &Board) -> Observations {
     for k in 0..scene.poses.len() {
         let images = scene.render(k, board);
         let sides = images.map(|img| match detect_board(&img, board, &DetectOptions::default()) {
-            Ok(found) => found
-                .corners
-                .iter()
-                .zip(&found.sigma)
-                .map(|(&(point, pixel), &sigma)| Observation { point, pixel, sigma })
-                .collect(),
+            Ok(found) => found.observations(),
             Err(_) => Vec::new(),
         });
         let [left, right] = sides;

@@ -245,12 +245,7 @@ pub fn detect_folders(
             }
             match if c == 0 { &v.left } else { &v.right } {
                 ImageResult::Found(b) => {
-                    sides[c] = b
-                        .corners
-                        .iter()
-                        .zip(&b.sigma)
-                        .map(|(&(point, pixel), &sigma)| Observation { point, pixel, sigma })
-                        .collect();
+                    sides[c] = b.observations();
                 }
                 ImageResult::Missed(why) => reasons.push(format!("{side} {}: {why}", file_name(path))),
             }

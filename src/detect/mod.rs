@@ -53,6 +53,17 @@ pub struct BoardCorners {
     pub cell_size: f64,
 }
 
+impl BoardCorners {
+    /// The corners as observations@1 entries (each with its σ where it has one).
+    pub fn observations(&self) -> Vec<crate::calib::Observation> {
+        self.corners
+            .iter()
+            .zip(&self.sigma)
+            .map(|(&(point, pixel), &sigma)| crate::calib::Observation { point, pixel, sigma })
+            .collect()
+    }
+}
+
 /// Why no board was taken from an image.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Miss {
