@@ -61,6 +61,23 @@ def summary(name, rows):
     return out
 
 
+def detect_with_cli(binary, work, spec):
+    """Our detector: the CLI on work/left and work/right, observations@1 out. Returns
+    ({image: {id: (x, y)}}, seconds, the observations)."""
+    obs_path = work / "observations.json"
+    t0 = time.perf_counter()
+    subprocess.run([binary, "detect", "--left-dir", str(work / "left"), "--right-dir", str(work / "right"),
+                    "--board", spec, "--out", str(obs_path), "--force"], check=True, capture_output=True)
+    seconds = time.perf_counter() - t0
+    obs = json.loads(obs_path.read_text())
+    found = {}
+    for v in obs["views"]:
+        k = v["name"].split("_")[1].split(".")[0]
+        for side in ("left", "right"):
+            found[f"{side}/{side}_{k}.png"] = {int(o[0]): (o[1], o[2]) for o in v[side]}
+    return found, seconds, obs
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("binary")
@@ -78,18 +95,7 @@ def main():
     spec = truth["board"]
     board, (sx, sy, square) = opencv_board(spec)
 
-    # ours: the CLI on the folders, observations@1 out
-    obs_path = work / "observations.json"
-    t0 = time.perf_counter()
-    subprocess.run([a.binary, "detect", "--left-dir", str(work / "left"), "--right-dir", str(work / "right"),
-                    "--board", spec, "--out", str(obs_path), "--force"], check=True, capture_output=True)
-    ours_s = time.perf_counter() - t0
-    obs = json.loads(obs_path.read_text())
-    ours = {}
-    for v in obs["views"]:
-        k = v["name"].split("_")[1].split(".")[0]
-        for side in ("left", "right"):
-            ours[f"{side}/{side}_{k}.png"] = {int(o[0]): (o[1], o[2]) for o in v[side]}
+    ours, ours_s, obs = detect_with_cli(a.binary, work, spec)
     # target points agree with OpenCV's getChessboardCorners()
     cv_target = np.asarray(board.getChessboardCorners())[:, :2]
     target_diff = float(np.abs(np.asarray(obs["target"]["points"])[:, :2] - cv_target).max())

@@ -1,6 +1,7 @@
-//! Rendered ChArUco views through a 200° rig, half of them cut by the image circle, with
-//! their exact corners: the data of `benches/charuco_vs_opencv.py` (this detector against
-//! OpenCV's `CharucoDetector` on the same images) and of the README's overlay.
+//! Rendered ChArUco views (or any board: BOARD, e.g. `aprilgrid:6x6:88mm:0.3`) through a 200°
+//! rig, half of them cut by the image circle, with their exact corners: the data of
+//! `benches/charuco_vs_opencv.py` and `benches/aprilgrid_vs_opencv.py` (this detector against
+//! OpenCV's `CharucoDetector` / `ArucoDetector` on the same images) and of the README's overlays.
 //!
 //! cargo run --release --example charuco_views -- DIR [VIEWS] [CUT] [SEED] [NEAR_MM] [FAR_MM] [MODEL] [BOARD]
 //!
@@ -49,7 +50,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "board": board.to_string(),
         "squares": [board.squares().0, board.squares().1],
         "square_mm": board.square,
-        "marker_mm": board.markers.map(|m| m.size),
+        "marker_mm": board.markers().map(|m| m.size),
+        "aprilgrid": board.aprilgrid().map(|g| json!({
+            "tag_cols": g.tag_cols, "tag_rows": g.tag_rows, "tag_mm": g.tag_size, "spacing": g.spacing
+        })),
         "field_deg": scene.field_deg,
         "distance_mm": [near, far],
         "model": model.name(),

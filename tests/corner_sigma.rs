@@ -70,7 +70,7 @@ fn corner_sigmas_cover_the_true_errors() {
         }
         // the σ rank ChArUco corners by their error; on the held-out chessboard set they do not
         // (its worst third by σ has the smallest error): coverage holds there, ranking does not
-        if board.markers.is_some() {
+        if board.markers().is_some() {
             assert!(thirds[2].1 > thirds[0].1, "{spec}: the corners with the largest σ are not the worst");
         }
     }

@@ -3,6 +3,9 @@
 //! exact corners — recall, id correctness, sub-pixel error — and the rig recovered by
 //! `calibrate` from those partial views.
 
+#[path = "../../tests/common/mod.rs"]
+mod common;
+
 use fisheye_stereo::detect::{detect_board, Board, DetectOptions, Miss};
 use fisheye_stereo::testbench::board_views::RimScene;
 use glam::DVec2;
@@ -24,14 +27,14 @@ fn tmp(name: &str) -> PathBuf {
 fn charuco_board_strings_parse_or_name_the_problem() {
     let b = board();
     assert_eq!((b.cols, b.rows, b.square), (10, 7, 30.0));
-    assert_eq!(b.markers.unwrap().size, 22.0);
-    assert_eq!(b.markers.unwrap().dictionary.name(), "DICT_5X5_100");
+    assert_eq!(b.markers().unwrap().size, 22.0);
+    assert_eq!(b.markers().unwrap().dictionary.name(), "DICT_5X5_100");
     assert_eq!(b.to_string(), "charuco:11x8:30:22:DICT_5X5_100");
     assert_eq!(b.to_string().parse::<Board>().unwrap(), b);
     // units, case, the dictionary without its prefix
     let c: Board = "ChArUco:5x7:4cm:0.03m:dict_apriltag_36H11".parse().unwrap();
-    assert_eq!((c.cols, c.rows, c.square, c.markers.unwrap().size), (4, 6, 40.0, 30.0));
-    assert_eq!(c.markers.unwrap().dictionary.name(), "DICT_APRILTAG_36h11");
+    assert_eq!((c.cols, c.rows, c.square, c.markers().unwrap().size), (4, 6, 40.0, 30.0));
+    assert_eq!(c.markers().unwrap().dictionary.name(), "DICT_APRILTAG_36h11");
     // OpenCV's getChessboardCorners(): corner (j, i) at ((j + 1)·square, (i + 1)·square)
     let p = b.points();
     assert_eq!(p.len(), 70);
@@ -220,20 +223,7 @@ fn calibrate_uses_the_partial_views_and_recovers_the_rig() {
     let truth = &scene.rig;
     let q = est.quality.clone().unwrap();
     let used = q["views_used"].as_u64().unwrap();
-    let t_err = (est.relative.translation - truth.relative.translation).length();
-    let r_err = {
-        let d = est.relative.rotation.transpose() * truth.relative.rotation;
-        ((d.x_axis.x + d.y_axis.y + d.z_axis.z - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
-    };
-    let c_err = [
-        est.left.cx - truth.left.cx,
-        est.left.cy - truth.left.cy,
-        est.right.cx - truth.right.cx,
-        est.right.cy - truth.right.cy,
-    ]
-    .map(f64::abs)
-    .into_iter()
-    .fold(0.0, f64::max);
+    let (r_err, t_err, c_err) = common::rig_errors(&est, truth);
     eprintln!(
         "ChArUco calibration: {used} views used ({partial} partial, {unshared} corners seen by one camera only), model {}, R error {r_err:.4}°, t error {t_err:.3} mm, principal distance error {c_err:.3} px",
         est.left.model

@@ -467,7 +467,8 @@ fn triangulate<'py>(
 
 /// Calibrate a rig, as the `calibrate` command does: from an observations@1 file, or from
 /// two folders of board images (`left_dir`, `right_dir`, `board` such as
-/// "chessboard:9x6:24.23" or "charuco:11x8:30:22:DICT_5X5_100", whose partial views count). `model`: auto (every model, the smallest σ̂0 wins) or a model
+/// "chessboard:9x6:24.23", "charuco:11x8:30:22:DICT_5X5_100" or "aprilgrid:6x6:88mm:0.3", or the path of a
+/// Kalibr target .yaml; partial views of ChArUco boards and AprilGrids count). `model`: auto (every model, the smallest σ̂0 wins) or a model
 /// name; `distortion`: auto (chosen by an F-test at level `significance`), none, radial,
 /// radial-k4, radtan, radtan-k4; `max_outlier_fraction`: beyond that fraction of outliers the
 /// residual field decides whether a model fits (systematic: refused). Corners found in

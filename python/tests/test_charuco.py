@@ -84,3 +84,28 @@ def test_python_calibrate_from_charuco_folders_equals_the_cli(cli, tmp_path):
     baseline_error = np.linalg.norm(np.subtract(ours["relative"]["translation"], truth["relative"]["translation"]))
     print(f"ChArUco folders through the bindings: 10 views (5 cut), baseline error {baseline_error:.3f} mm")
     assert baseline_error < 1.0
+
+
+def test_python_calibrate_from_aprilgrid_folders_and_a_kalibr_yaml(tmp_path):
+    """Kalibr's AprilGrid through the bindings, given as Kalibr's aprilgrid.yaml: 8 rendered
+    pairs through the 200° rig of examples/charuco_views.rs, 4 of them cut."""
+    import os
+    import pathlib
+    import subprocess
+
+    import fisheye_stereo as fs
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    views = pathlib.Path(os.environ.get("FISHEYE_CHARUCO_VIEWS_BIN", root / "target" / "debug" / "examples" / "charuco_views"))
+    assert views.is_file(), f"{views} is not built (cargo test builds it, or set FISHEYE_CHARUCO_VIEWS_BIN)"
+    subprocess.run([str(views), str(tmp_path), "8", "4", "11", "500", "1000", "equidistant", "aprilgrid:6x6:88mm:0.3"],
+                   check=True, capture_output=True)
+    yaml = tmp_path / "aprilgrid.yaml"
+    yaml.write_text("target_type: 'aprilgrid'\ntagCols: 6\ntagRows: 6\ntagSize: 0.088\ntagSpacing: 0.3\n")
+    cal, quality = fs.calibrate(left_dir=tmp_path / "left", right_dir=tmp_path / "right", board=str(yaml),
+                                model="equidistant")
+    truth = json.loads((tmp_path / "truth.json").read_text())["rig"]
+    baseline_error = np.linalg.norm(np.subtract(cal.to_dict()["relative"]["translation"], truth["relative"]["translation"]))
+    print(f"AprilGrid folders through the bindings: 8 views (4 cut), baseline error {baseline_error:.3f} mm")
+    assert quality["views_used"] == 8
+    assert baseline_error < 0.3

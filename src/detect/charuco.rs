@@ -24,7 +24,7 @@
 
 use super::board::{Board, Markers};
 use super::grid::handedness;
-use super::subpix::sample;
+use super::quad::{read_code, CodeLayout};
 use super::Miss;
 use calib_targets::aruco::{Match, Matcher};
 use calib_targets::chessboard::{ChessboardDetection, ChessboardDetector, ChessboardParams};
@@ -76,102 +76,18 @@ fn quarter_of_rotation(rotation: u8) -> u8 {
     (4 - rotation % 4) % 4
 }
 
-/// The projective map of the unit square onto a quadrilateral: (0, 0), (1, 0), (1, 1),
-/// (0, 1) → q[0..4] (Heckbert's closed form).
-#[derive(Debug, Clone, Copy)]
-struct SquareToQuad {
-    a: f64,
-    b: f64,
-    c: f64,
-    d: f64,
-    e: f64,
-    f: f64,
-    g: f64,
-    h: f64,
-}
-
-impl SquareToQuad {
-    fn new(q: [DVec2; 4]) -> Option<SquareToQuad> {
-        let (d1, d2, d3) = (q[1] - q[2], q[3] - q[2], q[0] - q[1] + q[2] - q[3]);
-        let den = d1.perp_dot(d2);
-        if den.abs() < 1e-12 {
-            return None;
-        }
-        let g = d3.perp_dot(d2) / den;
-        let h = d1.perp_dot(d3) / den;
-        Some(SquareToQuad {
-            a: q[1].x - q[0].x + g * q[1].x,
-            b: q[3].x - q[0].x + h * q[3].x,
-            c: q[0].x,
-            d: q[1].y - q[0].y + g * q[1].y,
-            e: q[3].y - q[0].y + h * q[3].y,
-            f: q[0].y,
-            g,
-            h,
-        })
-    }
-
-    fn apply(&self, u: f64, v: f64) -> DVec2 {
-        let w = self.g * u + self.h * v + 1.0;
-        DVec2::new((self.a * u + self.b * v + self.c) / w, (self.d * u + self.e * v + self.f) / w)
-    }
-}
-
-/// Read the marker of one grid cell (its corners TL, TR, BR, BL in the image): each of the
-/// (n + 2)² marker cells is the mean of 3 × 3 bilinear samples over its middle half, the
-/// threshold halfway between the marker's black border and the square's white rim; the
-/// border must read black. None when the cell holds no readable marker.
+/// Read the marker of one grid cell (its corners TL, TR, BR, BL in the image), centred in the
+/// square at `rel` of its side, one black border cell around its bits; the white reference
+/// is the rim between the marker and the square's edges, sampled at its middle.
 fn read_marker(gray: &GrayImage, quad: [DVec2; 4], rel: f64, bits: usize, matcher: &Matcher) -> Option<Match> {
-    let map = SquareToQuad::new(quad)?;
-    let cells = bits + 2;
     let offset = 0.5 * (1.0 - rel);
-    let at = |u: f64, v: f64| sample(gray, map.apply(u, v));
-    let mut values = vec![0.0; cells * cells];
-    for cy in 0..cells {
-        for cx in 0..cells {
-            let mut sum = 0.0;
-            for sy in [-1.0, 0.0, 1.0] {
-                for sx in [-1.0, 0.0, 1.0] {
-                    let mx = (cx as f64 + 0.5 + 0.25 * sx) / cells as f64;
-                    let my = (cy as f64 + 0.5 + 0.25 * sy) / cells as f64;
-                    sum += at(offset + rel * mx, offset + rel * my)?;
-                }
-            }
-            values[cy * cells + cx] = sum / 9.0;
-        }
-    }
-    let is_border = |k: usize| {
-        let (cx, cy) = (k % cells, k / cells);
-        cx == 0 || cy == 0 || cx == cells - 1 || cy == cells - 1
-    };
-    let border: Vec<f64> = (0..values.len()).filter(|&k| is_border(k)).map(|k| values[k]).collect();
-    let black = border.iter().sum::<f64>() / border.len() as f64;
-    // the white rim between the marker and the square's edges, sampled at its middle
     let m = 0.5 * offset;
     let mut rim = Vec::new();
     for t in [0.2, 0.35, 0.5, 0.65, 0.8] {
-        for (u, v) in [(t, m), (t, 1.0 - m), (m, t), (1.0 - m, t)] {
-            rim.push(at(u, v)?);
-        }
+        rim.extend([(t, m), (t, 1.0 - m), (m, t), (1.0 - m, t)]);
     }
-    let white = rim.iter().sum::<f64>() / rim.len() as f64;
-    if white - black < 20.0 {
-        return None;
-    }
-    let threshold = 0.5 * (white + black);
-    let black_border = border.iter().filter(|v| **v < threshold).count();
-    if black_border * 10 < border.len() * 9 {
-        return None;
-    }
-    let mut code = 0u64;
-    for y in 0..bits {
-        for x in 0..bits {
-            if values[(y + 1) * cells + x + 1] < threshold {
-                code |= 1 << (y * bits + x);
-            }
-        }
-    }
-    matcher.match_code(code)
+    let layout = CodeLayout { offset, extent: rel, bits, border: 1 };
+    matcher.match_code(read_code(gray, quad, &layout, &rim, rim.len())?)
 }
 
 /// Place one linked grid on the board: `(point_index, pixel)` of its labelled corners, or
@@ -255,7 +171,7 @@ fn place_grid(
 /// pixel)` sorted by index, before the sub-pixel refinement. The grids are linked with
 /// calib-targets' parameter sweep; the sweep's set that labels the most corners wins.
 pub fn label_charuco(gray: &GrayImage, corners: &[ChessCorner], board: &Board) -> Result<Vec<(usize, DVec2)>, Miss> {
-    let Some(markers) = &board.markers else { return Err(Miss::NotFound) };
+    let Some(markers) = board.markers() else { return Err(Miss::NotFound) };
     let max_hamming = markers.dictionary.max_correction_bits().min(2);
     let matcher = Matcher::new(markers.dictionary, max_hamming);
     let mut configs = ChessboardParams::sweep_default();
@@ -292,86 +208,5 @@ pub fn label_charuco(gray: &GrayImage, corners: &[ChessCorner], board: &Board) -
         .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
         .map(|c| DVec2::new(c.position.x as f64, c.position.y as f64))
         .collect();
-    Ok(grow(best, &candidates, board))
-}
-
-/// Where corner (j, i) should be, from its labelled neighbours: the parallelogram of three
-/// labelled corners around it where there is one (exact for a projective image of a square,
-/// and the lens bends it little over one square), else the straight continuation of a row
-/// or column; with the local square size.
-fn predict(labelled: &HashMap<(i32, i32), DVec2>, (j, i): (i32, i32)) -> Option<(DVec2, f64)> {
-    let at = |dj: i32, di: i32| labelled.get(&(j + dj, i + di)).copied();
-    let (mut sum, mut n, mut spacing) = (DVec2::ZERO, 0.0, f64::INFINITY);
-    for (dj, di) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
-        if let (Some(a), Some(b), Some(c)) = (at(dj, 0), at(0, di), at(dj, di)) {
-            sum += a + b - c;
-            n += 1.0;
-            spacing = spacing.min((a - c).length()).min((b - c).length());
-        }
-    }
-    if n == 0.0 {
-        for (dj, di) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
-            if let (Some(a), Some(b)) = (at(dj, di), at(2 * dj, 2 * di)) {
-                sum += 2.0 * a - b;
-                n += 1.0;
-                spacing = spacing.min((a - b).length());
-            }
-        }
-    }
-    (n > 0.0).then(|| (sum / n, spacing))
-}
-
-/// Grow the labelled corners over the board: a missing corner next to labelled ones takes
-/// the ChESS corner nearest its prediction within a fifth of a square, in waves until none
-/// is added. This joins the pieces the grid linking broke into at the rim or at a cut
-/// marker, with the labels the markers gave the rest. Then every corner more than 0.35
-/// squares from where its neighbours predict it is dropped.
-fn grow(corners: Vec<(usize, DVec2)>, candidates: &[DVec2], board: &Board) -> Vec<(usize, DVec2)> {
-    let cols = board.cols as i32;
-    let mut labelled: HashMap<(i32, i32), DVec2> =
-        corners.iter().map(|&(k, p)| (((k as i32) % cols, (k as i32) / cols), p)).collect();
-    let mut used: std::collections::HashSet<(i64, i64)> =
-        corners.iter().map(|(_, p)| ((p.x * 16.0) as i64, (p.y * 16.0) as i64)).collect();
-    loop {
-        let mut added = Vec::new();
-        for i in 0..board.rows as i32 {
-            for j in 0..cols {
-                if labelled.contains_key(&(j, i)) {
-                    continue;
-                }
-                let Some((guess, spacing)) = predict(&labelled, (j, i)) else { continue };
-                let nearest = candidates
-                    .iter()
-                    .map(|c| (c, (*c - guess).length()))
-                    .filter(|(_, d)| *d < 0.2 * spacing)
-                    .min_by(|a, b| a.1.total_cmp(&b.1));
-                if let Some((c, _)) = nearest {
-                    if used.insert(((c.x * 16.0) as i64, (c.y * 16.0) as i64)) {
-                        added.push(((j, i), *c));
-                    }
-                }
-            }
-        }
-        if added.is_empty() {
-            break;
-        }
-        labelled.extend(added);
-    }
-    // the neighbourhood check: a corner far from where its neighbours put it is linked to
-    // the wrong place (or its neighbours are); either way its id is not to be trusted
-    let doubtful: Vec<(i32, i32)> = labelled
-        .keys()
-        .copied()
-        .filter(|&ji| {
-            let mut others = labelled.clone();
-            others.remove(&ji);
-            predict(&others, ji).is_some_and(|(guess, spacing)| (labelled[&ji] - guess).length() > 0.35 * spacing)
-        })
-        .collect();
-    for ji in doubtful {
-        labelled.remove(&ji);
-    }
-    let mut out: Vec<(usize, DVec2)> = labelled.into_iter().map(|((j, i), p)| ((i * cols + j) as usize, p)).collect();
-    out.sort_by_key(|c| c.0);
-    out
+    Ok(super::grow::grow(best, &candidates, board))
 }

@@ -7,15 +7,18 @@
 //! size check, the labelling ([`grid`]), a sub-pixel refinement ([`subpix`]) and the
 //! folder/pairing/error handling ([`folders`]).
 
+pub mod aprilgrid;
 pub mod board;
 pub mod charuco;
 pub mod folders;
 pub mod grid;
+mod grow;
 pub mod overlay;
 pub mod printable;
+mod quad;
 pub mod subpix;
 
-pub use board::{Board, Markers};
+pub use board::{AprilGrid, Board, Markers, Pattern};
 pub use folders::{detect_folders, pair_folders, DetectedView, FolderDetection, ImagePair};
 pub use grid::{label_corners, GridCorner, LabelError};
 
@@ -72,6 +75,8 @@ pub enum Miss {
     /// Chessboard corners were linked, but too few markers agree on where they lie on the
     /// ChArUco board.
     Markers,
+    /// Corners were found, but no tag of the AprilGrid could be read.
+    Tags,
 }
 
 impl std::fmt::Display for Miss {
@@ -79,6 +84,10 @@ impl std::fmt::Display for Miss {
         match self {
             Miss::NotFound => write!(f, "no board found"),
             Miss::Label(e) => e.fmt(f),
+            Miss::Tags => write!(
+                f,
+                "corners found, but no tag of the grid could be read (is it the grid given: tag36h11 with a 2-bit border?)"
+            ),
             Miss::Markers => write!(
                 f,
                 "squares found, but fewer than two of their markers could be read and agree (is it the board and dictionary given?)"
@@ -97,12 +106,16 @@ pub fn detect_board(gray: &GrayImage, board: &Board, options: &DetectOptions) ->
     if gray.width() < 16 || gray.height() < 16 {
         return Err(Miss::NotFound);
     }
-    if board.markers.is_some() {
+    if board.labels_parts() {
         // ChESS on the image upscaled 2×: its ring (radius 5) must fit into the thin white
-        // rim a marker leaves of its square, and at 1× it reads the marker's bits instead.
+        // rim a marker leaves of its square (the gap and the 2-bit border of an AprilGrid),
+        // and at 1× it reads the marker's bits instead.
         let config = ct::default_chess_config().with_upscale(chess_corners::UpscaleConfig::Fixed(2));
         let frame = chessboard::detect_corner_frame(&ct::gray_view(gray), &config);
-        let mut corners = charuco::label_charuco(gray, &frame.corners, board)?;
+        let mut corners = match board.aprilgrid() {
+            Some(_) => aprilgrid::label_aprilgrid(gray, &frame.corners, board)?,
+            None => charuco::label_charuco(gray, &frame.corners, board)?,
+        };
         if options.refinement == Refinement::Saddle {
             // a corner the saddle cannot be found at (cut by the image circle or the frame,
             // a marker's bit taken for it) is left out rather than kept where ChESS put it

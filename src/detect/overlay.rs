@@ -188,7 +188,7 @@ pub fn write_overlays(
                 reprojected: reprojected.get(&key).cloned().unwrap_or_default(),
                 outliers: bad,
                 cols: board.cols,
-                labels: board.markers.is_some(),
+                labels: board.labels_parts(),
             };
             let side = if cam == 0 { crate::Side::Left } else { crate::Side::Right };
             let out = dir.join(overlay_file_name(path, side));

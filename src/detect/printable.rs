@@ -1,10 +1,11 @@
 //! Printable boards at true scale: the board as OpenCV's `CharucoBoard::generateImage` draws
 //! it (the top-left square black, marker k centred in the k-th white square, one black
-//! border cell around its bits), or a plain chessboard, on a white margin that carries the
+//! border cell around its bits), a plain chessboard, or an AprilGrid as Kalibr's
+//! `kalibr_create_target_pdf` draws it, on a white margin that carries the
 //! board's spec and a 100 mm scale bar, written as a PNG whose pHYs chunk holds the
 //! resolution, so that "print at actual size" gives the board's true dimensions.
 
-use super::board::Board;
+use super::board::{Board, Pattern};
 use crate::error::{Error, Result};
 use image::GrayImage;
 use std::path::Path;
@@ -24,8 +25,13 @@ pub struct PrintableBoard {
 }
 
 /// Whether the board is black at (x, y) mm from its outer top-left corner (None off the
-/// board): the squares' colours and, on white ChArUco squares, the marker.
+/// board): the squares' colours and, on white ChArUco squares, the marker; an AprilGrid's
+/// tags and corner squares, tag 0 at the bottom left as Kalibr prints it.
 pub fn board_is_black(board: &Board, x: f64, y: f64) -> Option<bool> {
+    if let Some(g) = board.aprilgrid() {
+        let (x0, _, _, y1) = g.extent();
+        return if x < 0.0 || y < 0.0 { None } else { g.is_black(x0 + x, y1 - y) };
+    }
     let s = board.square;
     let (nx, ny) = board.squares();
     let (bx, by) = ((x / s).floor(), (y / s).floor());
@@ -43,7 +49,13 @@ pub fn render_printable(board: &Board, dpi: f64) -> Result<PrintableBoard> {
     }
     let px_per_mm = dpi / 25.4;
     let (nx, ny) = board.squares();
-    let (bw, bh) = (nx as f64 * board.square, ny as f64 * board.square);
+    let (bw, bh) = match board.aprilgrid() {
+        Some(g) => {
+            let (x0, y0, x1, y1) = g.extent();
+            (x1 - x0, y1 - y0)
+        }
+        None => (nx as f64 * board.square, ny as f64 * board.square),
+    };
     let margin = (0.5 * board.square).max(10.0);
     let text_mm = 12.0;
     let (w_mm, h_mm) = (bw + 2.0 * margin, bh + 2.0 * margin + text_mm);
@@ -71,14 +83,23 @@ pub fn render_printable(board: &Board, dpi: f64) -> Result<PrintableBoard> {
             }
         }
     }
-    let kind = match &board.markers {
-        Some(m) => format!(
+    let kind = match &board.pattern {
+        Pattern::Charuco(m) => format!(
             "{nx}×{ny} squares of {} mm, markers {} mm, {} (OpenCV ≥ 4.6 layout)",
             board.square,
             m.size,
             m.dictionary.name()
         ),
-        None => format!("{}×{} inner corners, squares of {} mm", board.cols, board.rows, board.square),
+        Pattern::Chessboard => format!("{}×{} inner corners, squares of {} mm", board.cols, board.rows, board.square),
+        Pattern::AprilGrid(g) => format!(
+            "{}×{} tag36h11 tags of {} mm, gaps {:.2} mm, tag 0 bottom left (Kalibr: tagSize {}, tagSpacing {})",
+            g.tag_cols,
+            g.tag_rows,
+            g.tag_size,
+            g.spacing * g.tag_size,
+            g.tag_size / 1000.0,
+            g.spacing
+        ),
     };
     let caption = format!("{board}   ·   {kind}   ·   {dpi} dpi: print at 100 %, the bar is 100 mm");
     // the 100 mm scale bar, then the caption, in the bottom margin

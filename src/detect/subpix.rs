@@ -175,11 +175,15 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
     // The window stays inside the squares around the corner: on a ChArUco board the marker
     // starts (1 − marker/square)/2 squares from each edge, so its nearest point is
     // 0.71 (1 − marker/square) squares from the corner and its edges must stay outside.
-    let window = match &board.markers {
+    let window = match board.markers() {
         None => 0.4,
         Some(m) => (0.64 * (1.0 - m.size / board.square)).min(0.4),
     };
     let cols = board.cols;
+    // AprilGrid: a tag corner is a clean X-junction out to the tag's 2-bit border and its
+    // corner square, whichever is nearer; the window is set from the tag's local size (the
+    // distance to the other corners of the same tag)
+    let tag_window = board.aprilgrid().map(|g| 0.8 * g.spacing.min(0.2));
     let refined: Vec<Option<(DVec2, Option<f64>)>> = corners
         .iter()
         .map(|&(k, p)| {
@@ -205,9 +209,19 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
             if !spacing.is_finite() {
                 return None;
             }
+            let tag_size = tag_window.map(|_| {
+                let partners =
+                    [(j ^ 1 < cols).then_some(i * cols + (j ^ 1)), (i ^ 1 < board.rows).then_some((i ^ 1) * cols + j)];
+                partners
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|n| by_index.get(&n))
+                    .map(|q| (*q - p).length())
+                    .fold(f64::INFINITY, f64::min)
+            });
             // ChArUco: where the neighbours give the local square frame, the chessboard's
             // window less what the markers reach; else a window small enough to stay off them
-            let mask = board.markers.as_ref().and_then(|m| {
+            let mask = board.markers().and_then(|m| {
                 let axis = |step: usize, fwd: bool, back: bool| {
                     let ahead = if fwd { by_index.get(&(k + step)).map(|q| *q - p) } else { None };
                     let behind = if back { by_index.get(&(k - step)).map(|q| p - *q) } else { None };
@@ -226,9 +240,13 @@ pub fn refine_all(gray: &GrayImage, corners: &mut [(usize, DVec2)], board: &Boar
                     keep: rim - 1.5 / spacing,
                 })
             });
-            let half = (if mask.is_some() { 0.4 } else { window } * spacing).clamp(1.5, 8.0);
+            let half = match (tag_window, tag_size) {
+                (Some(w), Some(t)) if t.is_finite() => (w * t).clamp(1.5, 8.0),
+                (Some(_), _) => return None,
+                _ => (if mask.is_some() { 0.4 } else { window } * spacing).clamp(1.5, 8.0),
+            };
             let q = refine_in(gray, p, half, mask.as_ref())?;
-            if board.markers.is_some() {
+            if board.labels_parts() {
                 if asymmetry_in(gray, q, half, mask.as_ref())? > MAX_ASYMMETRY {
                     return None;
                 }

@@ -66,6 +66,29 @@ fn board_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
     }
 }
 
+/// Grey value of the board plane at target point (x, y): an AprilGrid's pattern in its own
+/// frame ([`crate::detect::AprilGrid::is_black`]) on a white margin of 0.6 tags, else
+/// [`board_value`] in the squares' frame.
+fn target_value(board: &Board, x: f64, y: f64, o: &RenderOptions) -> f64 {
+    let Some(g) = board.aprilgrid() else {
+        return board_value(board, x - board.origin_offset(), y - board.origin_offset(), o);
+    };
+    match g.is_black(x, y) {
+        Some(true) => o.black,
+        Some(false) => o.white,
+        None => {
+            let (x0, y0, x1, y1) = g.extent();
+            let margin = 0.6 * g.tag_size;
+            let on_paper = x >= x0 - margin && y >= y0 - margin && x <= x1 + margin && y <= y1 + margin;
+            if on_paper {
+                o.white
+            } else {
+                o.background
+            }
+        }
+    }
+}
+
 /// Render the board seen by `camera` with X_C = rotation · X_board + offset; pixels whose ray
 /// misses the lens's field stay 0. Pixel centres sit at integer coordinates (ERRATA.md).
 pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Board, o: &RenderOptions) -> GrayImage {
@@ -99,8 +122,7 @@ pub fn render_board(camera: &Camera, rotation: DMat3, offset: DVec3, board: &Boa
                     let lambda = -centre.z / dir.z;
                     sum += if lambda.is_finite() && lambda > 0.0 {
                         let p = centre + dir * lambda;
-                        // target coordinates → the squares' frame (inner corner 0 at the origin)
-                        board_value(board, p.x - board.origin_offset(), p.y - board.origin_offset(), o)
+                        target_value(board, p.x, p.y, o)
                     } else {
                         o.background
                     };
@@ -213,7 +235,12 @@ impl RimScene {
                 let alpha = rng.range(0.0, std::f64::consts::TAU);
                 let dir = DVec3::new(phi.sin() * alpha.cos(), phi.sin() * alpha.sin(), phi.cos());
                 let centre = dir * rng.range(near, far);
-                let r = crate::testbench::synth::facing_board(&mut rng, dir, 30.0);
+                let mut r = crate::testbench::synth::facing_board(&mut rng, dir, 30.0);
+                if board.aprilgrid().is_some() {
+                    // Kalibr's frame has y up as printed, so the printed side faces +z: turn
+                    // the board about its x axis to show the camera that side, not its mirror
+                    r *= DMat3::from_diagonal(DVec3::new(1.0, -1.0, -1.0));
+                }
                 (r, centroid - r.transpose() * centre)
             })
             .collect();

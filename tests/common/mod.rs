@@ -42,3 +42,21 @@ pub fn gpu() -> GpuContext {
         Err(e) => panic!("GPU tests need an adapter (lavapipe: apt-get install mesa-vulkan-drivers): {e}"),
     }
 }
+
+/// How far `est` is from `truth`: the relative rotation's angle (degrees), the translation's
+/// distance (mm) and the largest principal-distance error (cx, cy of both cameras, px).
+pub fn rig_errors(est: &StereoRig, truth: &StereoRig) -> (f64, f64, f64) {
+    let t = (est.relative.translation - truth.relative.translation).length();
+    let d = est.relative.rotation.transpose() * truth.relative.rotation;
+    let r = ((d.x_axis.x + d.y_axis.y + d.z_axis.z - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees();
+    let c = [
+        est.left.cx - truth.left.cx,
+        est.left.cy - truth.left.cy,
+        est.right.cx - truth.right.cx,
+        est.right.cy - truth.right.cy,
+    ]
+    .map(f64::abs)
+    .into_iter()
+    .fold(0.0, f64::max);
+    (r, t, c)
+}

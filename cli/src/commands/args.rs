@@ -96,9 +96,10 @@ pub struct ImageArgs {
     /// Folder of right-camera images
     #[arg(long)]
     pub right_dir: PathBuf,
-    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), or charuco:SXxSY:SQUARE:MARKER:DICT (squares,
-    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100; partial views count); lengths in mm or
-    /// with a cm/m suffix
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), charuco:SXxSY:SQUARE:MARKER:DICT (squares,
+    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100), aprilgrid:COLSxROWS:TAGSIZE:SPACING (Kalibr's
+    /// tag36h11 grid, e.g. aprilgrid:6x6:88mm:0.3) or a Kalibr target .yaml; partial views of ChArUco boards and
+    /// AprilGrids count; lengths in mm or with a cm/m suffix
     #[arg(long)]
     pub board: fisheye_stereo::detect::Board,
     /// Report the detector's own corner positions instead of refining them
@@ -115,9 +116,10 @@ pub struct OptionalImageArgs {
     /// Folder of right-camera images
     #[arg(long, requires = "left_dir")]
     pub right_dir: Option<PathBuf>,
-    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), or charuco:SXxSY:SQUARE:MARKER:DICT (squares,
-    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100; partial views count); lengths in mm or
-    /// with a cm/m suffix
+    /// The board: chessboard:COLSxROWS:SQUARE (inner corners), charuco:SXxSY:SQUARE:MARKER:DICT (squares,
+    /// OpenCV ≥ 4.6 layout, e.g. charuco:11x8:30:22:DICT_5X5_100), aprilgrid:COLSxROWS:TAGSIZE:SPACING (Kalibr's
+    /// tag36h11 grid, e.g. aprilgrid:6x6:88mm:0.3) or a Kalibr target .yaml; partial views of ChArUco boards and
+    /// AprilGrids count; lengths in mm or with a cm/m suffix
     #[arg(long, requires = "left_dir")]
     pub board: Option<fisheye_stereo::detect::Board>,
     /// Report the detector's own corner positions instead of refining them

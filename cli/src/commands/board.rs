@@ -9,12 +9,15 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 #[command(after_help = "The board is drawn as OpenCV's CharucoBoard::generateImage draws it (OpenCV ≥ 4.6: the \
 top-left square black, marker k centred in the k-th white square in row-major order, one black border cell), so \
-OpenCV and this tool read the same ids from it. Measure the scale bar after printing; give calibrate the measured \
+OpenCV and this tool read the same ids from it; an AprilGrid as Kalibr's kalibr_create_target_pdf draws it \
+(tag 0 at the bottom left, 2-bit borders, a black square at every tag corner). Measure the scale bar after printing; give calibrate the measured \
 square size if it differs.\n\n\
 Examples:\n  fisheye-stereo board --board charuco:11x8:30:22:DICT_5X5_100 --out board.png\n  \
-fisheye-stereo board --board chessboard:9x6:25 --dpi 600 --out chessboard.png")]
+fisheye-stereo board --board chessboard:9x6:25 --dpi 600 --out chessboard.png\n  \
+fisheye-stereo board --board aprilgrid:6x6:88mm:0.3 --out aprilgrid.png")]
 pub struct Args {
-    /// chessboard:COLSxROWS:SQUARE or charuco:SXxSY:SQUARE:MARKER:DICT (see `detect --help`)
+    /// chessboard:COLSxROWS:SQUARE, charuco:SXxSY:SQUARE:MARKER:DICT, aprilgrid:COLSxROWS:TAGSIZE:SPACING or a
+    /// Kalibr target .yaml (see `detect --help`)
     #[arg(long)]
     board: fisheye_stereo::detect::Board,
     /// Output PNG

@@ -18,8 +18,15 @@ layout of OpenCV ≥ 4.6: the top-left square black, marker k in the k-th white 
 name (DICT_4X4_50, DICT_5X5_100, DICT_6X6_250, DICT_APRILTAG_36h11, …). Any part of the board counts, e.g. a view cut \
 by the image circle: point_index is OpenCV's ChArUco corner id (row·(SX − 1) + column), the target points those of \
 getChessboardCorners(). Print one with `fisheye-stereo board`.\n\n\
+aprilgrid:COLSxROWS:TAGSIZE:SPACING is Kalibr's AprilGrid: COLS × ROWS tag36h11 tags (2-bit border, black corner \
+squares), TAGSIZE edge to edge of a tag's black border, SPACING the gap as a fraction of TAGSIZE (Kalibr's tagCols, \
+tagRows, tagSize, tagSpacing); a Kalibr target file (aprilgrid.yaml) can be given instead. Any part of the grid \
+counts. Numbering as Kalibr's: tag ty·COLS + tx, its corner (c, r) (c = 0 left, r = 0 bottom) is point \
+(2·ty + r)·2·COLS + 2·tx + c at (tx·(1 + SPACING)·TAGSIZE + c·TAGSIZE, ty·(1 + SPACING)·TAGSIZE + r·TAGSIZE, 0), the \
+y axis up as printed.\n\n\
 Examples:\n  fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board chessboard:9x6:24.23 --out obs.json --overlays detections\n  \
-fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board charuco:11x8:30:22:DICT_5X5_100 --out obs.json --overlays detections")]
+fisheye-stereo detect --left-dir imgs/left --right-dir imgs/right --board charuco:11x8:30:22:DICT_5X5_100 --out obs.json --overlays detections\n  \
+fisheye-stereo detect --left-dir cam0 --right-dir cam1 --board aprilgrid.yaml --out obs.json")]
 pub struct Args {
     #[command(flatten)]
     images: ImageArgs,

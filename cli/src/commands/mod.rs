@@ -91,12 +91,12 @@ pub fn detect_images(
         found.seconds * 1e3,
         images as f64 / found.seconds.max(1e-9)
     );
-    if board.markers.is_some() {
-        // partial views are what a ChArUco board is for: say how many there were
+    if board.labels_parts() {
+        // partial views are what ChArUco boards and AprilGrids are for: say how many there were
         let sides = found.observations.views.iter().flat_map(|v| [v.left.len(), v.right.len()]);
         let (partial, corners) =
             sides.filter(|&n| n > 0).fold((0, 0), |(p, c), n| (p + usize::from(n < board.len()), c + n));
-        say!("{corners} corners, {partial} images with part of the board ({} inner corners)", board.len());
+        say!("{corners} corners, {partial} images with part of the board ({} corners)", board.len());
     }
     Ok(found)
 }
