@@ -13,7 +13,9 @@ default (uniquenessRatio 10, speckle filter 100 px / 1 px: what `match` does unl
 otherwise). Ours twice: the one-shot time of a fresh process (its buffers made and first
 touched in the timed call), and, with `--repeat`, the 3 frames after it with the matcher
 kept; OpenCV's objects are warmed up once before timing and then timed 3 times per run.
-Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
+Also the whole runs: a `match` process from start to exit (reading the PNGs and writing its
+outputs, with and without the PNG preview) against OpenCV's imread of both PNGs plus one
+compute(). Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
 prints it, else from wait4 of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
 """
@@ -64,6 +66,10 @@ ours = {"fisheye-stereo match --backend cpu": ["--repeat", str(KEPT + 1)],
 KEPT_NAME = "fisheye-stereo match --backend cpu, matcher kept (--repeat)"
 times = {**{n: [] for n in ours}, KEPT_NAME: [], **{f"OpenCV {n}": [] for n in sgbm}}
 ours_rss = {n: 0 for n in ours}
+PROCESS = {"fisheye-stereo match process (read PNGs, match, write disparity.pfm + .png)": [],
+           "fisheye-stereo match --no-preview process (write disparity.pfm)": ["--no-preview"]}
+OPENCV_PROCESS = "OpenCV imread both + MODE_SGBM_3WAY compute (in-process)"
+whole = {**{n: [] for n in PROCESS}, OPENCV_PROCESS: []}
 for run in range(runs):
     for name, extra in ours.items():
         child = subprocess.Popen([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
@@ -82,6 +88,17 @@ for run in range(runs):
         kept = re.search(r"with the matcher kept: ([\d., ]+) ms", out)
         if kept:
             times[KEPT_NAME] += [float(t) for t in kept.group(1).split(", ")]
+    # whole processes: ours from fork to exit (read the PNGs, match, write the outputs), OpenCV's
+    # imread of both PNGs and one compute() of the warmed-up 3WAY object, in this process
+    for name, extra in PROCESS.items():
+        start = time.perf_counter()
+        subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
+                        "--out", os.path.join(work, "ours-process"), "--backend", "cpu", "--force", *extra],
+                       check=True, capture_output=True)
+        whole[name].append(1e3 * (time.perf_counter() - start))
+    start = time.perf_counter()
+    sgbm["MODE_SGBM_3WAY"].compute(cv2.imread(left, cv2.IMREAD_GRAYSCALE), cv2.imread(right, cv2.IMREAD_GRAYSCALE))
+    whole[OPENCV_PROCESS].append(1e3 * (time.perf_counter() - start))
     for name, s in sgbm.items():
         for _ in range(KEPT):
             start = time.perf_counter()
@@ -95,3 +112,9 @@ for name, t in times.items():
     mem = (f"{ours_rss[name] / 1024:.0f} MB (process)" if name in ours
            else "as above" if name == KEPT_NAME else f"+{opencv_rss_mb:.0f} MB (all modes)")
     print(f"| {name} | {t[len(t) // 2]:.0f} | {t[0]:.0f} | {mem} |")
+
+print("\n| whole run | median ms | min ms |")
+print("|---|---:|---:|")
+for name, t in whole.items():
+    t = sorted(t)
+    print(f"| {name} | {t[len(t) // 2]:.0f} | {t[0]:.0f} |")

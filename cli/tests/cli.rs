@@ -338,8 +338,8 @@ fn stereo_writes_disparity_depth_and_points() {
     l.save_png(&dir.join("sl.png"), false).unwrap();
     r.save_png(&dir.join("sr.png"), false).unwrap();
     let out = dir.join("stereo");
-    let stereo_into = |b: &mut Command, out: &Path| {
-        b.args(["stereo", "--backend", "cpu", "--max-disparity", "6deg", "--calibration"])
+    let stereo_with = |b: &mut Command, out: &Path, range: &str| {
+        b.args(["stereo", "--backend", "cpu", "--max-disparity", range, "--calibration"])
             .arg(dir.join("cal.json"))
             .arg("--left")
             .arg(dir.join("sl.png"))
@@ -348,6 +348,7 @@ fn stereo_writes_disparity_depth_and_points() {
             .arg("--out")
             .arg(out);
     };
+    let stereo_into = |b: &mut Command, out: &Path| stereo_with(b, out, "6deg");
     // every point first (at this size most depths are too uncertain for the default cut)
     let args = |b: &mut Command| {
         stereo_into(b, &out);
@@ -421,6 +422,20 @@ fn stereo_writes_disparity_depth_and_points() {
         depth_cut.data.iter().zip(&sigma_cut.data).filter(|(z, _)| z.is_finite()).map(|(z, s)| (*z, *s)).collect();
     assert!(!kept.is_empty() && kept.len() < known, "{} of {known} kept", kept.len());
     assert!(kept.iter().all(|(z, s)| *s <= 0.02 * z * (1.0 + 1e-5)));
+    // the range as the nearest distance: 2 m does not reach the scene's 0.9 m, which a note says;
+    // --no-preview leaves the false-colour PNG out
+    let near = dir.join("stereo-2m");
+    let mut cmd = bin();
+    stereo_with(&mut cmd, &near, "2m");
+    cmd.arg("--no-preview");
+    let (ok, stdout, err) = run(&mut cmd);
+    assert!(ok, "{stdout}\n{err}");
+    let text = format!("{stdout}{err}");
+    // the pixels rounded up reach 2 m or a little nearer
+    let reach: f64 = text.split("reaching ").nth(1).and_then(|t| t.split(' ').next()).unwrap().parse().unwrap();
+    assert!(reach <= 2000.0 && reach > 1500.0, "{text}");
+    assert!(text.contains("range's limit") && text.contains("raise --max-disparity"), "{text}");
+    assert!(near.join("disparity.pfm").exists() && !near.join("disparity.png").exists());
     // never overwrites
     let mut again = bin();
     args(&mut again);
@@ -490,6 +505,16 @@ fn match_finds_a_known_shift_and_names_bad_pairs() {
     assert!(again.data.iter().zip(&d.data).all(|(a, b)| a.to_bits() == b.to_bits()), "--repeat changed the map");
     let (ok, _, stderr) = run(&mut args(&["--repeat", "0", "--force"]));
     assert!(!ok && stderr.contains("--repeat"), "{stderr}");
+    // the false-colour preview is the one file --no-preview leaves out
+    assert!(out.join("disparity.png").exists());
+    let quiet = dir.join("no-preview");
+    let mut c = bin();
+    c.args(["match", "--left"]).arg(dir.join("l.png")).arg("--right").arg(dir.join("r.png"));
+    c.args(["--max-disparity", "16", "--backend", "cpu", "--no-preview", "--out"]).arg(&quiet);
+    let (ok, stdout, stderr) = run(&mut c);
+    assert!(ok && !quiet.join("disparity.png").exists() && !stdout.contains("disparity.png"), "{stdout}{stderr}");
+    let same = pfm::decode(&std::fs::read(quiet.join("disparity.pfm")).unwrap(), "disparity.pfm").unwrap();
+    assert!(same.data.iter().zip(&d.data).all(|(a, b)| a.to_bits() == b.to_bits()), "--no-preview changed the map");
     // no overwrite without --force; a pair of two sizes names the flags
     let (ok, _, stderr) = run(&mut args(&[]));
     assert!(!ok && stderr.contains("exists already"), "{stderr}");

@@ -36,8 +36,12 @@ pub fn encode(img: &FloatImage, label: &str) -> Result<Vec<u8>> {
     out.extend_from_slice(header.as_bytes());
     let w = img.width as usize;
     for row in img.data.chunks_exact(w.max(1)).rev() {
-        for v in row {
-            out.extend_from_slice(&v.to_le_bytes());
+        if cfg!(target_endian = "little") {
+            out.extend_from_slice(bytemuck::cast_slice(row)); // the row's bytes as they are
+        } else {
+            for v in row {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
         }
     }
     Ok(out)

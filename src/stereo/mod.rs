@@ -11,6 +11,7 @@ pub mod cpu {
     pub mod sgm;
 }
 pub mod fast;
+pub mod range;
 pub mod triangulate;
 
 pub use cpu::sgm::{SgmParams, SgmPaths};
@@ -253,21 +254,68 @@ pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
 pub const RESULT_FILES: [&str; 5] = ["disparity.pfm", "depth.pfm", "depth_sigma.pfm", "points.ply", "disparity.png"];
 
 /// Write `disparity.pfm`, `depth.pfm`, `depth_sigma.pfm`, `points.ply` (with `sigma`) and
-/// `disparity.png` into `dir`;
-/// nothing is written if one of them exists and `overwrite` is false.
+/// `disparity.png` into `dir`; nothing is written if one of them exists and `overwrite` is
+/// false. See [`write_result_files`].
 pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overwrite: bool) -> Result<Vec<PathBuf>> {
+    write_result_files(dir, result, max_disparity, true, overwrite)
+}
+
+/// [`write_result`], the colour-mapped `disparity.png` only with `preview`. The preview is
+/// encoded on another thread while the other files are written (its PNG compression takes
+/// longer than all of them together) and written after them. Returns the files written.
+pub fn write_result_files(
+    dir: &Path,
+    result: &StereoResult,
+    max_disparity: f32,
+    preview: bool,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
-    let paths: Vec<PathBuf> = RESULT_FILES.iter().map(|n| dir.join(n)).collect();
+    let count = if preview { RESULT_FILES.len() } else { RESULT_FILES.len() - 1 };
+    let paths: Vec<PathBuf> = RESULT_FILES[..count].iter().map(|n| dir.join(n)).collect();
     if !overwrite {
         if let Some(p) = paths.iter().find(|p| p.exists()) {
             return Err(crate::Error::WouldOverwrite { path: p.clone() });
         }
     }
     let label = |i: usize| paths[i].display().to_string();
-    crate::io::write_file(&paths[0], &crate::io::pfm::encode(&result.disparity, &label(0))?, overwrite)?;
-    crate::io::write_file(&paths[1], &crate::io::pfm::encode(&result.depth, &label(1))?, overwrite)?;
-    crate::io::write_file(&paths[2], &crate::io::pfm::encode(&result.depth_sigma, &label(2))?, overwrite)?;
-    crate::io::write_file(&paths[3], &encode_ply(&result.points, &result.sigma), overwrite)?;
-    false_colour(&result.disparity, max_disparity).save_png(&paths[4], overwrite)?;
+    let (data, png) = rayon::join(
+        || -> Result<()> {
+            crate::io::write_file(&paths[0], &crate::io::pfm::encode(&result.disparity, &label(0))?, overwrite)?;
+            crate::io::write_file(&paths[1], &crate::io::pfm::encode(&result.depth, &label(1))?, overwrite)?;
+            crate::io::write_file(&paths[2], &crate::io::pfm::encode(&result.depth_sigma, &label(2))?, overwrite)?;
+            crate::io::write_file(&paths[3], &encode_ply(&result.points, &result.sigma), overwrite)
+        },
+        || preview.then(|| false_colour(&result.disparity, max_disparity).encode_png()).transpose(),
+    );
+    data?;
+    // the preview is written last, once the data files are: a failure leaves nothing after it
+    if let Some(bytes) = png? {
+        crate::io::write_file(&paths[4], &bytes, overwrite)?;
+    }
     Ok(paths)
+}
+
+/// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (encoded on
+/// another thread meanwhile) into `dir`, as `match` does. Returns the files written.
+pub fn write_disparity(
+    dir: &Path,
+    disparity: &FloatImage,
+    max_disparity: f32,
+    preview: bool,
+    overwrite: bool,
+) -> Result<Vec<PathBuf>> {
+    let (pfm, png) = (dir.join(RESULT_FILES[0]), dir.join(RESULT_FILES[4]));
+    let (data, colour) = rayon::join(
+        || crate::io::write_file(&pfm, &crate::io::pfm::encode(disparity, &pfm.display().to_string())?, overwrite),
+        || preview.then(|| false_colour(disparity, max_disparity).encode_png()).transpose(),
+    );
+    data?;
+    match colour? {
+        Some(bytes) => {
+            crate::io::write_file(&png, &bytes, overwrite)?;
+            Ok(vec![pfm, png])
+        }
+        None => Ok(vec![pfm]),
+    }
 }

@@ -38,16 +38,19 @@ pub struct Args {
     /// keeping a matcher (fisheye_stereo::matcher::PairMatcher) gets per frame
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     repeat: u32,
+    /// Write no disparity.png (the false-colour preview), only disparity.pfm
+    #[arg(long)]
+    no_preview: bool,
     /// Replace existing output files
     #[arg(long)]
     force: bool,
 }
 
 pub fn run(args: Args) -> Result<(), Error> {
-    let Args { left, right, max_disparity, out, backend, invalidation, repeat, force } = args;
+    let Args { left, right, max_disparity, out, backend, invalidation, repeat, no_preview, force } = args;
     fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
-    let files = [out.join("disparity.pfm"), out.join("disparity.png")];
-    check_outputs(&[Output::folder("--out", &out, &["disparity.pfm", "disparity.png"])], force)?;
+    let names: &[&str] = if no_preview { &["disparity.pfm"] } else { &["disparity.pfm", "disparity.png"] };
+    check_outputs(&[Output::folder("--out", &out, names)], force)?;
     let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
     let params = invalidation.params(max_disparity)?;
     fisheye_stereo::stereo::check_pair_size(&l, &r)?;
@@ -65,6 +68,13 @@ pub fn run(args: Args) -> Result<(), Error> {
         100.0 * known as f64 / disparity.data.len().max(1) as f64,
         secs * 1e3
     );
+    let limit = fisheye_stereo::stereo::range::at_range_limit(&disparity, max_disparity);
+    if limit > fisheye_stereo::stereo::range::RANGE_LIMIT_NOTE {
+        note!(
+            "{:.1} % of the matches sit at the range's limit: the scene comes closer than {max_disparity} px of disparity reach; raise --max-disparity",
+            100.0 * limit
+        );
+    }
     if repeat > 1 {
         let mut times = Vec::new();
         for _ in 1..repeat {
@@ -79,9 +89,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     if let Some(mb) = peak_resident_mb() {
         say!("peak resident memory so far: {mb:.0} MB");
     }
-    let label = files[0].display().to_string();
-    fisheye_stereo::io::write_file(&files[0], &fisheye_stereo::io::pfm::encode(&disparity, &label)?, true)?;
-    fisheye_stereo::stereo::false_colour(&disparity, max_disparity as f32).save_png(&files[1], true)?;
+    let files = fisheye_stereo::stereo::write_disparity(&out, &disparity, max_disparity as f32, !no_preview, true)?;
     for f in &files {
         say!("wrote {}", f.display());
     }

@@ -5,6 +5,7 @@ use super::*;
 use fisheye_stereo::gpu::SamplingMode;
 use fisheye_stereo::io::outputs::{check_outputs, Output};
 use fisheye_stereo::pipeline::{check_image_size, rectify_pair, write_rectification};
+use fisheye_stereo::stereo::range::{at_range_limit, nearest_distance, DisparityRange, RANGE_LIMIT_NOTE};
 use fisheye_stereo::{Error, Image8, RectificationModel, Side, VirtualOptions, VirtualStereo};
 use std::path::PathBuf;
 
@@ -34,7 +35,9 @@ pub struct Args {
     /// Rectification model (the two epipolar models keep > 180°)
     #[arg(long, value_enum, default_value = "epipolar-equidistant")]
     model: EpipolarModelArg,
-    /// Largest disparity searched: pixels (e.g. 64) or an angle (e.g. 8deg)
+    /// Largest disparity searched: pixels (e.g. 64), an angle of parallax (e.g. 8deg) or the nearest
+    /// distance to reach (e.g. 300mm, 0.3m: at right angles to the baseline, in the calibration's units
+    /// as mm); a note says so when many matches sit at the limit
     #[arg(long, default_value = "64")]
     max_disparity: String,
     /// Backend of the rectification and the matching (gpu falls back to cpu with a warning)
@@ -53,6 +56,10 @@ pub struct Args {
     /// near the baseline direction and far away by itself; `inf` keeps every point
     #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR)]
     max_depth_error: f64,
+    /// Write no disparity.png (the false-colour preview)
+    #[arg(long)]
+    no_preview: bool,
+    /// Replace existing output files
     #[arg(long)]
     force: bool,
 }
@@ -70,6 +77,7 @@ pub fn run(args: Args) -> Result<(), Error> {
         units,
         invalidation,
         max_depth_error,
+        no_preview,
         force,
     } = args;
     // checked before anything is worked out, so a refused run leaves no half of its files
@@ -77,6 +85,7 @@ pub fn run(args: Args) -> Result<(), Error> {
         .iter()
         .chain(&fisheye_stereo::stereo::RESULT_FILES)
         .copied()
+        .filter(|n| !(no_preview && *n == "disparity.png"))
         .collect();
     check_outputs(&[Output::folder("--out", &out, &names)], force)?;
     if max_depth_error.is_nan() || max_depth_error <= 0.0 {
@@ -94,18 +103,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     if let Some(note) = rect.extrapolation_note(&rig) {
         note!("{note}");
     }
-    let bad = |m: String| Error::InvalidArgument { name: "--max-disparity".into(), message: m };
-    let text = max_disparity.trim().to_ascii_lowercase();
-    let px = match text.strip_suffix("deg") {
-        Some(deg) => {
-            let deg: f64 = deg.trim().parse().map_err(|_| bad(format!("`{max_disparity}` is not an angle")))?;
-            (deg.to_radians() * rect.cx * model.angular_scale().x).ceil()
-        }
-        None => text.parse::<f64>().map_err(|_| bad(format!("`{max_disparity}` is not a number of pixels")))?,
-    };
-    if !(2.0..=1024.0).contains(&px) {
-        return Err(bad(format!("{px} pixels: use 2 to 1024")));
-    }
+    let px = max_disparity.parse::<DisparityRange>()?.pixels(&rect)? as f64;
     let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
     check_image_size(&rig, Side::Left, &l, &left.display().to_string())?;
     check_image_size(&rig, Side::Right, &r, &right.display().to_string())?;
@@ -115,8 +113,9 @@ pub fn run(args: Args) -> Result<(), Error> {
     let result = fisheye_stereo::matcher::match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &params)?;
     let known = result.disparity.data.iter().filter(|d| d.is_finite()).count();
     let valid = pair.maps[0].source_mask().iter().filter(|&&v| v).count();
+    let reach = nearest_distance(&rect, params.max_disparity);
     say!(
-        "{} {}×{}, disparities 0..{}: {:.1} % of the left pixels with a source matched, {} points ({:.0} ms)",
+        "{} {}×{}, disparities 0..{} (reaching {reach:.0} mm at right angles to the baseline): {:.1} % of the left pixels with a source matched, {} points ({:.0} ms)",
         model,
         rect.size[0],
         rect.size[1],
@@ -125,8 +124,17 @@ pub fn run(args: Args) -> Result<(), Error> {
         result.points.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
+    let limit = at_range_limit(&result.disparity, params.max_disparity);
+    if limit > RANGE_LIMIT_NOTE {
+        note!(
+            "{:.1} % of the matches sit at the range's limit: the scene comes closer than {reach:.0} mm; raise --max-disparity (pixels, an angle such as 12deg, or the nearest distance such as {:.0}mm)",
+            100.0 * limit,
+            0.5 * reach
+        );
+    }
     let mut files = write_rectification(&out, &rect, &pair, force)?;
-    files.extend(fisheye_stereo::stereo::write_result(&out, &result, params.max_disparity as f32, force)?);
+    let max = params.max_disparity as f32;
+    files.extend(fisheye_stereo::stereo::write_result_files(&out, &result, max, !no_preview, force)?);
     for f in files {
         say!("wrote {}", f.display());
     }
