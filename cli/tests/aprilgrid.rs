@@ -6,7 +6,7 @@ mod common;
 
 use fisheye_stereo::detect::Board;
 use fisheye_stereo::testbench::board_views::RimScene;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 fn tmp(name: &str) -> PathBuf {
@@ -21,17 +21,6 @@ fn run(args: &[&std::ffi::OsStr]) -> (bool, String) {
     (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
 }
 
-fn render_folders(dir: &Path, scene: &RimScene, board: &Board) {
-    for side in ["left", "right"] {
-        std::fs::create_dir_all(dir.join(side)).unwrap();
-    }
-    for k in 0..scene.poses.len() {
-        let [l, r] = scene.render(k, board);
-        l.save(dir.join("left").join(format!("left_{k}.png"))).unwrap();
-        r.save(dir.join("right").join(format!("right_{k}.png"))).unwrap();
-    }
-}
-
 #[test]
 fn plain_calibrate_with_a_kalibr_aprilgrid_yaml_recovers_the_rig() {
     let dir = tmp("calibrate");
@@ -40,7 +29,7 @@ fn plain_calibrate_with_a_kalibr_aprilgrid_yaml_recovers_the_rig() {
         .unwrap();
     let board = Board::from_kalibr_yaml_file(&yaml).unwrap();
     let scene = RimScene::at_distances(&board, 12, 6, 2811, (500.0, 1000.0));
-    render_folders(&dir, &scene, &board);
+    common::render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let obs = dir.join("observations.json");
     let (ok, text) = run(&[

@@ -156,18 +156,6 @@ fn a_board_of_another_dictionary_gives_no_corner_rather_than_wrong_ids() {
     }
 }
 
-/// Every view of `scene` as dir/left/left_K.png and dir/right/right_K.png.
-fn render_folders(dir: &std::path::Path, scene: &RimScene, board: &Board) {
-    for side in ["left", "right"] {
-        std::fs::create_dir_all(dir.join(side)).unwrap();
-    }
-    for k in 0..scene.poses.len() {
-        let [l, r] = scene.render(k, board);
-        l.save(dir.join("left").join(format!("left_{k}.png"))).unwrap();
-        r.save(dir.join("right").join(format!("right_{k}.png"))).unwrap();
-    }
-}
-
 /// `fisheye-stereo calibrate` on dir/left and dir/right, the equidistant model, writing `out`.
 fn calibrate_folders(
     dir: &std::path::Path,
@@ -192,7 +180,7 @@ fn calibrate_uses_the_partial_views_and_recovers_the_rig() {
     let dir = tmp("calibrate");
     let board = board();
     let scene = RimScene::new(&board, 16, 8, 21);
-    render_folders(&dir, &scene, &board);
+    common::render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let obs = dir.join("observations.json");
     let report = dir.join("report");
@@ -308,7 +296,7 @@ fn few_views_of_small_squares_at_the_rim_fit_with_the_defaults() {
     let dir = tmp("few");
     let board = board();
     let scene = RimScene::new(&board, 8, 4, 7);
-    render_folders(&dir, &scene, &board);
+    common::render_folders(&dir, &scene, &board);
     let out = dir.join("calibration.json");
     let calibrate = |extra: &[&str]| {
         let extra: Vec<&std::ffi::OsStr> = extra.iter().map(|a| a.as_ref()).collect();

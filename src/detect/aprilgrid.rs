@@ -175,10 +175,5 @@ pub fn label_aprilgrid(gray: &GrayImage, corners: &[ChessCorner], board: &Board)
     }
     let mut found: Vec<(usize, DVec2)> = labelled.into_iter().map(|(p, j)| (p, junctions[j].at)).collect();
     found.sort_by_key(|c| c.0);
-    let candidates: Vec<DVec2> = corners
-        .iter()
-        .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
-        .map(|c| DVec2::new(c.position.x as f64, c.position.y as f64))
-        .collect();
-    Ok(super::grow::grow(found, &candidates, board))
+    Ok(super::grow::grow(found, &super::grow::positions(corners), board))
 }

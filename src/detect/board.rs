@@ -56,7 +56,7 @@ pub const APRILGRID_BORDER_BITS: usize = 2;
 impl AprilGrid {
     /// The tag family's dictionary (calib-targets' copy of OpenCV's `DICT_APRILTAG_36h11`).
     pub fn dictionary() -> Dictionary {
-        calib_targets::aruco::builtins::builtin_dictionary("DICT_APRILTAG_36h11").expect("a built-in dictionary")
+        calib_targets::aruco::builtins::DICT_APRILTAG_36h11 // a static: no look-up by name per bit drawn
     }
 
     /// Whether bit cell (x, y) (from the top-left of the upright tag, 0..6) of tag `id` is black.

@@ -203,10 +203,5 @@ pub fn label_charuco(gray: &GrayImage, corners: &[ChessCorner], board: &Board) -
     if best.len() < 4 {
         return Err(if any_grid { Miss::Markers } else { Miss::NotFound });
     }
-    let candidates: Vec<DVec2> = corners
-        .iter()
-        .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
-        .map(|c| DVec2::new(c.position.x as f64, c.position.y as f64))
-        .collect();
-    Ok(super::grow::grow(best, &candidates, board))
+    Ok(super::grow::grow(best, &super::grow::positions(corners), board))
 }

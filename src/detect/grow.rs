@@ -4,8 +4,18 @@
 //! reach the corners the markers cannot (cut by the image circle, too small to decode).
 
 use super::board::Board;
+use calib_targets::ChessCorner;
 use glam::DVec2;
 use std::collections::HashMap;
+
+/// The detector corners' positions (those with finite coordinates): what [`grow`] may take.
+pub(super) fn positions(corners: &[ChessCorner]) -> Vec<DVec2> {
+    corners
+        .iter()
+        .filter(|c| c.position.x.is_finite() && c.position.y.is_finite())
+        .map(|c| DVec2::new(c.position.x as f64, c.position.y as f64))
+        .collect()
+}
 
 /// The board's column and row coordinates (target units): corner (j, i) lies at (x[j], y[i]).
 struct Lattice {

@@ -60,3 +60,19 @@ pub fn rig_errors(est: &StereoRig, truth: &StereoRig) -> (f64, f64, f64) {
     .fold(0.0, f64::max);
     (r, t, c)
 }
+
+/// Every view of `scene` as dir/left/left_K.png and dir/right/right_K.png.
+pub fn render_folders(
+    dir: &std::path::Path,
+    scene: &fisheye_stereo::testbench::board_views::RimScene,
+    board: &fisheye_stereo::detect::Board,
+) {
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(dir.join(side)).unwrap();
+    }
+    for k in 0..scene.poses.len() {
+        let [l, r] = scene.render(k, board);
+        l.save(dir.join("left").join(format!("left_{k}.png"))).unwrap();
+        r.save(dir.join("right").join(format!("right_{k}.png"))).unwrap();
+    }
+}
