@@ -101,11 +101,28 @@ impl Layout {
     }
 }
 
-/// Prediction of one observation with its Jacobians: global (sparse) and pose (2×6).
+/// The most global parameters one observation depends on: its camera's intrinsics, the
+/// relative orientation and its point's three coordinates.
+const MAX_GLOBAL_PER_OBS: usize = N_INTRINSICS + 6 + 3;
+
+/// Prediction of one observation with its Jacobians: global (sparse, the first `n_global`
+/// entries of `global`: no allocation per observation) and pose (2×6).
 struct Linearised {
     pixel: DVec2,
-    global: Vec<(usize, [f64; 2])>,
+    global: [(usize, [f64; 2]); MAX_GLOBAL_PER_OBS],
+    n_global: usize,
     pose: [[f64; 6]; 2],
+}
+
+impl Linearised {
+    fn push(&mut self, slot: usize, j: [f64; 2]) {
+        self.global[self.n_global] = (slot, j);
+        self.n_global += 1;
+    }
+
+    fn global(&self) -> &[(usize, [f64; 2])] {
+        &self.global[..self.n_global]
+    }
 }
 
 fn mat_rows(j: &[[f64; 3]; 2], m: DMat3) -> [[f64; 3]; 2] {
@@ -136,9 +153,9 @@ fn linearise(
         _ => return None,
     };
     let (pixel, j) = cam.project_with_jacobians(ray)?;
-    let mut global = Vec::with_capacity(24);
+    let mut l = Linearised { pixel, global: [(0, [0.0; 2]); MAX_GLOBAL_PER_OBS], n_global: 0, pose: [[0.0; 6]; 2] };
     for (k, &p) in settings.free_intrinsics[o.cam].iter().enumerate() {
-        global.push((layout.camera_start[o.cam] + k, [j.intrinsics[0][p], j.intrinsics[1][p]]));
+        l.push(layout.camera_start[o.cam] + k, [j.intrinsics[0][p], j.intrinsics[1][p]]);
     }
     if o.cam == 1 {
         let rel = state.relative.unwrap();
@@ -146,30 +163,29 @@ fn linearise(
         let d_rot = mat_rows(&j.ray, -skew(ray));
         let d_t = mat_rows(&j.ray, -rel.rotation);
         for k in 0..3 {
-            global.push((s + k, [d_rot[0][k], d_rot[1][k]]));
-            global.push((s + 3 + k, [d_t[0][k], d_t[1][k]]));
+            l.push(s + k, [d_rot[0][k], d_rot[1][k]]);
+            l.push(s + 3 + k, [d_t[0][k], d_t[1][k]]);
         }
     }
     // d ray / d q = to_ray; q = R (X − t)
     let j_q = mat_rows(&j.ray, to_ray);
     let d_pose_rot = mat_rows(&j_q, -skew(q));
     let d_pose_t = mat_rows(&j_q, -r);
-    let mut pose = [[0.0; 6]; 2];
     for row in 0..2 {
         for k in 0..3 {
-            pose[row][k] = d_pose_rot[row][k];
-            pose[row][3 + k] = d_pose_t[row][k];
+            l.pose[row][k] = d_pose_rot[row][k];
+            l.pose[row][3 + k] = d_pose_t[row][k];
         }
     }
     if !settings.free_target.is_empty() {
         let d_x = mat_rows(&j_q, r);
         for (axis, slot) in target_index[o.point].iter().enumerate() {
             if let Some(g) = slot {
-                global.push((layout.target_start + g, [d_x[0][axis], d_x[1][axis]]));
+                l.push(layout.target_start + g, [d_x[0][axis], d_x[1][axis]]);
             }
         }
     }
-    Some(Linearised { pixel, global, pose })
+    Some(l)
 }
 
 fn cost(state: &State, obs: &[Obs]) -> Option<f64> {
@@ -217,7 +233,7 @@ fn build(
         let e = (o.pixel - l.pixel) * o.weight;
         let e = [e.x, e.y];
         if o.weight != 1.0 {
-            for (_, j) in l.global.iter_mut() {
+            for (_, j) in l.global[..l.n_global].iter_mut() {
                 *j = [j[0] * o.weight, j[1] * o.weight];
             }
             for row in l.pose.iter_mut() {
@@ -225,9 +241,12 @@ fn build(
             }
         }
         n.omega += e[0] * e[0] + e[1] * e[1];
-        for &(i, ji) in &l.global {
+        let global = l.global();
+        for (a, &(i, ji)) in global.iter().enumerate() {
             n.bg[i] += ji[0] * e[0] + ji[1] * e[1];
-            for &(k, jk) in &l.global {
+            // one triangle (in the order the observation lists its parameters; each pair has
+            // the same order in every observation), mirrored below
+            for &(k, jk) in &global[a..] {
                 n.u.add(i, k, ji[0] * jk[0] + ji[1] * jk[1]);
             }
             let w = &mut n.w[o.view][i];
@@ -241,6 +260,14 @@ fn build(
             for b in 0..6 {
                 v[a][b] += l.pose[0][a] * l.pose[0][b] + l.pose[1][a] * l.pose[1][b];
             }
+        }
+    }
+    // each pair (i, k) was summed into one of its two cells, the other holding 0
+    for i in 0..g {
+        for k in i + 1..g {
+            let v = n.u.at(i, k) + n.u.at(k, i);
+            n.u.a[i * g + k] = v;
+            n.u.a[k * g + i] = v;
         }
     }
     Some(n)
@@ -398,7 +425,7 @@ pub fn jacobian(state: &State, settings: &Settings, o: &Obs) -> Option<Observati
     let target_index = target_slots(state, settings);
     let l = linearise(state, settings, &layout, &target_index, o)?;
     let mut dense = vec![[0.0; 2]; layout.n_global];
-    for (i, j) in l.global {
+    for &(i, j) in l.global() {
         dense[i][0] += j[0];
         dense[i][1] += j[1];
     }
