@@ -163,3 +163,51 @@ fn real_pairs_rectify_onto_common_rows() {
         );
     }
 }
+
+/// Dense depth on the real boards (issue 27's measurement): the set calibrated from its
+/// folders with the defaults, every pair it used matched with `stereo`'s defaults, and each
+/// point inside a board compared with the board's plane from the calibration's pose of that
+/// view. The numbers are this matcher's today (README, "Depth on real boards"); the
+/// assertions keep them from getting worse.
+#[test]
+fn real_boards_give_depth_on_their_planes() {
+    use fisheye_stereo::stereo::cpu::sgm::SgmParams;
+    use fisheye_stereo::testbench::board_depth::{BoardSet, REAL_SET_DISPARITIES};
+    let Some(dir) = data_dir() else {
+        eprintln!("FISHEYE_DATA not set (or no sourishg-fisheye-stereo in it): depth on real boards NOT tested");
+        return;
+    };
+    let board: fisheye_stereo::detect::Board = "chessboard:9x6:24.23".parse().unwrap();
+    let set =
+        BoardSet::load(&dir.join("left"), &dir.join("right"), &board, RectificationModel::EpipolarEquidistant).unwrap();
+    // the range reaches the nearest board (156 mm): the default 64 px reaches 355 mm only, and
+    // nearer boards then match one square off (the repetitive pattern)
+    let params = SgmParams { max_disparity: REAL_SET_DISPARITIES, ..SgmParams::default() };
+    let (per_pair, all) = set.match_all(&params).unwrap();
+    for (pair, d) in set.pairs.iter().zip(&per_pair) {
+        eprintln!(
+            "{}: board at {:.0} mm, {} px, coverage {:.1} %, median {:.3} %, > 5 % off {:.2} %",
+            pair.name,
+            pair.plane.offset.abs(),
+            d.board_pixels,
+            100.0 * d.coverage(),
+            100.0 * d.median(),
+            100.0 * d.fraction_beyond(0.05)
+        );
+    }
+    let [w, h] = set.rect.size;
+    eprintln!(
+        "real boards ({} pairs, virtual {w}×{h}): {} board pixels, coverage {:.1} %, median {:.3} %, > 5 % off {:.2} %",
+        set.pairs.len(),
+        all.board_pixels,
+        100.0 * all.coverage(),
+        100.0 * all.median(),
+        100.0 * all.fraction_beyond(0.05)
+    );
+    assert!(set.pairs.len() >= 25, "{} pairs", set.pairs.len());
+    assert!(all.board_pixels > 300_000, "{} board pixels", all.board_pixels);
+    // measured: coverage 53.9 %, median 0.604 %, 0.18 % beyond 5 % (README)
+    assert!(all.coverage() > 0.50, "coverage {:.3}", all.coverage());
+    assert!(all.median() < 0.0065, "median {:.5}", all.median());
+    assert!(all.fraction_beyond(0.05) < 0.005, "beyond 5 %: {:.4}", all.fraction_beyond(0.05));
+}

@@ -1,7 +1,7 @@
 //! `calibrate`: observations → calibration@1, with model selection by σ̂0 (paper section 4),
 //! iterative outlier rejection and the paper's quality figures.
 
-use super::bundle::{Fit, Obs, State};
+use super::bundle::{Fit, Obs, Pose, State};
 use super::model_fit::{common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
@@ -197,6 +197,9 @@ pub struct Calibration {
     pub rig: StereoRig,
     pub fit: Fit,
     pub views_used: Vec<String>,
+    /// Per used view (the order of `views_used`), the target's pose in the left camera
+    /// (eq 1: X_left = R (X_target − t)), as OpenCV's rvecs/tvecs give it.
+    pub view_poses: Vec<Pose>,
     pub views_skipped: Vec<(String, String)>,
     pub warnings: Vec<String>,
     pub outliers: Vec<Outlier>,
@@ -302,6 +305,8 @@ is added to each (a board that is not flat, image noise, or a lens its model doe
     let view_rms =
         view_sq.iter().zip(&views_used).map(|((s, n), name)| (name.clone(), (s / (*n).max(1) as f64).sqrt())).collect();
     let max_observed_angle = max_observed_angles(&state, &kept);
+    let view_poses = state.poses.clone();
+    debug_assert_eq!(view_poses.len(), views_used.len());
     let mut rig = StereoRig::new(state.cameras[0], state.cameras[1], state.relative.unwrap());
     let mut quality = quality_json(&state, &fit, terms, options, &views_used, &views_skipped, &outliers);
     quality["max_observed_angle_deg"] =
@@ -321,6 +326,7 @@ is added to each (a board that is not flat, image noise, or a lens its model doe
         rig,
         fit,
         views_used,
+        view_poses,
         views_skipped,
         warnings,
         outliers,

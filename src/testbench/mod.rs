@@ -5,6 +5,7 @@
 //! `cargo doc` shows.
 
 pub mod bench;
+pub mod board_depth;
 pub mod board_views;
 pub mod demo;
 pub mod floor;
