@@ -206,8 +206,9 @@ fn real_boards_give_depth_on_their_planes() {
     );
     assert!(set.pairs.len() >= 25, "{} pairs", set.pairs.len());
     assert!(all.board_pixels > 300_000, "{} board pixels", all.board_pixels);
-    // measured: coverage 53.9 %, median 0.604 %, 0.18 % beyond 5 % (README)
-    assert!(all.coverage() > 0.50, "coverage {:.3}", all.coverage());
-    assert!(all.median() < 0.0065, "median {:.5}", all.median());
-    assert!(all.fraction_beyond(0.05) < 0.005, "beyond 5 %: {:.4}", all.fraction_beyond(0.05));
+    // measured: coverage 84.6 %, median 0.719 %, 0.76 % beyond 5 % (README); OpenCV's
+    // SGBM_3WAY on the same pairs: 90.0 %, 0.791 %, 12.97 % (bench --real-depth)
+    assert!(all.coverage() > 0.82, "coverage {:.3}", all.coverage());
+    assert!(all.median() < 0.0075, "median {:.5}", all.median());
+    assert!(all.fraction_beyond(0.05) < 0.01, "beyond 5 %: {:.4}", all.fraction_beyond(0.05));
 }

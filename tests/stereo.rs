@@ -93,8 +93,11 @@ fn sgm_on_a_rendered_scene_recovers_depth() {
     assert!(coverage >= 0.9, "coverage {coverage:.3}");
     assert!(median < 0.01, "median relative depth error {median:.4}");
     assert!(occluded > 1000, "the scene must have occlusions to test the check ({occluded})");
+    // with the defaults' stronger smoothness and no uniqueness test, the unchecked map keeps
+    // nearly every occluded pixel (0.99; 0.47 with the earlier defaults) and the check removes
+    // two thirds of them (half before): 0.31 kept (0.23 before)
     assert!(
-        occ < 0.3 && occ < 0.5 * occ_unchecked,
+        occ < 0.35 && occ < 0.4 * occ_unchecked,
         "the left-right check keeps {occ:.2} of the occluded pixels ({occ_unchecked:.2} without it)"
     );
 }
@@ -413,7 +416,8 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
     let (vl, vr) = (pair.maps[0].source_mask(), pair.maps[1].source_mask());
     let [w, h] = rect.size.map(|v| v as usize);
     for paths in [SgmPaths::Downward, SgmPaths::Cross] {
-        let p = SgmParams { paths, ..SgmParams::default() };
+        // every stage on: the uniqueness test and the speckle filter (off by default) too
+        let p = SgmParams { paths, uniqueness: 10, speckle_size: 100, ..SgmParams::default() };
         let t = std::time::Instant::now();
         let fast = fast::disparities((&gl, &vl), (&gr, &vr), w, h, &p).unwrap();
         let t_fast = t.elapsed().as_secs_f64();
@@ -457,14 +461,16 @@ fn the_fast_matcher_equals_the_reference_twin_bit_for_bit() {
         // the AVX2 census skips gathering the validity
         let vl: Vec<bool> = (0..w * h).map(|_| nd == 64 || !next().is_multiple_of(23)).collect();
         let vr: Vec<bool> = (0..w * h).map(|_| nd == 64 || !next().is_multiple_of(29)).collect();
-        // the defaults (whose speckle filter leaves nothing of such small random pairs), the
-        // uniqueness and texture tests alone, and nothing refused but by the left-right check
+        // every test and the speckle filter (which leaves nothing of such small random
+        // pairs), the uniqueness and texture tests alone, the defaults (texture test and σ
+        // cut), and nothing refused but by the left-right check
         let defaults = SgmParams { max_disparity: nd, p1, p2, ..SgmParams::default() };
-        let tests_only = SgmParams { speckle_size: 0, ..defaults };
+        let every = SgmParams { uniqueness: 10, texture_threshold: 42, speckle_size: 100, ..defaults };
+        let tests_only = SgmParams { speckle_size: 0, ..every };
         let mut matched = 0;
         for (paths, base) in [SgmPaths::Downward, SgmPaths::Cross]
             .into_iter()
-            .flat_map(|paths| [defaults, tests_only, defaults.without_invalidation()].map(|b| (paths, b)))
+            .flat_map(|paths| [every, tests_only, defaults, defaults.without_invalidation()].map(|b| (paths, b)))
         {
             let p = SgmParams { paths, ..base };
             assert!(fast::supports(&p));
@@ -492,7 +498,7 @@ fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
     // invalidation: points, fraction off), asserted within 1 % of the points and 0.1
     // percentage points of the fractions (0.02 of the median); the CPU matcher is
     // deterministic, bit for bit on every instruction set
-    let readme = [(1_213_287, 0.0129, 0.0028, 1_337_390, 0.0300), (1_132_105, 0.0145, 0.0027, 1_307_889, 0.0672)];
+    let readme = [(1_217_660, 0.0118, 0.00289, 1_337_870, 0.0268), (1_138_533, 0.0143, 0.00284, 1_309_393, 0.0645)];
     let scenes = [("room", Scene::default()), ("room with plain surfaces", Scene::with_plain_surfaces())];
     for ((name, scene), (kept, off, median, kept_all, off_all)) in scenes.into_iter().zip(readme) {
         let ([l, r], _) = scene.render_pair(&rig);

@@ -16,8 +16,10 @@ use std::path::PathBuf;
 disparity.pfm (x_L − x_R in virtual pixels, inf where unknown), depth.pfm (distance from the left centre, target units), \
 depth_sigma.pfm (its standard deviation), points.ply (left-camera coordinates, coloured, a float `sigma` per point) \
 and disparity.png (false colour).\n\n\
-Invalidation is on by default (uniqueness, texture threshold, speckle filter, --max-depth-error); \
-`--uniqueness 0 --texture-threshold 0 --speckle-size 0 --max-depth-error inf` keeps all that passes the left-right check.\n\n\
+By default a pixel loses its disparity where its window is flat to the last bit (--texture-threshold 10), \
+where the left-right check fails, and where its depth σ exceeds --max-depth-error; --uniqueness (e.g. 10) and \
+--speckle-size (e.g. 100) remove more, mostly right points on real images; `--texture-threshold 0 --max-depth-error inf` \
+keeps all that passes the left-right check.\n\n\
 Example:\n  fisheye-stereo stereo --calibration cal.json --left l.png --right r.png --out stereo --max-disparity 64")]
 pub struct Args {
     /// The rig's calibration (given twice for a pair of files, as for rectify)

@@ -77,8 +77,8 @@ impl Default for SgmParams {
     fn default() -> Self {
         SgmParams {
             max_disparity: 64,
-            p1: 6,
-            p2: 60,
+            p1: DEFAULT_P1,
+            p2: DEFAULT_P2,
             lr_tolerance: 1.0,
             uniqueness: DEFAULT_UNIQUENESS,
             texture_threshold: DEFAULT_TEXTURE_THRESHOLD,
@@ -91,10 +91,18 @@ impl Default for SgmParams {
     }
 }
 
-/// The invalidation defaults, measured on the rendered rooms (README, Dense stereo).
-pub const DEFAULT_UNIQUENESS: u16 = 10;
-pub const DEFAULT_TEXTURE_THRESHOLD: u32 = 42;
-pub const DEFAULT_SPECKLE_SIZE: usize = 100;
+/// The penalties and invalidation defaults, chosen on the rendered rooms and the real boards
+/// together (README, "Depth on real boards"): the stronger smoothness fills the plain
+/// squares of a real board from their edges, a texture cut of 10 keeps only surfaces flat to
+/// the last bit out (renders), and the uniqueness test and the speckle filter, which removed
+/// mostly right points there (coverage 84.6 → 78.6 % for 0.76 → 0.24 % of the points > 5 %
+/// off), are off; the per-point σ cut stays. P2 = 150 keeps the fast matcher's 16-bit
+/// winners at 64 disparities.
+pub const DEFAULT_P1: u16 = 10;
+pub const DEFAULT_P2: u16 = 150;
+pub const DEFAULT_UNIQUENESS: u16 = 0;
+pub const DEFAULT_TEXTURE_THRESHOLD: u32 = 10;
+pub const DEFAULT_SPECKLE_SIZE: usize = 0;
 pub const DEFAULT_MAX_DEPTH_ERROR: f64 = 0.02;
 
 impl SgmParams {
