@@ -134,13 +134,15 @@ def triangulate(
     cal: Calibration,
     v: VirtualCamera,
     disparity: npt.ArrayLike,
-    disparity_sigma: float = ...,
+    disparity_sigma: Optional[float] = None,
     max_depth_error: float = 0.02,
 ) -> Dict[str, npt.NDArray[Any]]:
     """points (N, 3) float32 (left-camera coordinates, target units), sigma (N,) float32
-    (standard deviation of each point's distance for a disparity σ of `disparity_sigma`
-    px), pixel (N, 2) uint32 (column, row in the left virtual image). Points whose σ
-    exceeds `max_depth_error` × their distance are dropped (float("inf") keeps all)."""
+    (standard deviation of each point's distance: for the measured disparity σ `stereo`
+    uses — DISPARITY_SIGMA_PX, more where the virtual image upsamples its source — or for
+    `disparity_sigma` px everywhere), pixel (N, 2) uint32 (column, row in the left virtual
+    image). Points whose σ exceeds `max_depth_error` × their distance are dropped
+    (float("inf") keeps all)."""
 
 def calibrate(
     observations: Optional[_Path] = None,

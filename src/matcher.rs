@@ -11,7 +11,8 @@ use crate::io::image_io::Image8;
 use crate::io::pfm::FloatImage;
 use crate::rectify::{RectificationMap, VirtualStereo};
 use crate::stereo::{
-    check_max_disparity, check_pair_size, cpu, fast, luma, luma_into, triangulate_all, SgmParams, StereoResult,
+    check_max_disparity, check_pair_size, cpu, fast, luma, luma_into, triangulate_all, DisparitySigma, SgmParams,
+    StereoResult,
 };
 
 /// Match a rectified pair (same size as `rect`) on the CPU; `maps` say which virtual pixels
@@ -41,7 +42,7 @@ pub fn match_pair_on(
     let (gl, gr) = (luma(left), luma(right));
     let (vl, vr) = (maps[0].source_mask(), maps[1].source_mask());
     let disp = disparities_on((&gl, &vl), (&gr, &vr), w as usize, h as usize, params, backend)?;
-    Ok(triangulate_all(rect, &disp, left, params.max_depth_error))
+    Ok(triangulate_all(rect, &disp, left, &DisparitySigma::of_maps(maps), params.max_depth_error))
 }
 
 /// Disparities (x_L − x_R, ∞ unknown) of a gray pair with its source masks, on `backend`.

@@ -538,6 +538,161 @@ fn rendered_rooms_give_dense_trustworthy_clouds_with_the_defaults() {
     }
 }
 
+#[test]
+fn every_model_gives_trustworthy_clouds_with_honest_sigma_through_both_rigs() {
+    // issue 27: default `stereo` (default virtual camera, default matcher and cut) for every
+    // rectification model through the demo rig (200° across) and the frame-filling rig
+    // (240°, the corners 150° off the axis: epipolar-stereographic rows stretch without
+    // bound there); every kept point counts, at any range. The README's table: points,
+    // fraction > 5 % off (asserted within 1 % of the points and 0.1 percentage points) and
+    // the goals: ≥ 300 000 points, < 5 % off, median < 1 % within 3 m, and σ honest within
+    // a factor 1.5 in every band of |β| with 5 000 points or more
+    use fisheye_stereo::testbench::demo::{demo_rig, frame_filling_rig};
+    use fisheye_stereo::testbench::stereo_eval::sigma_honesty;
+    let readme: [(&str, RectificationModel, usize, f64); 7] = [
+        ("demo", RectificationModel::EpipolarStereographic, 1_759_000, 0.0100),
+        ("demo", RectificationModel::Perspective, 1_986_000, 0.0352),
+        ("demo", RectificationModel::Cylindrical, 2_549_000, 0.0080),
+        ("frame-filling", RectificationModel::EpipolarEquidistant, 451_000, 0.0222),
+        ("frame-filling", RectificationModel::EpipolarStereographic, 712_000, 0.0208),
+        ("frame-filling", RectificationModel::Perspective, 607_000, 0.0121),
+        ("frame-filling", RectificationModel::Cylindrical, 1_359_000, 0.0197),
+    ];
+    let scene = Scene::default();
+    let mut rendered = Vec::new();
+    for (rig_name, model, kept, off) in readme {
+        let rig = if rig_name == "demo" { demo_rig() } else { frame_filling_rig() };
+        if rendered.last().is_none_or(|(n, _)| *n != rig_name) {
+            rendered.push((rig_name, scene.render_pair(&rig).0));
+        }
+        let [l, r] = &rendered.last().unwrap().1;
+        let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default()).unwrap();
+        let pair = rectify_pair(&rig, &rect, l, r, Backend::Cpu, SamplingMode::Lut).unwrap();
+        let p = SgmParams::default();
+        let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &p).unwrap();
+        let a = evaluate(&scene, &rig, &rect, &pair.maps, &result, p.max_disparity as f64, 3000.0);
+        let bands = sigma_honesty(&scene, &rect, &result, &[0.0, 30.0, 60.0, 100.0, 130.0, 160.0, 180.0]);
+        let name = format!("{rig_name} rig, {} {}×{}", model.name(), rect.size[0], rect.size[1]);
+        let listed: Vec<String> = bands
+            .iter()
+            .map(|b| {
+                let [lo, hi] = b.beta_deg;
+                format!(
+                    "|β| {lo}–{hi}°: {} points, honesty {:.2}, {:.2} % off",
+                    b.points,
+                    b.honesty,
+                    100.0 * b.off_5pct
+                )
+            })
+            .collect();
+        eprintln!(
+            "{name}: {} points, {:.2} % > 5 % off, median within 3 m {:.3} %; {}",
+            a.kept,
+            100.0 * a.kept_off_5pct,
+            100.0 * a.median_rel_error,
+            listed.join("; ")
+        );
+        assert!((a.kept as f64 - kept as f64).abs() <= 0.01 * kept as f64, "{name}: {} points (README {kept})", a.kept);
+        assert!((a.kept_off_5pct - off).abs() <= 0.001, "{name}: {:.4} off (README {off})", a.kept_off_5pct);
+        assert!(a.kept >= 300_000 && a.kept_off_5pct < 0.05 && a.median_rel_error < 0.01, "{name}: {a:?}");
+        for b in bands.iter().filter(|b| b.points >= 5000) {
+            assert!((1.0 / 1.5..=1.5).contains(&b.honesty), "{name}: σ not honest in {b:?}");
+        }
+    }
+}
+
+#[test]
+fn the_maps_stretch_is_the_rays_and_bounds_the_default_field() {
+    // two computations of "virtual pixels per source pixel": central differences of the f32
+    // look-up tables (stereo::precision::stretch, what the disparity σ uses) and of the f64
+    // rays (virtual_camera::stretch_at, what the default field uses)
+    use fisheye_stereo::rectify::cpu::rectify_map;
+    use fisheye_stereo::rectify::{stretch_at, DEFAULT_MAX_STRETCH};
+    use fisheye_stereo::stereo::precision::stretch;
+    use fisheye_stereo::stereo::triangulate::psi_beta;
+    use fisheye_stereo::Side;
+    use glam::DVec2;
+    let rig = fisheye_stereo::testbench::demo::frame_filling_rig();
+    for model in RectificationModel::ALL {
+        let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default()).unwrap();
+        let c = DVec2::new(rect.cx, rect.cy);
+        let maps = Side::BOTH.map(|side| rectify_map(rig.camera(side), &rect, side));
+        let (mut compared, mut worst_field) = (0, 0.0f64);
+        for (side, map) in Side::BOTH.into_iter().zip(&maps) {
+            for y in (1..rect.size[1] - 1).step_by(5) {
+                for x in (1..rect.size[0] - 1).step_by(5) {
+                    let interior = [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1), (x, y)]
+                        .iter()
+                        .all(|&(x, y)| maps.iter().all(|m| m.get(x, y).is_some()));
+                    let v = rect.ray(DVec2::new(x as f64, y as f64)).unwrap();
+                    let (Some(from_map), true) = (stretch(map, x, y), interior) else { continue };
+                    let from_rays = stretch_at(model, c, rig.camera(side), rect.rotation(side), v).unwrap();
+                    let m = from_map.x.max(from_map.y);
+                    assert!(
+                        (m - from_rays).abs() <= 0.02 * from_rays,
+                        "{} {side:?} ({x}, {y}): maps {m:.4}, rays {from_rays:.4}",
+                        model.name()
+                    );
+                    compared += 1;
+                    if psi_beta(v).0.abs() <= 30f64.to_radians() {
+                        worst_field = worst_field.max(m);
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{} {}×{}: {compared} pixels compared; largest stretch within |ψ| ≤ 30°: {worst_field:.2}",
+            model.name(),
+            rect.size[0],
+            rect.size[1]
+        );
+        assert!(compared > 10_000, "{compared}");
+        // the rule: a direction both cameras see within the default field's bounds (|ψ| ≤ 30°
+        // sizes the rows; the model's default extent) lies outside the image only where it stretches beyond
+        // the bound (the frame's corners, behind the camera, for the stretching models)
+        let mut outside = 0;
+        for i in -30..=30 {
+            for j in -157..=157 {
+                let (psi, beta) = ((i as f64).to_radians(), (j as f64).to_radians());
+                let v = DVec3::new(psi.sin(), psi.cos() * beta.sin(), psi.cos() * beta.cos());
+                let seen = Side::BOTH.iter().all(|&side| {
+                    let cam = rig.camera(side);
+                    cam.project(rect.rotation(side) * v).is_some_and(|p| cam.contains(p))
+                });
+                let extent = model.default_extent();
+                let within = model.project(v).is_some_and(|n| n.x.abs() <= extent.x && n.y.abs() <= extent.y);
+                let Some(px) = rect.project(v).filter(|_| seen && within) else { continue };
+                let [w, h] = rect.size.map(|n| n as f64 - 0.5);
+                if (-0.5..=w).contains(&px.x) && (-0.5..=h).contains(&px.y) {
+                    continue;
+                }
+                let worst = Side::BOTH
+                    .iter()
+                    .filter_map(|&side| stretch_at(model, c, rig.camera(side), rect.rotation(side), v))
+                    .fold(0.0f64, f64::max);
+                assert!(
+                    worst > 0.95 * DEFAULT_MAX_STRETCH,
+                    "{}: ψ {i}°, β {j}° left out at stretch {worst:.2}",
+                    model.name()
+                );
+                outside += 1;
+            }
+        }
+        eprintln!("  {outside} directions seen by both left out by the bound");
+        if model == RectificationModel::EpipolarStereographic {
+            // the bound is what ends these rows (the corners would take them to β ≈ ±160°)
+            assert!(outside > 20, "{outside} directions left out");
+        }
+    }
+    // closed form: straight ahead, epipolar-equidistant through an equidistant lens samples
+    // c_V / f virtual pixels per source pixel
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let f = rig.left.cx;
+    let s = stretch_at(rect.model, DVec2::new(rect.cx, rect.cy), &rig.left, rect.left_rotation, DVec3::Z).unwrap();
+    assert!((s - rect.cx / f).abs() < 1e-3 * s, "{s} vs c_V/f = {}", rect.cx / f);
+}
+
 /// A flood fill over 4-neighbours, written plainly: the regions `filter_speckles` must find.
 fn speckles_by_flood_fill(d: &[f32], w: usize, h: usize, size: usize, range: f32) -> Vec<u32> {
     let mut seen = vec![false; w * h];

@@ -181,8 +181,23 @@ fn maps_and_kernels_sample_nothing_beyond_the_fold() {
     let before = untrusted(&rig);
     let fold = rig.left.max_angle;
     for model in [RectificationModel::EpipolarEquidistant, RectificationModel::EpipolarStereographic] {
-        // the default virtual camera of the untrusted rig includes the folded ring
-        let rect_before = VirtualStereo::for_rig(&before, model, &VirtualOptions::default()).unwrap();
+        // a virtual camera wider than the untrusted rig's default (whose stretch bound stops
+        // short of the fold, where the polynomial's slope goes to 0) includes the folded ring
+        let default = VirtualStereo::for_rig(&before, model, &VirtualOptions::default()).unwrap();
+        let wider = VirtualOptions {
+            // (epipolar-stereographic rows reach the fold's ring later: tan(β/2))
+            size: Some(default.size.map(|n| {
+                if model == RectificationModel::EpipolarStereographic {
+                    n * 3
+                } else {
+                    n * 3 / 2
+                }
+            })),
+            cx: Some(default.cx),
+            cy: Some(default.cy),
+            ..Default::default()
+        };
+        let rect_before = VirtualStereo::for_rig(&before, model, &wider).unwrap();
         let rect = VirtualStereo::for_rig(&rig, model, &VirtualOptions::default()).unwrap();
         // with the same virtual camera (a --virtual file), the trusted rig samples nothing beyond
         for side in Side::BOTH {

@@ -430,19 +430,21 @@ fn match_pair(
 
 /// 3D points of a disparity map of `v` (float32 (h, w), inf or NaN where unknown): a dict
 /// with points (N, 3) float32 in left-camera coordinates (target units), sigma (N,)
-/// float32, the standard deviation of each point's distance from the left centre for a
-/// disparity σ of `disparity_sigma` px, propagated exactly through the triangulation, and
-/// pixel (N, 2) uint32, the (column, row) of each point in the left virtual image. Points
+/// float32, the standard deviation of each point's distance from the left centre,
+/// propagated exactly through the triangulation, and pixel (N, 2) uint32, the (column, row)
+/// of each point in the left virtual image. The disparity σ: by default the measured model
+/// `stereo` uses (DISPARITY_SIGMA_PX virtual px, more where the virtual image upsamples its
+/// source: the same σ as `stereo` writes); a number: that many px everywhere. Points
 /// whose σ exceeds `max_depth_error` times their distance are dropped (as `stereo
 /// --max-depth-error` does; float("inf") keeps all).
 #[pyfunction]
-#[pyo3(signature = (cal, v, disparity, disparity_sigma = fisheye_stereo::stereo::triangulate::DISPARITY_SIGMA_PX, max_depth_error = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR))]
+#[pyo3(signature = (cal, v, disparity, disparity_sigma = None, max_depth_error = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR))]
 fn triangulate<'py>(
     py: Python<'py>,
     cal: &Calibration,
     v: &VirtualCamera,
     disparity: PyArrayLike2<'py, f32, AllowTypeChange>,
-    disparity_sigma: f64,
+    disparity_sigma: Option<f64>,
     max_depth_error: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     check_pair(py, cal, v)?;
@@ -453,7 +455,17 @@ fn triangulate<'py>(
     };
     let map = FloatImage::new(shape[1] as u32, shape[0] as u32, data);
     let cloud = py
-        .detach(|| fisheye_stereo::stereo::point_cloud(&v.rect, &map, disparity_sigma, max_depth_error))
+        .detach(|| {
+            use fisheye_stereo::stereo::{point_cloud, DisparitySigma};
+            match disparity_sigma {
+                Some(px) => point_cloud(&v.rect, &map, &DisparitySigma::uniform(px)?, max_depth_error),
+                None => {
+                    let maps =
+                        Side::BOTH.map(|s| fisheye_stereo::rectify::cpu::rectify_map(cal.rig.camera(s), &v.rect, s));
+                    point_cloud(&v.rect, &map, &DisparitySigma::of_maps(&maps), max_depth_error)
+                }
+            }
+        })
         .map_err(py_err)?;
     let n = cloud.points.len();
     let points: Vec<f32> = cloud.points.into_iter().flatten().collect();

@@ -152,9 +152,15 @@ def test_match_and_triangulate_equal_the_cli(cli, synthetic):
     # σ scales with the disparity σ
     everything = fs.triangulate(cal, v, stereo_disparity, max_depth_error=float("inf"))
     assert len(everything["sigma"]) == n  # the stereo command's cut left only these
+    single = fs.triangulate(cal, v, stereo_disparity, disparity_sigma=fs.DISPARITY_SIGMA_PX,
+                            max_depth_error=float("inf"))
     doubled = fs.triangulate(cal, v, stereo_disparity, disparity_sigma=2 * fs.DISPARITY_SIGMA_PX,
                              max_depth_error=float("inf"))["sigma"]
-    np.testing.assert_allclose(doubled, 2 * sigma, rtol=1e-6)
+    np.testing.assert_allclose(doubled, 2 * single["sigma"], rtol=1e-6)
+    # the default model never assumes less than DISPARITY_SIGMA_PX, more where the virtual
+    # image upsamples its source
+    assert np.array_equal(single["pixel"], pixel)
+    assert np.all(sigma >= single["sigma"] * (1 - 1e-6))
     # the cut: with half the allowed error fewer points, each within it
     strict = fs.triangulate(cal, v, stereo_disparity, max_depth_error=0.01)
     ranges = np.linalg.norm(strict["points"].astype(np.float64), axis=1)

@@ -6,7 +6,9 @@ mod model;
 mod virtual_camera;
 
 pub use model::RectificationModel;
-pub use virtual_camera::{VirtualOptions, VirtualStereo, MAX_VIRTUAL_SIDE, RECTIFICATION_FORMAT};
+pub use virtual_camera::{
+    stretch_at, VirtualOptions, VirtualStereo, DEFAULT_MAX_STRETCH, MAX_VIRTUAL_SIDE, RECTIFICATION_FORMAT,
+};
 
 use crate::io::pfm::FloatImage;
 

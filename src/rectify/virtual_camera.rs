@@ -148,10 +148,11 @@ impl VirtualStereo {
     pub fn for_rig(rig: &StereoRig, model: RectificationModel, options: &VirtualOptions) -> Result<Self> {
         let left_rotation = default_orientation(rig)?;
         let right_rotation = rig.relative.rotation * left_rotation;
-        let (lo, hi) = common_field(rig, model, left_rotation, right_rotation)?;
         let scale = model.angular_scale();
-        let span = hi - lo;
         let resolution = 0.5 * (rig.left.central_resolution() + rig.right.central_resolution());
+        let default_c = DVec2::new(resolution / scale.x, resolution / scale.y);
+        let (lo, hi) = common_field(rig, model, [left_rotation, right_rotation], default_c)?;
+        let span = hi - lo;
         let (cx, cy, size) = match (options.size, options.cx, options.cy) {
             (size, Some(cx), cy) => {
                 let cy = cy.unwrap_or(cx * scale.x / scale.y);
@@ -166,10 +167,7 @@ impl VirtualStereo {
                     .min((size[1].max(2) - 1) as f64 * scale.y / span.y);
                 (r / scale.x, r / scale.y, size)
             }
-            (None, None, None) => {
-                let c = DVec2::new(resolution / scale.x, resolution / scale.y);
-                (c.x, c.y, fit_size(span, c))
-            }
+            (None, None, None) => (default_c.x, default_c.y, fit_size(span, default_c)),
         };
         for (name, v) in [("cx", cx), ("cy", cy)] {
             if !(v.is_finite() && v > 0.0) {
@@ -335,14 +333,38 @@ pub const DEFAULT_MAX_PSI_DEG: f64 = 80.0;
 /// The default rows (β range) cover the common field of the directions within this ψ.
 pub const DEFAULT_ROW_PSI_DEG: f64 = 30.0;
 
-/// Bounding box of (x*, y*) of the directions both real cameras image inside their
-/// frames, sampled every 0.5° in (ψ, β) and widened by one sample.
-fn common_field(
-    rig: &StereoRig,
+/// The default field leaves out the directions where one source pixel would spread over
+/// more than this many virtual pixels along a row or a column (in either camera, at the
+/// default principal distances): there the census window sees less than a source pixel
+/// across and most matches are wrong (chosen on rendered > 180° rooms, README "Default
+/// virtual camera").
+pub const DEFAULT_MAX_STRETCH: f64 = 6.0;
+
+/// Virtual pixels per source pixel of `cam` at the virtual direction `v`, along the virtual
+/// rows and columns (the larger), for principal distances `c`: the inverse of the map's
+/// Jacobian columns, by central differences of ±½ virtual pixel. `None` where a neighbour
+/// has no source.
+pub fn stretch_at(
     model: RectificationModel,
-    left_rotation: DMat3,
-    right_rotation: DMat3,
-) -> Result<(DVec2, DVec2)> {
+    c: DVec2,
+    cam: &crate::camera::Camera,
+    rotation: DMat3,
+    v: DVec3,
+) -> Option<f64> {
+    let n = model.project(v)?;
+    let source = |n: DVec2| model.unproject(n).and_then(|v| cam.project(rotation * v));
+    let mut worst = 0.0f64;
+    for step in [DVec2::new(0.5 / c.x, 0.0), DVec2::new(0.0, 0.5 / c.y)] {
+        let moved = source(n + step)?.distance(source(n - step)?);
+        worst = worst.max(1.0 / moved);
+    }
+    Some(worst)
+}
+
+/// Bounding box of (x*, y*) of the directions both real cameras image inside their
+/// frames and sample at most [`DEFAULT_MAX_STRETCH`] virtual pixels per source pixel
+/// (principal distances `c`), sampled every 0.5° in (ψ, β) and widened by one sample.
+fn common_field(rig: &StereoRig, model: RectificationModel, rotations: [DMat3; 2], c: DVec2) -> Result<(DVec2, DVec2)> {
     let step = 0.5f64.to_radians();
     let extent = model.default_extent();
     let mut lo = DVec2::splat(f64::INFINITY);
@@ -355,12 +377,22 @@ fn common_field(
         for j in 0..n_beta {
             let beta = -std::f64::consts::PI + (j as f64 + 0.5) * step;
             let v = DVec3::new(psi.sin(), psi.cos() * beta.sin(), psi.cos() * beta.cos());
-            let seen = |cam: &crate::camera::Camera, r: DMat3| cam.project(r * v).is_some_and(|p| cam.contains(p));
-            if !(seen(&rig.left, left_rotation) && seen(&rig.right, right_rotation)) {
+            let seen = |side: Side| {
+                let cam = rig.camera(side);
+                cam.project(rotations[side as usize] * v).is_some_and(|p| cam.contains(p))
+            };
+            if !(seen(Side::Left) && seen(Side::Right)) {
                 continue;
             }
             let Some(n) = model.project(v) else { continue };
             if n.x.abs() > extent.x || n.y.abs() > extent.y {
+                continue;
+            }
+            let stretched = |side: Side| {
+                stretch_at(model, c, rig.camera(side), rotations[side as usize], v)
+                    .is_some_and(|s| s > DEFAULT_MAX_STRETCH)
+            };
+            if stretched(Side::Left) || stretched(Side::Right) {
                 continue;
             }
             // Rows (β) are sized by the directions away from the poles only: near a pole every

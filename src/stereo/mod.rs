@@ -11,10 +11,12 @@ pub mod cpu {
     pub mod sgm;
 }
 pub mod fast;
+pub mod precision;
 pub mod range;
 pub mod triangulate;
 
 pub use cpu::sgm::{SgmParams, SgmPaths};
+pub use precision::DisparitySigma;
 
 use crate::error::Result;
 use crate::io::image_io::Image8;
@@ -30,8 +32,8 @@ pub struct StereoResult {
     pub disparity: FloatImage,
     /// Distance from the left camera's centre (target units), ∞ where unknown.
     pub depth: FloatImage,
-    /// Standard deviation of `depth` (target units; a disparity σ of
-    /// [`triangulate::DISPARITY_SIGMA_PX`] propagated exactly), ∞ where unknown.
+    /// Standard deviation of `depth` (target units; the disparity σ of
+    /// [`DisparitySigma`] propagated exactly), ∞ where unknown.
     pub depth_sigma: FloatImage,
     /// Points in left-camera coordinates with the left image's colour.
     pub points: Vec<(Vec3, [u8; 3])>,
@@ -91,9 +93,16 @@ pub fn check_pair_size(left: &Image8, right: &Image8) -> Result<()> {
     Ok(())
 }
 
-/// Depth, its σ and coloured points of every finite disparity (∞ where the rays do not meet
-/// or the relative depth σ exceeds `max_depth_error`; such pixels lose their disparity too).
-pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8, max_depth_error: f64) -> StereoResult {
+/// Depth, its σ (for the disparity σ `sigma`) and coloured points of every finite disparity
+/// (∞ where the rays do not meet or the relative depth σ exceeds `max_depth_error`; such
+/// pixels lose their disparity too).
+pub fn triangulate_all(
+    rect: &VirtualStereo,
+    disp: &[f32],
+    left: &Image8,
+    sigma_d: &DisparitySigma,
+    max_depth_error: f64,
+) -> StereoResult {
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
     let mut depth = vec![f32::INFINITY; w * h];
@@ -101,13 +110,13 @@ pub fn triangulate_all(rect: &VirtualStereo, disp: &[f32], left: &Image8, max_de
     let mut points = Vec::new();
     let mut sigma = Vec::new();
     let rgb = left.with_channels(3);
-    let sd = triangulate::DISPARITY_SIGMA_PX;
     for y in 0..h {
         for x in 0..w {
             let d = disp[y * w + x];
             if !d.is_finite() {
                 continue;
             }
+            let sd = sigma_d.at(x as u32, y as u32, d as f64);
             let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
                 continue;
             };
@@ -144,15 +153,15 @@ pub struct PointCloud {
 }
 
 /// Triangulate every finite disparity of `disparity` (a map of `rect`'s size: x_L − x_R per
-/// left virtual pixel, ∞ or NaN where unknown) with a depth σ for a disparity σ of
-/// `sigma_d` pixels ([`triangulate::DISPARITY_SIGMA_PX`] is the measured default). Pixels
+/// left virtual pixel, ∞ or NaN where unknown) with a depth σ for the disparity σ
+/// `sigma_d` ([`DisparitySigma::of_maps`] is the measured model `stereo` uses). Pixels
 /// whose rays do not meet in front of the cameras give no point, nor those whose σ exceeds
 /// `max_depth_error` times their distance (∞ keeps all; `stereo` uses
 /// [`cpu::sgm::DEFAULT_MAX_DEPTH_ERROR`]).
 pub fn point_cloud(
     rect: &VirtualStereo,
     disparity: &FloatImage,
-    sigma_d: f64,
+    sigma_d: &DisparitySigma,
     max_depth_error: f64,
 ) -> Result<PointCloud> {
     let [w, h] = rect.size;
@@ -168,12 +177,6 @@ pub fn point_cloud(
             message: format!("a positive fraction of the distance or inf, got {max_depth_error}"),
         });
     }
-    if !(sigma_d.is_finite() && sigma_d > 0.0) {
-        return Err(crate::Error::InvalidArgument {
-            name: "disparity_sigma".into(),
-            message: format!("must be a positive number of pixels, got {sigma_d}"),
-        });
-    }
     use rayon::prelude::*;
     let rows: Vec<PointCloud> = (0..h)
         .into_par_iter()
@@ -184,8 +187,8 @@ pub fn point_cloud(
                 if !d.is_finite() {
                     continue;
                 }
-                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sigma_d)
-                else {
+                let sd = sigma_d.at(x, y, d as f64);
+                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
                     continue;
                 };
                 if s <= max_depth_error * p.length() {

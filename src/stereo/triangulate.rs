@@ -31,13 +31,12 @@ pub fn triangulate(rect: &VirtualStereo, x: f64, y: f64, d: f64) -> Option<DVec3
     Some(rect.rotation(Side::Left) * (left.normalize() * l))
 }
 
-/// The standard deviation of a matched disparity assumed by [`triangulate_with_sigma`]'s
-/// callers (virtual pixels): a constant, measured on the rendered rooms of the test bed
-/// (census + SGM, sub-pixel refined on the intensities; 1.4826 × the median absolute disparity error of
-/// the matched pixels seen by both cameras within 3 m: 0.087 px on the demo room
-/// with the intensity refinement (0.182 px with the parabola on census costs alone);
-/// tests/stereo.rs checks it). Heavier tails than a Gaussian: textureless and occluded
-/// regions are not covered by it.
+/// The standard deviation of a matched disparity (virtual pixels) where the virtual image
+/// does not upsample its source (where it does, [`super::DisparitySigma`] scales
+/// [`super::precision::SOURCE_SIGMA_PX`] by the stretch): census + SGM, sub-pixel refined on
+/// the intensities; 1.4826 × the median absolute disparity error of the matched pixels seen
+/// by both cameras within 3 m of the demo room (tests/stereo.rs re-measures it). Heavier
+/// tails than a Gaussian: textureless and occluded regions are not covered by it.
 pub const DISPARITY_SIGMA_PX: f64 = 0.09;
 
 /// ∂λ/∂ψ_R at fixed ψ_L: λ = B cos ψ_R / sin(ψ_L − ψ_R) gives B cos ψ_L / sin²(ψ_L − ψ_R).

@@ -193,7 +193,8 @@ impl BoardSet {
     /// this project's or another matcher's) on its board: triangulated exactly, points whose
     /// relative depth σ exceeds `max_depth_error` dropped (∞ keeps all).
     pub fn board_depth(&self, k: usize, disparity: &[f32], max_depth_error: f64) -> BoardDepth {
-        let result = triangulate_all(&self.rect, disparity, &self.pairs[k].images[0], max_depth_error);
+        let sigma = crate::stereo::DisparitySigma::of_maps(&self.maps);
+        let result = triangulate_all(&self.rect, disparity, &self.pairs[k].images[0], &sigma, max_depth_error);
         BoardDepth::of_board(&self.rect, &self.pairs[k].plane, &result.depth.data)
     }
 

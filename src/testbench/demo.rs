@@ -39,6 +39,26 @@ pub fn demo_rig() -> StereoRig {
     StereoRig::new(left, right, RelativeOrientation { rotation, translation: DVec3::new(120.0, 0.8, -1.5) })
 }
 
+/// A frame-filling rig of two equidistant 960×720 fish-eyes that see 240° across the width
+/// (the frame's corners 150° off the axis, behind the camera), 120 mm apart, slightly
+/// rotated: epipolar planes seen up to |β| ≈ 180°, where the stretching virtual models
+/// upsample without bound.
+pub fn frame_filling_rig() -> StereoRig {
+    let f = 230.0;
+    let left = Camera::new(ProjectionModel::Equidistant, [960, 720], f, f, 479.5, 359.5, Distortion::default());
+    let right = Camera::new(
+        ProjectionModel::Equidistant,
+        [960, 720],
+        f * 1.003,
+        f * 1.002,
+        481.0,
+        358.0,
+        Distortion::default(),
+    );
+    let rotation = DMat3::from_axis_angle(DVec3::new(0.3, -1.0, 0.4).normalize(), 1.5f64.to_radians());
+    StereoRig::new(left, right, RelativeOrientation { rotation, translation: DVec3::new(120.0, 0.5, -1.0) })
+}
+
 /// Two images side by side (same height).
 pub fn side_by_side(a: &Image8, b: &Image8) -> Image8 {
     let ch = a.channels;

@@ -139,3 +139,59 @@ pub fn evaluate(
         kept_off_5pct: off as f64 / kept.max(1) as f64,
     }
 }
+
+/// How honest the per-point depth σ is in one band of the epipolar-plane angle |β|.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandHonesty {
+    /// The band, |β| in degrees from..to.
+    pub beta_deg: [f64; 2],
+    /// Points kept in the band whose ray meets the scene.
+    pub points: usize,
+    /// median(|λ − λ_true| / σ) / 0.6745: 1 where σ is the errors' standard deviation
+    /// (Gaussian), above 1 where σ is too small.
+    pub honesty: f64,
+    /// Fraction of the band's points more than 5 % of their true range off.
+    pub off_5pct: f64,
+}
+
+/// [`BandHonesty`] of `result` (of `rect`) against `scene` in the bands between
+/// consecutive `edges_deg` of |β| (β of the left virtual ray); bands without points left out.
+pub fn sigma_honesty(
+    scene: &Scene,
+    rect: &VirtualStereo,
+    result: &StereoResult,
+    edges_deg: &[f64],
+) -> Vec<BandHonesty> {
+    let mut bands: Vec<(Vec<f64>, usize)> = vec![(Vec::new(), 0); edges_deg.len().saturating_sub(1)];
+    let [w, h] = rect.size;
+    for y in 0..h {
+        for x in 0..w {
+            let (z, s) = (result.depth.get(x, y), result.depth_sigma.get(x, y));
+            if !(z.is_finite() && s.is_finite() && s > 0.0) {
+                continue;
+            }
+            let px = DVec2::new(x as f64, y as f64);
+            let (Some(ray), Some(cam_ray)) = (rect.ray(px), rect.camera_ray(Side::Left, px)) else { continue };
+            let beta = crate::stereo::triangulate::psi_beta(ray).1.abs().to_degrees();
+            let Some(k) = edges_deg.windows(2).position(|e| beta >= e[0] && beta < e[1]) else { continue };
+            let Some((range, _)) = scene.trace(DVec3::ZERO, cam_ray) else { continue };
+            let e = (z as f64 - range).abs();
+            bands[k].0.push(e / s as f64);
+            bands[k].1 += (e / range > 0.05) as usize;
+        }
+    }
+    bands
+        .into_iter()
+        .enumerate()
+        .filter(|(_, (r, _))| !r.is_empty())
+        .map(|(k, (mut r, off))| {
+            r.sort_by(|a, b| a.total_cmp(b));
+            BandHonesty {
+                beta_deg: [edges_deg[k], edges_deg[k + 1]],
+                points: r.len(),
+                honesty: r[r.len() / 2] / 0.6745,
+                off_5pct: off as f64 / r.len() as f64,
+            }
+        })
+        .collect()
+}

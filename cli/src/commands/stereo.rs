@@ -54,8 +54,9 @@ pub struct Args {
     #[command(flatten)]
     invalidation: InvalidationArgs,
     /// Drop points whose depth standard deviation exceeds this fraction of their distance
-    /// (σ for a disparity σ of 0.09 px, propagated exactly): removes the ill-conditioned zones
-    /// near the baseline direction and far away by itself; `inf` keeps every point
+    /// (σ for a disparity σ of 0.09 px, more where the virtual image upsamples its source,
+    /// propagated exactly): removes the ill-conditioned zones near the baseline direction, far
+    /// away and where the virtual image stretches by itself; `inf` keeps every point
     #[arg(long, default_value_t = fisheye_stereo::stereo::cpu::sgm::DEFAULT_MAX_DEPTH_ERROR)]
     max_depth_error: f64,
     /// Write no disparity.png (the false-colour preview)

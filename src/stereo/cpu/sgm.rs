@@ -37,9 +37,10 @@ pub struct SgmParams {
     pub speckle_size: usize,
     pub speckle_range: f32,
     /// Triangulation (not matching): points whose depth standard deviation, relative to
-    /// their distance, exceeds this are dropped (σ_λ/λ for a disparity σ of
-    /// [`DISPARITY_SIGMA_PX`](crate::stereo::triangulate::DISPARITY_SIGMA_PX)). It removes the
-    /// ill-conditioned zones — near the baseline direction, far away — by itself.
+    /// their distance, exceeds this are dropped (σ_λ/λ for the disparity σ of
+    /// [`DisparitySigma`](crate::stereo::DisparitySigma)). It removes the ill-conditioned
+    /// zones — near the baseline direction, far away, where the virtual image stretches its
+    /// source — by itself.
     /// ∞ keeps every point.
     pub max_depth_error: f64,
     /// Sub-pixel refinement on the intensities ([`refine_on_intensities`]): the half size of
