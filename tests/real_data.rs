@@ -177,6 +177,7 @@ fn real_pairs_rectify_onto_common_rows() {
 fn real_boards_give_depth_on_their_planes() {
     use fisheye_stereo::stereo::cpu::sgm::SgmParams;
     use fisheye_stereo::testbench::board_depth::{BoardSet, REAL_SET_DISPARITIES};
+    use fisheye_stereo::testbench::stereo_eval::SubpixelBias;
     let Some(dir) = data_dir() else {
         eprintln!("FISHEYE_DATA not set (or no sourishg-fisheye-stereo in it): depth on real boards NOT tested");
         return;
@@ -187,8 +188,9 @@ fn real_boards_give_depth_on_their_planes() {
     // the range reaches the nearest board (156 mm): the default 64 px reaches 355 mm only, and
     // nearer boards then match one square off (the repetitive pattern)
     let params = SgmParams { max_disparity: REAL_SET_DISPARITIES, ..SgmParams::default() };
-    let (per_pair, all) = set.match_all(&params).unwrap();
-    for (pair, d) in set.pairs.iter().zip(&per_pair) {
+    let matches = set.match_all(&params).unwrap();
+    let (per_pair, all) = (&matches.per_pair, &matches.all);
+    for (pair, d) in set.pairs.iter().zip(per_pair) {
         eprintln!(
             "{}: board at {:.0} mm, {} px, coverage {:.1} %, median {:.3} %, > 5 % off {:.2} %",
             pair.name,
@@ -215,4 +217,32 @@ fn real_boards_give_depth_on_their_planes() {
     assert!(all.coverage() > 0.82, "coverage {:.3}", all.coverage());
     assert!(all.median() < 0.0075, "median {:.5}", all.median());
     assert!(all.fraction_beyond(0.05) < 0.01, "beyond 5 %: {:.4}", all.fraction_beyond(0.05));
+    // no pixel locking: the disparity error against the plane's, per tenth of the true
+    // fraction (less the overall median, the calibration's offset), and the matched
+    // fractions' histogram; measured −0.026…+0.020 px and 0.85–1.12 (the parabola on the
+    // census costs alone: −0.032…+0.028 px, 0.68–1.27)
+    let bias = SubpixelBias::of(&matches.disparities);
+    eprintln!(
+        "real boards, sub-pixel: {} disparities within 1 px of the plane's, median error {:+.3} px; by true fraction {:+.3?}; matched fractions {:.2?}",
+        bias.pairs, bias.median_error, bias.bias_by_fraction, bias.fraction_histogram
+    );
+    assert!(bias.pairs > 200_000, "{} disparities", bias.pairs);
+    // the depth σ against the planes (not asserted: the calibration's own offset, the median
+    // error above, is in the errors but not in σ)
+    let mut spread: Vec<f64> =
+        matches.disparities.iter().map(|(t, d)| (d - t - bias.median_error).abs()).filter(|e| *e < 1.0).collect();
+    spread.sort_by(|a, b| a.total_cmp(b));
+    eprintln!(
+        "real boards, disparity error about its median: 1.4826 · MAD = {:.3} px",
+        1.4826 * spread[spread.len() / 2]
+    );
+    let mut ratios = matches.sigma_ratios.clone();
+    ratios.sort_by(|a, b| a.total_cmp(b));
+    eprintln!(
+        "real boards, depth σ: median |λ − λ_plane| / σ / 0.6745 = {:.2} over {} points",
+        ratios[ratios.len() / 2] / 0.6745,
+        ratios.len()
+    );
+    assert!(bias.bias_by_fraction.iter().all(|b| b.abs() < 0.04), "{:?}", bias.bias_by_fraction);
+    assert!(bias.fraction_histogram.iter().all(|h| (0.8..1.2).contains(h)), "{:?}", bias.fraction_histogram);
 }

@@ -693,6 +693,74 @@ fn the_maps_stretch_is_the_rays_and_bounds_the_default_field() {
     assert!((s - rect.cx / f).abs() < 1e-3 * s, "{s} vs c_V/f = {}", rect.cx / f);
 }
 
+/// `img` as a real camera gives it: a 3×3 binomial blur and noise of σ ≈ 2 grey levels
+/// (the sum of four uniforms), deterministic.
+fn blurred_and_noisy(img: &fisheye_stereo::Image8, seed: u64) -> fisheye_stereo::Image8 {
+    let mut next = xorshift(seed);
+    let mut out = img.clone();
+    let (w, h, c) = (img.width as usize, img.height as usize, img.channels as usize);
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            for k in 0..c {
+                let mut v = 0.0;
+                for (dy, wy) in [(0, 1.0), (1, 2.0), (2, 1.0)] {
+                    for (dx, wx) in [(0, 1.0), (1, 2.0), (2, 1.0)] {
+                        v += wy * wx * img.data[((y + dy - 1) * w + x + dx - 1) * c + k] as f64;
+                    }
+                }
+                let noise: f64 = (0..4).map(|_| (next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5).sum();
+                out.data[(y * w + x) * c + k] = (v / 16.0 + noise * 2.0 * 12f64.sqrt()).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn sub_pixel_disparities_are_unbiased_in_the_fraction() {
+    // issue 27, pixel locking: on the rendered room through the demo rig, blurred and noisy as
+    // a real camera's, the disparity error per tenth of the true disparity's fraction and the
+    // histogram of the matched fractions. The default refinement on the intensities:
+    // measured ±0.008 px and 0.87–1.08; the parabola on the census costs alone (refine
+    // radius 0) locks: −0.062…+0.069 px, 0.59–1.49 (real boards: tests/real_data.rs)
+    use fisheye_stereo::testbench::stereo_eval::{truth, SubpixelBias};
+    let rig = fisheye_stereo::testbench::demo::demo_rig();
+    let scene = Scene::default();
+    let ([l, r], _) = scene.render_pair(&rig);
+    let (l, r) = (blurred_and_noisy(&l, 7), blurred_and_noisy(&r, 11));
+    let rect =
+        VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default()).unwrap();
+    let pair = rectify_pair(&rig, &rect, &l, &r, Backend::Cpu, SamplingMode::Lut).unwrap();
+    let t = truth(&scene, &rig, &rect, &pair.maps, 64.0, 3000.0);
+    let bias_with = |refine_radius: usize| {
+        let p = SgmParams { refine_radius, ..SgmParams::default() };
+        let result = match_pair(&rect, &pair.images[0], &pair.images[1], &pair.maps, &p).unwrap();
+        let pairs: Vec<(f64, f64)> = t
+            .iter()
+            .filter(|t| t.seen)
+            .filter_map(|t| {
+                let d = result.disparity.get(t.x, t.y);
+                d.is_finite().then_some((t.disparity, d as f64))
+            })
+            .collect();
+        let b = SubpixelBias::of(&pairs);
+        eprintln!(
+            "refine radius {refine_radius}: {} disparities within 1 px, median error {:+.3} px; by true fraction {:+.3?}; matched fractions {:.2?}",
+            b.pairs, b.median_error, b.bias_by_fraction, b.fraction_histogram
+        );
+        b
+    };
+    let refined = bias_with(SgmParams::default().refine_radius);
+    assert!(refined.pairs > 400_000, "{} disparities", refined.pairs);
+    assert!(refined.median_error.abs() < 0.02, "{}", refined.median_error);
+    assert!(refined.bias_by_fraction.iter().all(|b| b.abs() < 0.03), "{:?}", refined.bias_by_fraction);
+    assert!(refined.fraction_histogram.iter().all(|h| (0.8..1.2).contains(h)), "{:?}", refined.fraction_histogram);
+    // the same measure sees the locking of the parabola alone
+    let parabola = bias_with(0);
+    assert!(parabola.bias_by_fraction.iter().any(|b| b.abs() > 0.05), "{:?}", parabola.bias_by_fraction);
+    assert!(parabola.fraction_histogram.iter().any(|h| *h < 0.7), "{:?}", parabola.fraction_histogram);
+}
+
 /// A flood fill over 4-neighbours, written plainly: the regions `filter_speckles` must find.
 fn speckles_by_flood_fill(d: &[f32], w: usize, h: usize, size: usize, range: f32) -> Vec<u32> {
     let mut seen = vec![false; w * h];

@@ -68,6 +68,51 @@ impl BoardPlane {
     }
 }
 
+/// The left virtual pixels of `rect` inside the board's outline whose ray meets its plane:
+/// (column, row, distance from the left centre). Empty where the outline leaves the virtual
+/// image's model.
+pub fn board_pixels(rect: &VirtualStereo, plane: &BoardPlane) -> Vec<(u32, u32, f64)> {
+    let [w, h] = rect.size.map(|v| v as usize);
+    let Some(polygon) =
+        plane.outline.iter().map(|p| rect.project_camera_point(Side::Left, *p)).collect::<Option<Vec<DVec2>>>()
+    else {
+        return Vec::new();
+    };
+    let (lo, hi) = polygon
+        .iter()
+        .fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let x_range = (lo.x.ceil().max(0.0) as usize)..=(hi.x.floor().min(w as f64 - 1.0).max(0.0) as usize);
+    let y_range = (lo.y.ceil().max(0.0) as usize)..=(hi.y.floor().min(h as f64 - 1.0).max(0.0) as usize);
+    let mut out = Vec::new();
+    for y in y_range {
+        for x in x_range.clone() {
+            let px = DVec2::new(x as f64, y as f64);
+            if !inside(&polygon, px) {
+                continue;
+            }
+            if let Some(truth) = rect.camera_ray(Side::Left, px).and_then(|v| plane.distance_along(v)) {
+                out.push((x as u32, y as u32, truth));
+            }
+        }
+    }
+    out
+}
+
+/// What [`BoardSet::match_all`] gives.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BoardMatches {
+    /// Each pair's depth on its board, in the set's order.
+    pub per_pair: Vec<BoardDepth>,
+    /// All boards together.
+    pub all: BoardDepth,
+    /// (true, matched) disparity of every matched pixel inside a board
+    /// ([`BoardSet::disparity_errors`]).
+    pub disparities: Vec<(f64, f64)>,
+    /// |λ − λ_plane| / σ_λ of every pixel inside a board with a depth (σ as `stereo` writes
+    /// it): median / 0.6745 is 1 where σ is honest.
+    pub sigma_ratios: Vec<f64>,
+}
+
 /// A matcher's depth on one or more boards.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BoardDepth {
@@ -82,38 +127,17 @@ impl BoardDepth {
     /// unknown: [`crate::stereo::StereoResult::depth`]) with the plane inside the board's
     /// outline. Empty where the outline leaves the virtual image's model.
     pub fn of_board(rect: &VirtualStereo, plane: &BoardPlane, depth: &[f32]) -> Self {
-        let [w, h] = rect.size.map(|v| v as usize);
-        let Some(polygon) =
-            plane.outline.iter().map(|p| rect.project_camera_point(Side::Left, *p)).collect::<Option<Vec<DVec2>>>()
-        else {
-            return BoardDepth::default();
-        };
-        let (lo, hi) =
-            polygon.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
-                (lo.min(*p), hi.max(*p))
-            });
-        let x_range = (lo.x.ceil().max(0.0) as usize)..=(hi.x.floor().min(w as f64 - 1.0).max(0.0) as usize);
-        let y_range = (lo.y.ceil().max(0.0) as usize)..=(hi.y.floor().min(h as f64 - 1.0).max(0.0) as usize);
+        let w = rect.size[0] as usize;
         let mut out = BoardDepth::default();
-        for y in y_range {
-            for x in x_range.clone() {
-                let px = DVec2::new(x as f64, y as f64);
-                if !inside(&polygon, px) {
-                    continue;
-                }
-                let Some(truth) = rect.camera_ray(Side::Left, px).and_then(|v| plane.distance_along(v)) else {
-                    continue;
-                };
-                out.board_pixels += 1;
-                let d = depth[y * w + x];
-                if d.is_finite() {
-                    out.relative_errors.push((d as f64 - truth).abs() / truth);
-                }
+        for (x, y, truth) in board_pixels(rect, plane) {
+            out.board_pixels += 1;
+            let d = depth[y as usize * w + x as usize];
+            if d.is_finite() {
+                out.relative_errors.push((d as f64 - truth).abs() / truth);
             }
         }
         out
     }
-
     /// Both boards' pixels and errors together.
     pub fn add(&mut self, other: BoardDepth) {
         self.board_pixels += other.board_pixels;
@@ -198,19 +222,45 @@ impl BoardSet {
         BoardDepth::of_board(&self.rect, &self.pairs[k].plane, &result.depth.data)
     }
 
-    /// This project's matcher with `params` on every pair (CPU), each pair's depth on its
-    /// board, and all together.
-    pub fn match_all(&self, params: &SgmParams) -> Result<(Vec<BoardDepth>, BoardDepth)> {
-        let mut per_pair = Vec::with_capacity(self.pairs.len());
-        let mut all = BoardDepth::default();
-        for pair in &self.pairs {
+    /// (true, matched) disparity of every pixel inside pair `k`'s board where `disparity`
+    /// (x_L − x_R in virtual pixels, ∞ unknown) has a value: the truth from the board's
+    /// plane, through the calibration's relative orientation into the right virtual camera.
+    pub fn disparity_errors(&self, k: usize, disparity: &[f32]) -> Vec<(f64, f64)> {
+        let w = self.rect.size[0] as usize;
+        let relative = &self.calibration.rig.relative;
+        board_pixels(&self.rect, &self.pairs[k].plane)
+            .into_iter()
+            .filter_map(|(x, y, range)| {
+                let d = disparity[y as usize * w + x as usize];
+                let ray = self.rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64))?;
+                let right =
+                    self.rect.project_camera_point(Side::Right, relative.left_to_right(ray.normalize() * range))?;
+                d.is_finite().then_some((x as f64 - right.x, d as f64))
+            })
+            .collect()
+    }
+
+    /// This project's matcher with `params` on every pair (CPU): each pair's depth on its
+    /// board, all together, and the (true, matched) disparities of the boards' pixels.
+    pub fn match_all(&self, params: &SgmParams) -> Result<BoardMatches> {
+        let mut out = BoardMatches::default();
+        for (k, pair) in self.pairs.iter().enumerate() {
             let [l, r] = &pair.images;
             let result = crate::matcher::match_pair(&self.rect, l, r, &self.maps, params)?;
             let d = BoardDepth::of_board(&self.rect, &pair.plane, &result.depth.data);
-            all.add(d.clone());
-            per_pair.push(d);
+            let w = self.rect.size[0] as usize;
+            for (x, y, range) in board_pixels(&self.rect, &pair.plane) {
+                let i = y as usize * w + x as usize;
+                let (z, s) = (result.depth.data[i], result.depth_sigma.data[i]);
+                if z.is_finite() && s > 0.0 {
+                    out.sigma_ratios.push((z as f64 - range).abs() / s as f64);
+                }
+            }
+            out.all.add(d.clone());
+            out.per_pair.push(d);
+            out.disparities.extend(self.disparity_errors(k, &result.disparity.data));
         }
-        Ok((per_pair, all))
+        Ok(out)
     }
 }
 

@@ -195,3 +195,42 @@ pub fn sigma_honesty(
         })
         .collect()
 }
+
+/// Pixel locking of a matcher's sub-pixel step: how the disparity error depends on the true
+/// disparity's fraction, from (true, matched) pairs within 1 px of each other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SubpixelBias {
+    /// Pairs counted (|error| < 1 px).
+    pub pairs: usize,
+    /// Median error (matched − true) over all of them.
+    pub median_error: f64,
+    /// Median error per tenth of the true fraction (0.0–0.1, …, 0.9–1.0), less `median_error`:
+    /// 0 everywhere for an estimator unbiased in the fraction.
+    pub bias_by_fraction: [f64; 10],
+    /// Share of the matched disparities per tenth of their fraction, relative to the mean
+    /// (1 everywhere without locking; pixel locking piles them up near 0 and 1).
+    pub fraction_histogram: [f64; 10],
+}
+
+impl SubpixelBias {
+    pub fn of(pairs: &[(f64, f64)]) -> Self {
+        let near: Vec<(f64, f64)> = pairs.iter().copied().filter(|(t, d)| (d - t).abs() < 1.0).collect();
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let tenth = |v: f64| (((v - v.floor()) * 10.0) as usize).min(9);
+        let median_error = median(near.iter().map(|(t, d)| d - t).collect());
+        let mut bins = vec![Vec::new(); 10];
+        let mut histogram = [0.0; 10];
+        for (t, d) in &near {
+            bins[tenth(*t)].push(d - t);
+            histogram[tenth(*d)] += 10.0 / near.len() as f64;
+        }
+        let mut bias_by_fraction = [0.0; 10];
+        for (b, v) in bias_by_fraction.iter_mut().zip(bins) {
+            *b = median(v) - median_error;
+        }
+        SubpixelBias { pairs: near.len(), median_error, bias_by_fraction, fraction_histogram: histogram }
+    }
+}

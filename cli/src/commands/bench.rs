@@ -61,7 +61,7 @@ fn real_depth(dir: &std::path::Path, board: &fisheye_stereo::detect::Board) -> R
         ..Default::default()
     };
     eprintln!("… matching {} pairs", set.pairs.len());
-    let (_, ours) = set.match_all(&params)?;
+    let ours = set.match_all(&params)?.all;
     let [w, h] = set.rect.size;
     say!("{} pairs of {}, {model} {w}×{h}, {} disparities", set.pairs.len(), dir.display(), params.max_disparity);
     let row = |what: &str, d: &BoardDepth| {
