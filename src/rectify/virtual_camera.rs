@@ -134,13 +134,15 @@ impl VirtualStereo {
     ///   resolution.
     /// * Size and principal point: the directions seen by *both* real cameras inside
     ///   their images are sampled every 0.5° of ψ and β; the virtual image is the bounding
-    ///   box of their (x*, y*), widened by one sample, so nothing both cameras see is cut.
+    ///   box of their (x*, y*), widened by one sample, so nothing both cameras see within
+    ///   the bounds below is cut.
     ///   The poles (towards the baseline, where all epipolar planes meet and no depth can
     ///   be measured) are left out: columns cover |ψ| ≤ 80°, rows the β seen within
     ///   |ψ| ≤ 30° (near a pole a > 180° lens sees every β, and the corners of a
     ///   frame-filling fish-eye see far behind the camera); perspective defaults stop at ±60°,
     ///   cylindrical at ψ = ±70°, epipolar-stereographic at β = ±160°, where these models
-    ///   grow without bound.
+    ///   grow without bound; and no direction counts where one source pixel would spread
+    ///   over more than [`DEFAULT_MAX_STRETCH`] virtual pixels ([`stretch_at`]).
     ///
     /// `options` override size, principal distances or principal point: with only a size,
     /// the resolution is lowered or raised until the common field fits; with only c, the
@@ -335,9 +337,9 @@ pub const DEFAULT_ROW_PSI_DEG: f64 = 30.0;
 
 /// The default field leaves out the directions where one source pixel would spread over
 /// more than this many virtual pixels along a row or a column (in either camera, at the
-/// default principal distances): there the census window sees less than a source pixel
-/// across and most matches are wrong (chosen on rendered > 180° rooms, README "Default
-/// virtual camera").
+/// default principal distances): there the census window covers little of the source and
+/// the points gained are wrong three times as often as the rest (chosen on rendered > 180°
+/// rooms: README, "The default virtual camera").
 pub const DEFAULT_MAX_STRETCH: f64 = 6.0;
 
 /// Virtual pixels per source pixel of `cam` at the virtual direction `v`, along the virtual

@@ -103,33 +103,47 @@ pub fn triangulate_all(
     sigma_d: &DisparitySigma,
     max_depth_error: f64,
 ) -> StereoResult {
+    use rayon::prelude::*;
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
     let mut depth = vec![f32::INFINITY; w * h];
     let mut depth_sigma = vec![f32::INFINITY; w * h];
-    let mut points = Vec::new();
-    let mut sigma = Vec::new();
     let rgb = left.with_channels(3);
-    for y in 0..h {
-        for x in 0..w {
-            let d = disp[y * w + x];
-            if !d.is_finite() {
-                continue;
+    // row by row on all cores; the rows' points are joined in order (the same result as one
+    // pass over the image)
+    let rows: Vec<_> = depth
+        .par_chunks_mut(w.max(1))
+        .zip(depth_sigma.par_chunks_mut(w.max(1)))
+        .enumerate()
+        .map(|(y, (depth, depth_sigma))| {
+            let (mut points, mut sigma) = (Vec::new(), Vec::new());
+            for x in 0..w {
+                let d = disp[y * w + x];
+                if !d.is_finite() {
+                    continue;
+                }
+                let sd = sigma_d.at(x as u32, y as u32, d as f64);
+                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
+                    continue;
+                };
+                let range = p.length();
+                if s > max_depth_error * range {
+                    continue;
+                }
+                depth[x] = range as f32;
+                depth_sigma[x] = s as f32;
+                let c = rgb.pixel(x as u32, y as u32);
+                points.push((p.as_vec3(), [c[0], c[1], c[2]]));
+                sigma.push(s as f32);
             }
-            let sd = sigma_d.at(x as u32, y as u32, d as f64);
-            let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
-                continue;
-            };
-            let range = p.length();
-            if s > max_depth_error * range {
-                continue;
-            }
-            depth[y * w + x] = range as f32;
-            depth_sigma[y * w + x] = s as f32;
-            let c = rgb.pixel(x as u32, y as u32);
-            points.push((p.as_vec3(), [c[0], c[1], c[2]]));
-            sigma.push(s as f32);
-        }
+            (points, sigma)
+        })
+        .collect();
+    let mut points: Vec<(Vec3, [u8; 3])> = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
+    let mut sigma = Vec::with_capacity(points.capacity());
+    for (mut p, mut s) in rows {
+        points.append(&mut p);
+        sigma.append(&mut s);
     }
     let disp: Vec<f32> = disp.iter().zip(&depth).map(|(d, z)| if z.is_finite() { *d } else { f32::INFINITY }).collect();
     StereoResult {

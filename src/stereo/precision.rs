@@ -16,7 +16,7 @@ use glam::DVec2;
 
 /// The disparity standard deviation where the virtual image upsamples, in source pixels
 /// along the row (before the column stretch's square root); fitted on rendered > 180°
-/// rooms through every rectification model (README "Depth uncertainty").
+/// rooms through every rectification model (README, "Dense stereo and 3D").
 pub const SOURCE_SIGMA_PX: f64 = 0.04;
 
 /// Virtual pixels per source pixel of `map` at virtual pixel (x, y): along the row (x) and
