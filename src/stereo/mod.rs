@@ -22,7 +22,7 @@ use crate::error::Result;
 use crate::io::image_io::Image8;
 use crate::io::pfm::FloatImage;
 use crate::rectify::VirtualStereo;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use std::path::{Path, PathBuf};
 
 /// What matching a rectified pair gives.
@@ -93,9 +93,9 @@ pub fn check_pair_size(left: &Image8, right: &Image8) -> Result<()> {
     Ok(())
 }
 
-/// Depth, its σ (for the disparity σ `sigma`) and coloured points of every finite disparity
-/// (∞ where the rays do not meet or the relative depth σ exceeds `max_depth_error`; such
-/// pixels lose their disparity too).
+/// Depth, its σ (for the disparity σ `sigma_d`) and coloured points of every finite
+/// disparity (∞ where the rays do not meet or the relative depth σ exceeds
+/// `max_depth_error`; such pixels lose their disparity too).
 pub fn triangulate_all(
     rect: &VirtualStereo,
     disp: &[f32],
@@ -103,47 +103,22 @@ pub fn triangulate_all(
     sigma_d: &DisparitySigma,
     max_depth_error: f64,
 ) -> StereoResult {
-    use rayon::prelude::*;
     let [w, h] = rect.size;
     let (w, h) = (w as usize, h as usize);
     let mut depth = vec![f32::INFINITY; w * h];
     let mut depth_sigma = vec![f32::INFINITY; w * h];
+    let rows = triangulate_rows(rect, disp, sigma_d, max_depth_error);
+    let n = rows.iter().map(Vec::len).sum();
+    let (mut points, mut sigma) = (Vec::with_capacity(n), Vec::with_capacity(n));
     let rgb = left.with_channels(3);
-    // row by row on all cores; the rows' points are joined in order (the same result as one
-    // pass over the image)
-    let rows: Vec<_> = depth
-        .par_chunks_mut(w.max(1))
-        .zip(depth_sigma.par_chunks_mut(w.max(1)))
-        .enumerate()
-        .map(|(y, (depth, depth_sigma))| {
-            let (mut points, mut sigma) = (Vec::new(), Vec::new());
-            for x in 0..w {
-                let d = disp[y * w + x];
-                if !d.is_finite() {
-                    continue;
-                }
-                let sd = sigma_d.at(x as u32, y as u32, d as f64);
-                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
-                    continue;
-                };
-                let range = p.length();
-                if s > max_depth_error * range {
-                    continue;
-                }
-                depth[x] = range as f32;
-                depth_sigma[x] = s as f32;
-                let c = rgb.pixel(x as u32, y as u32);
-                points.push((p.as_vec3(), [c[0], c[1], c[2]]));
-                sigma.push(s as f32);
-            }
-            (points, sigma)
-        })
-        .collect();
-    let mut points: Vec<(Vec3, [u8; 3])> = Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum());
-    let mut sigma = Vec::with_capacity(points.capacity());
-    for (mut p, mut s) in rows {
-        points.append(&mut p);
-        sigma.append(&mut s);
+    for (y, row) in rows.into_iter().enumerate() {
+        for (x, p, s) in row {
+            depth[y * w + x as usize] = p.length() as f32;
+            depth_sigma[y * w + x as usize] = s as f32;
+            let c = rgb.pixel(x, y as u32);
+            points.push((p.as_vec3(), [c[0], c[1], c[2]]));
+            sigma.push(s as f32);
+        }
     }
     let disp: Vec<f32> = disp.iter().zip(&depth).map(|(d, z)| if z.is_finite() { *d } else { f32::INFINITY }).collect();
     StereoResult {
@@ -153,6 +128,40 @@ pub fn triangulate_all(
         points,
         sigma,
     }
+}
+
+/// Every finite disparity of `disp` (`rect`'s size, row-major) triangulated, row by row on all
+/// cores: per row (column, point in left-camera coordinates, σ of its distance), without the
+/// points whose rays do not meet or whose σ exceeds `max_depth_error` times their distance.
+fn triangulate_rows(
+    rect: &VirtualStereo,
+    disp: &[f32],
+    sigma_d: &DisparitySigma,
+    max_depth_error: f64,
+) -> Vec<Vec<(u32, DVec3, f64)>> {
+    use rayon::prelude::*;
+    let [w, h] = rect.size;
+    (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut row = Vec::new();
+            for x in 0..w {
+                let d = disp[(y * w + x) as usize];
+                if !d.is_finite() {
+                    continue;
+                }
+                let sd = sigma_d.at(x, y, d as f64);
+                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
+                    continue;
+                };
+                if s > max_depth_error * p.length() {
+                    continue;
+                }
+                row.push((x, p, s));
+            }
+            row
+        })
+        .collect()
 }
 
 /// The points of a disparity map with their uncertainty: what [`point_cloud`] gives.
@@ -191,34 +200,13 @@ pub fn point_cloud(
             message: format!("a positive fraction of the distance or inf, got {max_depth_error}"),
         });
     }
-    use rayon::prelude::*;
-    let rows: Vec<PointCloud> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            let mut row = PointCloud::default();
-            for x in 0..w {
-                let d = disparity.data[(y * w + x) as usize];
-                if !d.is_finite() {
-                    continue;
-                }
-                let sd = sigma_d.at(x, y, d as f64);
-                let Some((p, s)) = triangulate::triangulate_with_sigma(rect, x as f64, y as f64, d as f64, sd) else {
-                    continue;
-                };
-                if s <= max_depth_error * p.length() {
-                    row.points.push(p.as_vec3().to_array());
-                    row.sigma.push(s as f32);
-                    row.pixel.push([x, y]);
-                }
-            }
-            row
-        })
-        .collect();
     let mut cloud = PointCloud::default();
-    for mut row in rows {
-        cloud.points.append(&mut row.points);
-        cloud.sigma.append(&mut row.sigma);
-        cloud.pixel.append(&mut row.pixel);
+    for (y, row) in triangulate_rows(rect, &disparity.data, sigma_d, max_depth_error).into_iter().enumerate() {
+        for (x, p, s) in row {
+            cloud.points.push(p.as_vec3().to_array());
+            cloud.sigma.push(s as f32);
+            cloud.pixel.push([x, y as u32]);
+        }
     }
     Ok(cloud)
 }

@@ -127,9 +127,14 @@ impl BoardDepth {
     /// unknown: [`crate::stereo::StereoResult::depth`]) with the plane inside the board's
     /// outline. Empty where the outline leaves the virtual image's model.
     pub fn of_board(rect: &VirtualStereo, plane: &BoardPlane, depth: &[f32]) -> Self {
-        let w = rect.size[0] as usize;
+        Self::of_pixels(&board_pixels(rect, plane), rect.size[0], depth)
+    }
+
+    /// [`of_board`](Self::of_board) over a board's [`board_pixels`] in an image `width` wide.
+    pub fn of_pixels(pixels: &[(u32, u32, f64)], width: u32, depth: &[f32]) -> Self {
+        let w = width as usize;
         let mut out = BoardDepth::default();
-        for (x, y, truth) in board_pixels(rect, plane) {
+        for &(x, y, truth) in pixels {
             out.board_pixels += 1;
             let d = depth[y as usize * w + x as usize];
             if d.is_finite() {
@@ -222,15 +227,16 @@ impl BoardSet {
         BoardDepth::of_board(&self.rect, &self.pairs[k].plane, &result.depth.data)
     }
 
-    /// (true, matched) disparity of every pixel inside pair `k`'s board where `disparity`
-    /// (x_L − x_R in virtual pixels, ∞ unknown) has a value: the truth from the board's
-    /// plane, through the calibration's relative orientation into the right virtual camera.
-    pub fn disparity_errors(&self, k: usize, disparity: &[f32]) -> Vec<(f64, f64)> {
+    /// (true, matched) disparity of every pixel of `pixels` (pair `k`'s [`board_pixels`])
+    /// where `disparity` (x_L − x_R in virtual pixels, ∞ unknown) has a value: the truth from
+    /// the board's plane, through the calibration's relative orientation into the right
+    /// virtual camera.
+    pub fn disparity_errors(&self, pixels: &[(u32, u32, f64)], disparity: &[f32]) -> Vec<(f64, f64)> {
         let w = self.rect.size[0] as usize;
         let relative = &self.calibration.rig.relative;
-        board_pixels(&self.rect, &self.pairs[k].plane)
-            .into_iter()
-            .filter_map(|(x, y, range)| {
+        pixels
+            .iter()
+            .filter_map(|&(x, y, range)| {
                 let d = disparity[y as usize * w + x as usize];
                 let ray = self.rect.camera_ray(Side::Left, DVec2::new(x as f64, y as f64))?;
                 let right =
@@ -241,24 +247,26 @@ impl BoardSet {
     }
 
     /// This project's matcher with `params` on every pair (CPU): each pair's depth on its
-    /// board, all together, and the (true, matched) disparities of the boards' pixels.
+    /// board, all together, the (true, matched) disparities of the boards' pixels and the
+    /// depth σ's ratios.
     pub fn match_all(&self, params: &SgmParams) -> Result<BoardMatches> {
         let mut out = BoardMatches::default();
-        for (k, pair) in self.pairs.iter().enumerate() {
+        let w = self.rect.size[0];
+        for pair in &self.pairs {
             let [l, r] = &pair.images;
             let result = crate::matcher::match_pair(&self.rect, l, r, &self.maps, params)?;
-            let d = BoardDepth::of_board(&self.rect, &pair.plane, &result.depth.data);
-            let w = self.rect.size[0] as usize;
-            for (x, y, range) in board_pixels(&self.rect, &pair.plane) {
-                let i = y as usize * w + x as usize;
+            let pixels = board_pixels(&self.rect, &pair.plane);
+            for &(x, y, range) in &pixels {
+                let i = y as usize * w as usize + x as usize;
                 let (z, s) = (result.depth.data[i], result.depth_sigma.data[i]);
                 if z.is_finite() && s > 0.0 {
                     out.sigma_ratios.push((z as f64 - range).abs() / s as f64);
                 }
             }
+            out.disparities.extend(self.disparity_errors(&pixels, &result.disparity.data));
+            let d = BoardDepth::of_pixels(&pixels, w, &result.depth.data);
             out.all.add(d.clone());
             out.per_pair.push(d);
-            out.disparities.extend(self.disparity_errors(k, &result.disparity.data));
         }
         Ok(out)
     }
