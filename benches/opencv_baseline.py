@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """The OpenCV baseline of `fisheye-stereo bench`, on the same pair and maps, same machine.
 
-    fisheye-stereo bench --inputs-out /tmp/fs-bench   # writes the pair and the maps
-    python3 benches/opencv_baseline.py /tmp/fs-bench  # needs opencv-python-headless, numpy
+    fisheye-stereo bench --inputs-out /tmp/fs-bench        # writes the pair and the maps
+    python3 benches/opencv_baseline.py /tmp/fs-bench [THREADS]  # needs opencv-python-headless
 
-Not part of the test suite and not a dependency of the project: a side-by-side check.
+`fisheye-stereo bench` runs this text itself (python3 -c) after its own rows and prints the
+ratios. Not part of the test suite and not a dependency of the project: a side-by-side check.
 """
 import sys, time
 import cv2
@@ -18,7 +19,7 @@ def median_ms(f, runs=15):
     return sorted(t)[len(t) // 2]
 
 d = sys.argv[1]
-cv2.setNumThreads(2)
+cv2.setNumThreads(int(sys.argv[2]) if len(sys.argv) > 2 else 2)
 imgs = [cv2.imread(f"{d}/fisheye_{s}.png", cv2.IMREAD_COLOR) for s in ("left", "right")]
 grays = [cv2.cvtColor(i, cv2.COLOR_BGR2GRAY) for i in imgs]
 maps = [(cv2.imread(f"{d}/{s}_map_x.pfm", cv2.IMREAD_UNCHANGED), cv2.imread(f"{d}/{s}_map_y.pfm", cv2.IMREAD_UNCHANGED)) for s in ("left", "right")]

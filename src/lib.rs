@@ -4,7 +4,8 @@
 //! Förstner, *Fish-Eye-Stereo Calibration and Epipolar Rectification*, with the
 //! rectification maps evaluated by WGSL compute shaders on any wgpu device (lavapipe
 //! included) and a CPU twin in f64 for every kernel.
-// unsafe only in stereo::fast: calling its AVX2 build after the CPU check
+// unsafe only in stereo::fast and rectify::cpu::lut: calling their AVX2 builds after the CPU
+// check, and the table's gathers (whose offsets are checked against the image first)
 #![deny(unsafe_code)]
 
 pub mod camera;

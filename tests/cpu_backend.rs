@@ -3,7 +3,7 @@
 
 mod common;
 
-use fisheye_stereo::rectify::cpu::{self, CpuLut};
+use fisheye_stereo::rectify::cpu::{self, CpuLut, RemapKernel};
 use fisheye_stereo::testbench::room::Room;
 use fisheye_stereo::{
     Image8, ProjectionModel, RectificationMap, RectificationModel, Side, VirtualOptions, VirtualStereo,
@@ -81,4 +81,67 @@ fn bilinear_edges_and_no_source() {
     let fast = CpuLut::new(&map, [3, 2]).remap(&src);
     assert_eq!(twin.data, expect);
     assert_eq!(fast.data, expect);
+}
+
+/// Every sampling kernel this CPU runs gives the portable kernel's bytes: on a fish-eye map
+/// (pixels with no source among them) and on a map of random points that includes the
+/// source's last column, last row and last pixel exactly (whose reads end at the image's
+/// last byte), points just outside, and rows whose length is not a multiple of 8.
+#[test]
+fn every_sampling_kernel_gives_the_portable_bytes() {
+    let kernels = RemapKernel::available();
+    println!("sampling kernels on this CPU: {kernels:?}");
+    let rig = common::sample_rig(ProjectionModel::Stereographic);
+    let [left, _] = Room::default().render_pair(&rig);
+    let rect = VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())
+        .unwrap()
+        .scaled(0.5);
+    let fisheye = (cpu::rectify_map(&rig.left, &rect, Side::Left), left.clone());
+    // random points over a 37×23 source and just beyond it, with its exact edges
+    let (sw, sh) = (37u32, 23u32);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mx, my) = ((sw - 1) as f32, (sh - 1) as f32);
+    let mut xy: Vec<[f32; 2]> = vec![[mx, my], [mx, 0.0], [0.0, my], [mx, my - 0.5], [mx - 0.5, my], [mx + 1e-3, my]];
+    while xy.len() < 61 * 29 {
+        let (x, y) = ((next() * 1.1 - 0.05) * sw as f64, (next() * 1.1 - 0.05) * sh as f64);
+        xy.push([x as f32, y as f32]);
+        if next() < 0.1 {
+            xy.push([mx, y as f32]);
+            xy.push([x as f32, my]);
+        }
+    }
+    xy.truncate(61 * 29);
+    let random = RectificationMap { width: 61, height: 29, xy };
+    let mut src = Image8::new(sw, sh, 4);
+    src.data.iter_mut().for_each(|v| *v = (next() * 256.0) as u8);
+    let mut tiny = Image8::new(3, 2, 4);
+    tiny.data.iter_mut().for_each(|v| *v = (next() * 256.0) as u8);
+    let tiny_map = RectificationMap { width: 11, height: 1, xy: (0..11).map(|k| [k as f32 * 0.2, 0.5]).collect() };
+    let mut compared = 0;
+    for (name, (map, image)) in [("fish-eye", fisheye), ("random", (random, src)), ("3×2", (tiny_map, tiny))] {
+        let lut = CpuLut::new(&map, [image.width, image.height]);
+        for ch in [1, 3, 4] {
+            let src = if ch == 4 { image.to_rgba() } else { image.with_channels(ch) };
+            let mut portable = Image8::new(map.width, map.height, ch);
+            lut.remap_into_with(RemapKernel::Portable, &src, &mut portable).unwrap();
+            for &kernel in &kernels {
+                let mut out = Image8::new(map.width, map.height, ch);
+                out.data.fill(77);
+                lut.remap_into_with(kernel, &src, &mut out).unwrap();
+                assert!(
+                    out.data == portable.data,
+                    "{name}, {ch} channels: {kernel:?} differs from the portable kernel"
+                );
+                compared += 1;
+            }
+            assert_eq!(lut.remap(&src).data, portable.data, "{name}, {ch} channels: the default kernel");
+        }
+    }
+    assert_eq!(compared, 9 * kernels.len());
 }

@@ -11,6 +11,37 @@ use crate::rig::Side;
 use crate::testbench::room::Room;
 use std::time::Instant;
 
+/// The rows that `fisheye-stereo bench` compares with OpenCV.
+pub const RECTIFY_RGB: &str = "CPU: rectify RGB pair (LUT)";
+pub const RECTIFY_GRAY: &str = "CPU: rectify gray pair (LUT)";
+pub const BUILD_EQUIDISTANT: &str = "CPU: build both LUTs (f64), equidistant cameras";
+pub const MATCH_KEPT: &str = "CPU fast per frame (a FastMatcher kept across frames)";
+pub const MATCH_ONE_SHOT: &str =
+    "CPU fast one shot (bytes, SIMD, 5 downward paths pipelined + LR check; what `match --backend cpu` runs)";
+/// The machine's memory bandwidth on all cores: a copy of [`COPY_BYTES`] (read + write).
+pub const MEMORY_COPY: &str = "memory: copy 64 MiB on all cores (read + write)";
+pub const COPY_BYTES: usize = 64 << 20;
+
+/// The bytes one frame of [`RECTIFY_RGB`] or [`RECTIFY_GRAY`] moves at least: each table
+/// entry (8 bytes), each output byte and each source byte once.
+pub fn rectify_traffic_bytes(channels: usize) -> usize {
+    let (out_px, src_px) = (1280 * 960, 1280 * 960);
+    2 * (out_px * 8 + out_px * channels + src_px * channels)
+}
+
+/// The median time of copying [`COPY_BYTES`] in as many parallel pieces as cores.
+fn copy_ms(runs: usize) -> f64 {
+    let src = vec![1u8; COPY_BYTES];
+    let mut dst = vec![0u8; COPY_BYTES];
+    let piece = COPY_BYTES / rayon::current_num_threads().max(1);
+    median_ms(runs, || {
+        use rayon::prelude::*;
+        dst.par_chunks_mut(piece).zip(src.par_chunks(piece)).for_each(|(d, s)| d.copy_from_slice(s));
+        Ok(())
+    })
+    .unwrap_or(f64::NAN)
+}
+
 /// One row of the table.
 #[derive(Debug, Clone)]
 pub struct BenchRow {
@@ -39,6 +70,7 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 pub fn run(
     runs: usize,
     gpu: bool,
+    kernel: cpu::RemapKernel,
     inputs_out: Option<&std::path::Path>,
     mut progress: impl FnMut(&str),
 ) -> Result<(Vec<BenchRow>, Option<String>)> {
@@ -74,7 +106,7 @@ pub fn run(
         let _ = Side::BOTH.map(|s| cpu::rectify_map(equidistant.camera(s), &rect, s));
         Ok(())
     })?;
-    push("CPU: build both LUTs (f64), equidistant cameras", t, false);
+    push(BUILD_EQUIDISTANT, t, false);
     let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
     let t = median_ms(runs, || {
         let _ = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
@@ -83,20 +115,25 @@ pub fn run(
     push("CPU: fixed-point tables from the f32 maps", t, false);
     let luts = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
     let mut outs = [left.clone(), right.clone()].map(|i| crate::Image8::new(rect.size[0], rect.size[1], i.channels));
+    let unavailable = || crate::Error::InvalidArgument {
+        name: "kernels".into(),
+        message: format!("this CPU does not run the {kernel:?} sampling kernel"),
+    };
     let t = median_ms(runs, || {
-        luts[0].remap_into(&left, &mut outs[0]);
-        luts[1].remap_into(&right, &mut outs[1]);
-        Ok(())
+        luts[0].remap_into_with(kernel, &left, &mut outs[0]).ok_or_else(unavailable)?;
+        luts[1].remap_into_with(kernel, &right, &mut outs[1]).ok_or_else(unavailable)
     })?;
-    push("CPU: rectify RGB pair (LUT)", t, true);
+    push(RECTIFY_RGB, t, true);
     let (gl, gr) = (left.with_channels(1), right.with_channels(1));
     let mut gouts = outs.clone().map(|i| i.with_channels(1));
     let t = median_ms(runs, || {
-        luts[0].remap_into(&gl, &mut gouts[0]);
-        luts[1].remap_into(&gr, &mut gouts[1]);
-        Ok(())
+        luts[0].remap_into_with(kernel, &gl, &mut gouts[0]).ok_or_else(unavailable)?;
+        luts[1].remap_into_with(kernel, &gr, &mut gouts[1]).ok_or_else(unavailable)
     })?;
-    push("CPU: rectify gray pair (LUT)", t, true);
+    push(RECTIFY_GRAY, t, true);
+    progress("memory bandwidth");
+    let t = copy_ms(runs);
+    push(MEMORY_COPY, t, false);
     let t = median_ms(runs, || {
         let _ = (cpu::remap(&left, &maps[0]), cpu::remap(&right, &maps[1]));
         Ok(())
@@ -332,6 +369,7 @@ pub fn run_detection(
 pub fn run_stereo(
     runs: usize,
     gpu: bool,
+    kernels: crate::stereo::fast::Kernels,
     inputs_out: Option<&std::path::Path>,
     mut progress: impl FnMut(&str),
 ) -> Result<(Vec<BenchRow>, Option<String>)> {
@@ -375,21 +413,21 @@ pub fn run_stereo(
             mpx_per_s: Some(mpx / (t * 1e-3)),
         });
     }
+    let fast_matcher = |p: &SgmParams| {
+        crate::stereo::fast::FastMatcher::new(wu, hu, p).and_then(|m| m.with_kernels(kernels)).ok_or_else(|| {
+            crate::Error::InvalidArgument {
+                name: "kernels".into(),
+                message: format!("the fast matcher does not run these parameters with {kernels:?} on this CPU"),
+            }
+        })
+    };
     progress("fast CPU matcher, reused");
-    let mut fast = crate::stereo::fast::FastMatcher::new(wu, hu, &params).ok_or_else(|| {
-        crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
-    })?;
+    let mut fast = fast_matcher(&params)?;
     let t = median_ms(runs, || fast.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
-    rows.push(BenchRow {
-        what: label("CPU fast per frame (a FastMatcher kept across frames)"),
-        median_ms: t,
-        mpx_per_s: Some(mpx / (t * 1e-3)),
-    });
+    rows.push(BenchRow { what: label(MATCH_KEPT), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
     progress("fast CPU matcher, cross paths, reused");
     let cross = SgmParams { paths: crate::stereo::SgmPaths::Cross, ..params };
-    let mut fast_cross = crate::stereo::fast::FastMatcher::new(wu, hu, &cross).ok_or_else(|| {
-        crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() }
-    })?;
+    let mut fast_cross = fast_matcher(&cross)?;
     let t = median_ms(runs, || fast_cross.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
     rows.push(BenchRow {
         what: label("CPU fast per frame, `--paths cross` (4 axis paths, two byte volumes)"),
@@ -397,18 +435,10 @@ pub fn run_stereo(
         mpx_per_s: Some(mpx / (t * 1e-3)),
     });
     progress("fast CPU matcher");
-    let t = median_ms(runs, || {
-        crate::stereo::fast::disparities((&gl, &valid[0]), (&gr, &valid[1]), wu, hu, &params).map(|_| ()).ok_or_else(
-            || crate::Error::InvalidArgument { name: "params".into(), message: "not for the fast matcher".into() },
-        )
-    })?;
-    rows.push(BenchRow {
-        what: label(
-            "CPU fast one shot (bytes, SIMD, 5 downward paths pipelined + LR check; what `match --backend cpu` runs)",
-        ),
-        median_ms: t,
-        mpx_per_s: Some(mpx / (t * 1e-3)),
-    });
+    // a matcher made, run once and dropped per frame: its buffers allocated and first
+    // touched in the timed call
+    let t = median_ms(runs, || fast_matcher(&params)?.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+    rows.push(BenchRow { what: label(MATCH_ONE_SHOT), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
     progress("CPU reference twin");
     let t = median_ms(runs.min(5), || {
         let cl = scpu::census::census(&gl, &valid[0], wu, hu);

@@ -1,6 +1,9 @@
 //! `fisheye-stereo bench`.
 
 use fisheye_stereo::io::outputs::{check_outputs, Output};
+use fisheye_stereo::rectify::cpu::RemapKernel;
+use fisheye_stereo::stereo::fast::Kernels;
+use fisheye_stereo::testbench::bench::BenchRow;
 use fisheye_stereo::Error;
 use std::path::PathBuf;
 
@@ -44,6 +47,157 @@ pub struct Args {
     /// python3 with cv2 is found
     #[arg(long, conflicts_with_all = ["calibration", "calibration_sweep", "stereo", "detection"])]
     real_depth: Option<PathBuf>,
+    /// The CPU kernels to time: the fastest this CPU runs (detected), or one forced (for
+    /// rectification avx512-bitalg is the AVX2 kernel; sets this CPU lacks are refused)
+    #[arg(long, value_enum, default_value_t = KernelsArg::Detected)]
+    kernels: KernelsArg,
+    /// Leave OpenCV out (by default it runs on the same inputs in this run, where a python3
+    /// with cv2 is found, and a table of the ratios follows)
+    #[arg(long)]
+    no_opencv: bool,
+}
+
+/// `--kernels`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum KernelsArg {
+    Detected,
+    Portable,
+    Avx2,
+    Avx512Bitalg,
+}
+
+impl KernelsArg {
+    fn matcher(self) -> Kernels {
+        match self {
+            KernelsArg::Detected => Kernels::detected(),
+            KernelsArg::Portable => Kernels::Portable,
+            KernelsArg::Avx2 => Kernels::Avx2,
+            KernelsArg::Avx512Bitalg => Kernels::Avx512Bitalg,
+        }
+    }
+
+    fn remap(self) -> RemapKernel {
+        match self {
+            KernelsArg::Detected => RemapKernel::detected(),
+            KernelsArg::Portable => RemapKernel::Portable,
+            KernelsArg::Avx2 | KernelsArg::Avx512Bitalg => RemapKernel::Avx2,
+        }
+    }
+}
+
+/// The machine line of every table: the CPU's name (Linux's /proc/cpuinfo), its cores and
+/// the kernels timed.
+fn machine_line(kernels: &str) -> String {
+    let name = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let best = Kernels::detected();
+    format!("CPU: {name}, {cores} cores, best instruction set {best:?}; kernels timed: {kernels}")
+}
+
+/// OpenCV's remap and fisheye map on the bench's inputs (benches/opencv_baseline.py).
+const OPENCV_REMAP: &str = include_str!("../../../benches/opencv_baseline.py");
+
+/// The rows `| name | ms |` of a peer script's Markdown table, and its first line.
+fn peer_rows(text: &str) -> (String, Vec<(String, f64)>) {
+    let rows = text
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.trim().trim_matches('|').split('|').map(str::trim).collect();
+            Some((cells.first()?.to_string(), cells.get(1)?.parse::<f64>().ok().filter(|v| v.is_finite())?))
+        })
+        .collect();
+    (text.lines().next().unwrap_or("").to_string(), rows)
+}
+
+/// One line of the ratio table.
+fn ratio_row(what: &str, ours: f64, peer: f64, goal: Option<f64>, extra: &str) -> String {
+    let ratio = ours / peer;
+    let verdict = match goal {
+        Some(g) if ratio <= g => format!("≤ {g} ✓"),
+        Some(g) => format!("≤ {g} ✗"),
+        None => "–".into(),
+    };
+    format!("| {what} | {ours:.2} | {peer:.2} | {ratio:.2} | {verdict} |{extra}\n")
+}
+
+fn ms_of(rows: &[BenchRow], what: &str) -> Option<f64> {
+    rows.iter().find(|r| r.what.starts_with(what)).map(|r| r.median_ms)
+}
+
+/// The rectification rows against OpenCV's on the same pair and maps (written to `dir`).
+fn rectify_against_opencv(rows: &[BenchRow], dir: &std::path::Path) -> Option<String> {
+    use fisheye_stereo::testbench::bench as b;
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let text = super::run_python(OPENCV_REMAP, &[dir.into(), cores.to_string().into()])?;
+    let (version, peer) = peer_rows(&text);
+    let peer_ms = |prefix: &str| peer.iter().filter(|(w, _)| w.starts_with(prefix)).map(|r| r.1).reduce(f64::min);
+    let copy_ms = ms_of(rows, b::MEMORY_COPY)?;
+    let bandwidth = 2.0 * b::COPY_BYTES as f64 / (copy_ms * 1e-3) / 1e9;
+    let mut t = format!(
+        "\n{version}; ratios in this run (OpenCV: the faster of its float and 16SC2 maps)\n\n\
+         | per-frame work | this project ms | OpenCV ms | ratio | goal | traffic, achieved, bound at {bandwidth:.1} GB/s |\n\
+         |---|---:|---:|---:|---|---|\n"
+    );
+    for (ours, theirs, channels, what) in [
+        (b::RECTIFY_RGB, "OpenCV remap RGB pair", 3, "rectify RGB pair"),
+        (b::RECTIFY_GRAY, "OpenCV remap gray pair", 1, "rectify gray pair"),
+    ] {
+        let (mine, peer) = (ms_of(rows, ours)?, peer_ms(theirs)?);
+        let bytes = b::rectify_traffic_bytes(channels) as f64;
+        let extra = format!(
+            " {:.1} MB, {:.1} GB/s, {:.2} ms |",
+            bytes / 1e6,
+            bytes / (mine * 1e-3) / 1e9,
+            bytes / (bandwidth * 1e9) * 1e3
+        );
+        t.push_str(&ratio_row(what, mine, peer, Some(0.5), &extra));
+    }
+    let build = ms_of(rows, b::BUILD_EQUIDISTANT)?;
+    let map = peer_ms("OpenCV fisheye.initUndistortRectifyMap")?;
+    t.push_str(&ratio_row(
+        "both maps, equidistant cameras (OpenCV: its fisheye map twice)",
+        build,
+        2.0 * map,
+        None,
+        " |",
+    ));
+    Some(t)
+}
+
+/// The matcher rows against OpenCV's StereoSGBM_3WAY on the same rectified pair (in `dir`).
+fn stereo_against_opencv(rows: &[BenchRow], dir: &std::path::Path) -> Option<String> {
+    use fisheye_stereo::testbench::bench as b;
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let args = [
+        dir.join("rectified_left.png").into(),
+        dir.join("rectified_right.png").into(),
+        fisheye_stereo::stereo::SgmParams::default().max_disparity.to_string().into(),
+        cores.to_string().into(),
+    ];
+    let text = super::run_python(include_str!("../../../benches/demo_opencv_sgbm.py"), &args)?;
+    let mut words = text.split_whitespace();
+    let peer = words.next()?.parse::<f64>().ok().filter(|v| v.is_finite())?;
+    let version = words.next().unwrap_or("?");
+    let mut t = format!(
+        "\nOpenCV {version} StereoSGBM MODE_SGBM_3WAY, {cores} threads, warmed up once, median of 5; ratios in this run\n\n\
+         | per-frame work | this project ms | OpenCV ms | ratio | goal |\n|---|---:|---:|---:|---|\n"
+    );
+    t.push_str(&ratio_row("match, matcher kept", ms_of(rows, b::MATCH_KEPT)?, peer, Some(0.5), ""));
+    t.push_str(&ratio_row(
+        "match, one shot (matcher made in the timed call)",
+        ms_of(rows, b::MATCH_ONE_SHOT)?,
+        peer,
+        Some(0.7),
+        "",
+    ));
+    Some(t)
 }
 
 /// OpenCV's StereoSGBM_3WAY on a folder of rectified pairs (benches/real_depth_sgbm.py).
@@ -83,14 +237,8 @@ fn real_depth(dir: &std::path::Path, board: &fisheye_stereo::detect::Board) -> R
             image.save_png(&tmp.join(format!("{k:03}_{side}.png")), true)?;
         }
     }
-    let python = std::env::var_os("FISHEYE_PYTHON").unwrap_or_else(|| "python3".into());
-    let run = std::process::Command::new(python)
-        .args(["-c", OPENCV_SGBM_PAIRS])
-        .arg(&tmp)
-        .arg(params.max_disparity.to_string())
-        .stderr(std::process::Stdio::null())
-        .output();
-    let version = run.ok().filter(|o| o.status.success()).and_then(|o| String::from_utf8(o.stdout).ok());
+    let args = [tmp.clone().into(), params.max_disparity.to_string().into()];
+    let version = super::run_python(OPENCV_SGBM_PAIRS, &args);
     if let Some(version) = version {
         let (mut all, mut filtered) = (BoardDepth::default(), BoardDepth::default());
         for k in 0..set.pairs.len() {
@@ -103,11 +251,51 @@ fn real_depth(dir: &std::path::Path, board: &fisheye_stereo::detect::Board) -> R
         table.push_str(&row(&format!("OpenCV {} SGBM_3WAY, all its points", version.trim()), &all));
         table.push_str(&row("OpenCV SGBM_3WAY, points within this project's --max-depth-error", &filtered));
     } else {
-        say!("OpenCV: no python3 with cv2 here (pip install opencv-python-headless, or set FISHEYE_PYTHON)");
+        say!("{}", super::NO_OPENCV);
     }
     let _ = std::fs::remove_dir_all(&tmp);
     say_text!("{table}");
     Ok(())
+}
+
+/// Where the bench's inputs go for OpenCV: `--inputs-out`, else a scratch folder removed
+/// afterwards; none with `--no-opencv` and no `--inputs-out`.
+struct PeerInputs {
+    dir: Option<PathBuf>,
+    scratch: bool,
+    opencv: bool,
+}
+
+impl PeerInputs {
+    fn new(inputs_out: Option<PathBuf>, no_opencv: bool) -> Result<Self, Error> {
+        if inputs_out.is_some() || no_opencv {
+            return Ok(PeerInputs { dir: inputs_out, scratch: false, opencv: !no_opencv });
+        }
+        let dir = std::env::temp_dir().join(format!("fisheye-stereo-bench-{}", std::process::id()));
+        Ok(PeerInputs { dir: Some(dir), scratch: true, opencv: true })
+    }
+
+    fn dir(&self) -> Option<&std::path::Path> {
+        self.dir.as_deref()
+    }
+
+    /// Print OpenCV's side of the table (`peer` runs it on the inputs), or why not.
+    fn compare(&self, peer: impl FnOnce(&std::path::Path) -> Option<String>) {
+        if let (true, Some(dir)) = (self.opencv, &self.dir) {
+            match peer(dir) {
+                Some(table) => say_text!("{table}"),
+                None => say!("\n{}", super::NO_OPENCV),
+            }
+        }
+    }
+}
+
+impl Drop for PeerInputs {
+    fn drop(&mut self) {
+        if let (true, Some(dir)) = (self.scratch, &self.dir) {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
 }
 
 pub fn run(args: Args) -> Result<(), Error> {
@@ -117,14 +305,16 @@ pub fn run(args: Args) -> Result<(), Error> {
     }
     match args {
         Args { real_depth: Some(dir), board, .. } => real_depth(&dir, &board)?,
-        Args { runs, stereo: true, cpu_only, inputs_out, .. } => {
+        Args { runs, stereo: true, cpu_only, inputs_out, kernels, no_opencv, .. } => {
+            let scratch = PeerInputs::new(inputs_out, no_opencv)?;
             let (rows, adapter) = fisheye_stereo::testbench::bench::run_stereo(
                 runs.clamp(1, 10),
                 !cpu_only,
-                inputs_out.as_deref(),
+                kernels.matcher(),
+                scratch.dir(),
                 |s| eprintln!("… {s}"),
             )?;
-            say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            say!("{}", machine_line(&format!("{:?}", kernels.matcher())));
             if let Some(a) = adapter {
                 say!("GPU adapter: {a}");
             }
@@ -133,6 +323,7 @@ pub fn run(args: Args) -> Result<(), Error> {
                 fisheye_stereo::testbench::bench::table(&rows)
                     .replace("1280×960 pair → 1280×960 virtual pair", "dense matching")
             );
+            scratch.compare(|dir| stereo_against_opencv(&rows, dir));
         }
         Args { runs, detection: true, detect_dir, board, .. } => {
             let rows = fisheye_stereo::testbench::bench::run_detection(detect_dir.as_deref(), &board, runs, |s| {
@@ -168,16 +359,18 @@ pub fn run(args: Args) -> Result<(), Error> {
                     .replace("1280×960 pair → 1280×960 virtual pair", "calibration")
             );
         }
-        Args { runs, cpu_only, inputs_out, .. } => {
+        Args { runs, cpu_only, inputs_out, kernels, no_opencv, .. } => {
+            let scratch = PeerInputs::new(inputs_out, no_opencv)?;
             let (rows, adapter) =
-                fisheye_stereo::testbench::bench::run(runs.max(1), !cpu_only, inputs_out.as_deref(), |s| {
+                fisheye_stereo::testbench::bench::run(runs.max(1), !cpu_only, kernels.remap(), scratch.dir(), |s| {
                     eprintln!("… {s}")
                 })?;
-            say!("cores: {}", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+            say!("{}", machine_line(&format!("{:?}", kernels.remap())));
             if let Some(a) = adapter {
                 say!("GPU adapter: {a}");
             }
             say_text!("{}", fisheye_stereo::testbench::bench::table(&rows));
+            scratch.compare(|dir| rectify_against_opencv(&rows, dir));
         }
     }
     Ok(())

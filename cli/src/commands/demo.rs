@@ -33,16 +33,8 @@ fn opencv_sgbm_ms(
     max_disparity: usize,
     threads: usize,
 ) -> Option<(f64, String)> {
-    let python = std::env::var_os("FISHEYE_PYTHON").unwrap_or_else(|| "python3".into());
-    let out = std::process::Command::new(python)
-        .args(["-c", OPENCV_SGBM])
-        .arg(left)
-        .arg(right)
-        .args([max_disparity.to_string(), threads.to_string()])
-        .stderr(std::process::Stdio::null())
-        .output()
-        .ok()?;
-    let text = String::from_utf8(out.stdout).ok()?;
+    let args = [left.into(), right.into(), max_disparity.to_string().into(), threads.to_string().into()];
+    let text = super::run_python(OPENCV_SGBM, &args)?;
     let mut words = text.split_whitespace();
     let ms = words.next()?.parse::<f64>().ok().filter(|v| v.is_finite())?;
     Some((ms, words.next().unwrap_or("?").to_string()))

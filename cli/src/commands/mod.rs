@@ -225,6 +225,25 @@ pub fn cli_words(message: &str) -> String {
     out
 }
 
+/// Run a Python script's text with `python3` (or `$FISHEYE_PYTHON`) and `args`: its standard
+/// output where it ran and exited 0 (None where that Python, or a module the script imports
+/// such as cv2, is missing). The peer-tool side of the side-by-side benches.
+pub fn run_python(script: &str, args: &[std::ffi::OsString]) -> Option<String> {
+    let python = std::env::var_os("FISHEYE_PYTHON").unwrap_or_else(|| "python3".into());
+    let out = std::process::Command::new(python)
+        .args(["-c", script])
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    out.status.success().then_some(())?;
+    String::from_utf8(out.stdout).ok()
+}
+
+/// What [`run_python`] says when no Python with cv2 ran.
+pub const NO_OPENCV: &str =
+    "OpenCV: no python3 with cv2 here (pip install opencv-python-headless, or set FISHEYE_PYTHON)";
+
 #[cfg(test)]
 mod tests {
     use super::cli_words;

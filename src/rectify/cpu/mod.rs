@@ -7,6 +7,6 @@ pub mod lut;
 pub mod rectify_map;
 pub mod remap;
 
-pub use lut::CpuLut;
+pub use lut::{CpuLut, RemapKernel};
 pub use rectify_map::{rectify_map, rectify_map_pixel};
 pub use remap::{remap, remap_on_the_fly};
