@@ -413,3 +413,45 @@ fn starts_from_targets_that_fill_only_a_corner() {
     assert!(rot_err < 0.02, "{rot_err}°");
     assert!((cal.rig.relative.translation - data.rig.relative.translation).length() < 0.1);
 }
+
+/// `--model auto` with the terms given stops the models whose first fit is hopeless (more
+/// than 10× the best σ̂0 after 30 iterations) and still returns what fitting them all did:
+/// the winner is fitted from its start as before, so the rig equals the winner's fit alone
+/// bit for bit; the stopped ones are named in the selection with their reason, and fitted
+/// fully each is far from the winner.
+#[test]
+fn auto_with_given_terms_stops_hopeless_models_without_changing_the_result() {
+    let data = generate(&SynthConfig { views: 12, seed: 7, ..Default::default() });
+    let radial = Some(DistortionTerms::Radial);
+    let auto =
+        calibrate(&data.observations, &CalibrationOptions { model: None, distortion: radial, ..Default::default() })
+            .unwrap();
+    let winner = auto.rig.left.model;
+    let alone = calibrate(
+        &data.observations,
+        &CalibrationOptions { model: Some(winner), distortion: radial, ..Default::default() },
+    )
+    .unwrap();
+    assert_eq!(auto.fit.sigma0.to_bits(), alone.fit.sigma0.to_bits(), "{winner}: σ̂0 differs from its fit alone");
+    assert_eq!(auto.rig.left, alone.rig.left);
+    assert_eq!(auto.rig.right, alone.rig.right);
+    assert_eq!(auto.rig.relative, alone.rig.relative);
+    let stopped: Vec<_> = auto
+        .selection
+        .iter()
+        .filter(|c| c.sigma0.as_ref().is_err_and(|e| e.starts_with("not fitted further")))
+        .map(|c| c.model)
+        .collect();
+    println!("winner {winner} σ̂0 {:.6}; stopped: {stopped:?}", auto.fit.sigma0);
+    assert!(!stopped.is_empty() && !stopped.contains(&winner), "stopped {stopped:?}");
+    // each stopped model, fitted fully, is indeed far from the winner
+    for &m in &stopped {
+        let full = calibrate(
+            &data.observations,
+            &CalibrationOptions { model: Some(m), distortion: radial, ..Default::default() },
+        );
+        if let Ok(full) = full {
+            assert!(full.fit.sigma0 > 5.0 * auto.fit.sigma0, "{m}: fully fitted σ̂0 {}", full.fit.sigma0);
+        }
+    }
+}

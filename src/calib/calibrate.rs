@@ -2,7 +2,7 @@
 //! iterative outlier rejection and the paper's quality figures.
 
 use super::bundle::{Fit, Obs, Pose, State};
-use super::model_fit::{common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
+use super::model_fit::{self, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
 use crate::camera::{Camera, ProjectionModel};
@@ -415,14 +415,17 @@ fn fit_every_model(
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
+    let stopped = hopeless_models(&starts, options);
     let mut table = Vec::new();
     let mut fits: Vec<(ProjectionModel, ModelFit)> = Vec::new();
     let results: Vec<_> = starts
         .par_iter()
-        .map(|(model, st)| {
-            let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| {
-                fit_model(&st.state, &st.obs, options.distortion, options)
-                    .map(|m| (m, st.used.clone(), st.skipped.clone()))
+        .zip(&stopped)
+        .map(|((model, st), stop)| {
+            let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| match stop {
+                Some(why) => Err(why.clone()),
+                None => fit_model(&st.state, &st.obs, options.distortion, options)
+                    .map(|m| (m, st.used.clone(), st.skipped.clone())),
             });
             (*model, r)
         })
@@ -466,6 +469,44 @@ fn fit_every_model(
         return Err(err(format!("no model could be fitted ({})", reasons.join("; "))));
     }
     Ok(Candidates { fits, meta, table, selection })
+}
+
+/// With the distortion terms given, a model whose σ̂0 after 30 iterations of its first fit is more than this many times the lowest first fit's is not fitted
+/// further: what is left to it, outlier rejection, lowers σ̂0 by a quarter at most in the
+/// benches (3.84 → 2.89 px), so it cannot come within the selection's tolerance of the winner.
+/// With `--distortion auto` no model is stopped: the term selection can take a model from
+/// 3.8 px to the winner's 0.1 px (ucm, ds and stereographic on the bench's set).
+pub const HOPELESS_SIGMA0_RATIO: f64 = 10.0;
+
+/// For `--model auto` with given terms: per start, why the model is not fitted further
+/// (`None`: it is). Every model's first fit runs [`model_fit::SCREEN_ITERATIONS`] at most, in parallel; a model is
+/// stopped where its σ̂0 then exceeds [`HOPELESS_SIGMA0_RATIO`] × the lowest σ̂0 of a first
+/// fit that had converged by then. The decision depends on the data alone, not on timing.
+fn hopeless_models(
+    starts: &[(ProjectionModel, std::result::Result<Start, String>)],
+    options: &CalibrationOptions,
+) -> Vec<Option<String>> {
+    if starts.len() < 2 || options.distortion.is_none() {
+        return vec![None; starts.len()];
+    }
+    let screens: Vec<Option<(f64, bool)>> = starts
+        .par_iter()
+        .map(|(_, st)| {
+            st.as_ref().ok().and_then(|st| model_fit::screen(&st.state, &st.obs, options.distortion, options))
+        })
+        .collect();
+    let best = screens.iter().flatten().filter(|s| s.1).map(|s| s.0).fold(f64::INFINITY, f64::min);
+    screens
+        .iter()
+        .map(|s| match s {
+            Some((sigma0, _)) if *sigma0 > HOPELESS_SIGMA0_RATIO * best => Some(format!(
+                "not fitted further: σ̂0 {sigma0:.3} after at most {} iterations of its first fit, more than \
+{HOPELESS_SIGMA0_RATIO}× the best first fit's {best:.3}",
+                model_fit::SCREEN_ITERATIONS
+            )),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Models within this fraction of the best σ̂0 (at least; see [`choose_model`]) are a tie.

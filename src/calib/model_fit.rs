@@ -190,6 +190,51 @@ pub(super) fn adjust_terms(
     Ok(fit)
 }
 
+/// The state, terms and context of a model's first fit.
+fn first_fit_setup<'a>(
+    start: &State,
+    terms: Option<DistortionTerms>,
+    options: &'a CalibrationOptions,
+) -> (State, DistortionTerms, FitContext<'a>) {
+    // the models of other tools start without distortion terms (as their tools use them):
+    // their shape would be nearly degenerate with the radial terms in a first fit
+    let shaped = !start.cameras[0].model.shape_names().is_empty();
+    let base = terms.unwrap_or(if shaped { DistortionTerms::None } else { DistortionTerms::Radial });
+    let ctx = FitContext {
+        options,
+        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
+    };
+    let mut state = start.clone();
+    for c in state.cameras.iter_mut() {
+        // fit the full model's domain; the trusted field is cut once the fit is done
+        *c = Camera { max_angle: c.domain_angle(), ..base.restrict(c) };
+    }
+    (state, base, ctx)
+}
+
+/// The first [`SCREEN_ITERATIONS`] of a model's first fit, apart from the fit itself (which
+/// starts again from `start`, so that screening changes no result): its σ̂0 then and whether
+/// that fit had converged. `None` where the adjustment failed.
+pub(super) fn screen(
+    start: &State,
+    obs: &[Obs],
+    terms: Option<DistortionTerms>,
+    options: &CalibrationOptions,
+) -> Option<(f64, bool)> {
+    let (mut state, base, ctx) = first_fit_setup(start, terms, options);
+    let free = base.free_for(state.cameras[0].model);
+    let settings = Settings {
+        free_intrinsics: vec![free.clone(), free],
+        free_target: ctx.free_target.clone(),
+        max_iterations: options.max_iterations.min(SCREEN_ITERATIONS),
+    };
+    let fit = adjust(&mut state, obs, &settings)?;
+    fit.sigma0.is_finite().then_some((fit.sigma0, fit.converged))
+}
+
+/// How far [`screen`] runs a model's first fit.
+pub(super) const SCREEN_ITERATIONS: usize = 30;
+
 /// Fit one projection model: the first fit drops whole views that do not fit
 /// ([`bad_views`]), then outliers are removed until none is left. With `terms` = `None` the
 /// outlier rejection runs with the radial terms, then every set of [`DistortionTerms::ALL`]
@@ -201,20 +246,8 @@ pub(super) fn fit_model(
     terms: Option<DistortionTerms>,
     options: &CalibrationOptions,
 ) -> std::result::Result<ModelFit, String> {
-    // the models of other tools start without distortion terms (as their tools use them):
-    // their shape would be nearly degenerate with the radial terms in a first fit
-    let shaped = !start.cameras[0].model.shape_names().is_empty();
-    let base = terms.unwrap_or(if shaped { DistortionTerms::None } else { DistortionTerms::Radial });
-    let ctx = FitContext {
-        options,
-        free_target: if options.refine_target { free_target_coordinates(&start.target) } else { Vec::new() },
-    };
+    let (mut state, base, ctx) = first_fit_setup(start, terms, options);
     let ctx = &ctx;
-    let mut state = start.clone();
-    for c in state.cameras.iter_mut() {
-        // fit the full model's domain; the trusted field is cut once the fit is done
-        *c = Camera { max_angle: c.domain_angle(), ..base.restrict(c) };
-    }
     let mut kept = obs.to_vec();
     let mut outliers = Vec::new();
     let mut fit = adjust_terms(&mut state, &kept, base, ctx)?;

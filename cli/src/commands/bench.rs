@@ -8,7 +8,9 @@ use fisheye_stereo::Error;
 use std::path::PathBuf;
 
 /// Time LUT building and per-frame rectification (1280×960 RGB pair) on the CPU and GPU
-/// backends; prints a Markdown table
+/// backends, then OpenCV's remap on the same pair and maps in the same run (where a python3
+/// with cv2 is found); prints Markdown tables, the second with the ratios. `--stereo` does
+/// the same for the matcher against StereoSGBM MODE_SGBM_3WAY
 #[derive(clap::Args)]
 pub struct Args {
     /// Timed repetitions per row (the median is reported)
