@@ -885,3 +885,44 @@ fn a_kept_pair_matcher_gives_each_frame_what_a_fresh_one_does() {
     let err = kept.match_images(&small, &a.1).unwrap_err().to_string();
     assert!(err.contains("`left`") && err.contains("150×48"), "{err}");
 }
+
+/// The preview's colours (`stereo::false_colour`, rows in parallel, rounding without libm)
+/// are the rainbow formula with `f32::round` and `floor`, byte for byte, over a dense sweep
+/// of disparities (every f32 step near the segment joints and the rounding points included)
+/// and unknown pixels black.
+#[test]
+fn false_colour_is_the_rainbow_formula_byte_for_byte() {
+    let max = 64.0f32;
+    let mut values: Vec<f32> = (0..=200_000).map(|k| k as f32 * (max * 1.1 / 200_000.0) - 1.0).collect();
+    for joint in [0.0f32, 16.0, 32.0, 48.0, 64.0] {
+        let mut v = joint;
+        for _ in 0..64 {
+            v = f32::from_bits(v.to_bits().saturating_sub(1));
+        }
+        for _ in 0..128 {
+            values.push(v);
+            v = f32::from_bits(v.to_bits() + 1);
+        }
+    }
+    values.extend([f32::INFINITY, f32::NAN, f32::NEG_INFINITY]);
+    let width = 1000;
+    values.resize(values.len().div_ceil(width) * width, f32::INFINITY);
+    let image = fisheye_stereo::io::pfm::FloatImage {
+        width: width as u32,
+        height: (values.len() / width) as u32,
+        data: values.clone(),
+    };
+    let colour = fisheye_stereo::stereo::false_colour(&image, max);
+    let seg = [[0.0f32, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+    for (d, px) in values.iter().zip(colour.data.chunks_exact(3)) {
+        let expect = if d.is_finite() {
+            let f = (d / max).clamp(0.0, 1.0) * 4.0;
+            let k = (f.floor() as usize).min(3);
+            let a = f - k as f32;
+            [0, 1, 2].map(|c| (255.0 * (seg[k][c] * (1.0 - a) + seg[k + 1][c] * a)).round() as u8)
+        } else {
+            [0, 0, 0]
+        };
+        assert_eq!(px, expect, "disparity {d} ({:#x})", d.to_bits());
+    }
+}

@@ -105,6 +105,16 @@ impl Image8 {
 
     /// Encode as PNG.
     pub fn encode_png(&self) -> Result<Vec<u8>> {
+        self.encode_png_with(image::codecs::png::CompressionType::Default)
+    }
+
+    /// Encode as PNG with the fastest compression (the same pixels, a larger file): for
+    /// previews written on the critical path.
+    pub fn encode_png_fast(&self) -> Result<Vec<u8>> {
+        self.encode_png_with(image::codecs::png::CompressionType::Fast)
+    }
+
+    fn encode_png_with(&self, compression: image::codecs::png::CompressionType) -> Result<Vec<u8>> {
         let color = match self.channels {
             1 => image::ExtendedColorType::L8,
             3 => image::ExtendedColorType::Rgb8,
@@ -112,7 +122,11 @@ impl Image8 {
         };
         let mut out = Vec::new();
         image::ImageEncoder::write_image(
-            image::codecs::png::PngEncoder::new(&mut out),
+            image::codecs::png::PngEncoder::new_with_quality(
+                &mut out,
+                compression,
+                image::codecs::png::FilterType::Adaptive,
+            ),
             &self.data,
             self.width,
             self.height,

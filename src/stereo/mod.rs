@@ -237,21 +237,30 @@ pub fn encode_ply(points: &[(Vec3, [u8; 3])], sigma: &[f32]) -> Vec<u8> {
 }
 
 pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
+    use rayon::prelude::*;
+    // f32::round for 0 ≤ x < 2²⁴ without a libm call: x − ⌊x⌋ is exact there
+    let round = |x: f32| {
+        let i = x as u32;
+        (i + (x - i as f32 >= 0.5) as u32) as u8
+    };
     let mut img = Image8::new(disparity.width, disparity.height, 3);
-    for (px, d) in img.data.chunks_exact_mut(3).zip(&disparity.data) {
-        if !d.is_finite() {
-            continue;
+    let w = disparity.width.max(1) as usize;
+    img.data.par_chunks_mut(3 * w).zip(disparity.data.par_chunks(w)).for_each(|(row, ds)| {
+        for (px, d) in row.chunks_exact_mut(3).zip(ds) {
+            if !d.is_finite() {
+                continue;
+            }
+            let t = (d / max.max(1e-6)).clamp(0.0, 1.0);
+            // a short rainbow: blue → cyan → green → yellow → red
+            let seg = [[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+            let f = t * 4.0;
+            let k = (f as usize).min(3); // ⌊f⌋, f ≥ 0
+            let a = f - k as f32;
+            for c in 0..3 {
+                px[c] = round(255.0 * (seg[k][c] * (1.0 - a) + seg[k + 1][c] * a));
+            }
         }
-        let t = (d / max.max(1e-6)).clamp(0.0, 1.0);
-        // a short rainbow: blue → cyan → green → yellow → red
-        let seg = [[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
-        let f = t * 4.0;
-        let k = (f.floor() as usize).min(3);
-        let a = f - k as f32;
-        for c in 0..3 {
-            px[c] = (255.0 * (seg[k][c] * (1.0 - a) + seg[k + 1][c] * a)).round() as u8;
-        }
-    }
+    });
     img
 }
 
@@ -313,7 +322,7 @@ pub fn write_disparity(
     let (pfm, png) = (dir.join(RESULT_FILES[0]), dir.join(RESULT_FILES[4]));
     let (data, colour) = rayon::join(
         || crate::io::write_file(&pfm, &crate::io::pfm::encode(disparity, &pfm.display().to_string())?, overwrite),
-        || preview.then(|| false_colour(disparity, max_disparity).encode_png()).transpose(),
+        || preview.then(|| false_colour(disparity, max_disparity).encode_png_fast()).transpose(),
     );
     data?;
     match colour? {

@@ -113,24 +113,10 @@ pub fn run(
         Ok(())
     })?;
     push("CPU: fixed-point tables from the f32 maps", t, false);
-    let luts = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
-    let mut outs = [left.clone(), right.clone()].map(|i| crate::Image8::new(rect.size[0], rect.size[1], i.channels));
-    let unavailable = || crate::Error::InvalidArgument {
-        name: "kernels".into(),
-        message: format!("this CPU does not run the {kernel:?} sampling kernel"),
-    };
-    let t = median_ms(runs, || {
-        luts[0].remap_into_with(kernel, &left, &mut outs[0]).ok_or_else(unavailable)?;
-        luts[1].remap_into_with(kernel, &right, &mut outs[1]).ok_or_else(unavailable)
-    })?;
-    push(RECTIFY_RGB, t, true);
-    let (gl, gr) = (left.with_channels(1), right.with_channels(1));
-    let mut gouts = outs.clone().map(|i| i.with_channels(1));
-    let t = median_ms(runs, || {
-        luts[0].remap_into_with(kernel, &gl, &mut gouts[0]).ok_or_else(unavailable)?;
-        luts[1].remap_into_with(kernel, &gr, &mut gouts[1]).ok_or_else(unavailable)
-    })?;
-    push(RECTIFY_GRAY, t, true);
+    let pair = RectifyPair::new(&rig, &maps, [&left, &right]);
+    let [t_rgb, t_gray] = pair.time(runs, kernel)?;
+    push(RECTIFY_RGB, t_rgb, true);
+    push(RECTIFY_GRAY, t_gray, true);
     progress("memory bandwidth");
     let t = copy_ms(runs);
     push(MEMORY_COPY, t, false);
@@ -149,6 +135,55 @@ pub fn run(
     let adapter =
         if gpu { Some(gpu_rows(runs, &rig, &rect, [&left, &right], &mut push, &mut progress)?) } else { None };
     Ok((rows, adapter))
+}
+
+/// The per-frame rectification of the bench's pair on the CPU backend ([`RECTIFY_RGB`],
+/// [`RECTIFY_GRAY`]), made once and timed as often as wanted (to alternate with another
+/// tool's timing of the same work).
+pub struct RectifyPair {
+    luts: [cpu::CpuLut; 2],
+    rgb: [crate::Image8; 2],
+    gray: [crate::Image8; 2],
+}
+
+impl RectifyPair {
+    pub fn new(rig: &crate::StereoRig, maps: &[crate::RectificationMap; 2], images: [&crate::Image8; 2]) -> Self {
+        let luts = Side::BOTH.map(|s| cpu::CpuLut::new(&maps[s as usize], rig.camera(s).image_size));
+        RectifyPair { luts, rgb: images.map(|i| i.clone()), gray: images.map(|i| i.with_channels(1)) }
+    }
+
+    /// The bench's own pair and maps.
+    pub fn demo() -> Result<Self> {
+        let rig = demo_rig();
+        let rect = VirtualStereo::for_rig(
+            &rig,
+            RectificationModel::EpipolarEquidistant,
+            &VirtualOptions { size: Some([1280, 960]), ..Default::default() },
+        )?;
+        let [left, right] = Room::default().render_pair(&rig);
+        let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
+        Ok(RectifyPair::new(&rig, &maps, [&left, &right]))
+    }
+
+    /// Median ms of rectifying the RGB pair and the gray pair with `kernel`.
+    pub fn time(&self, runs: usize, kernel: cpu::RemapKernel) -> Result<[f64; 2]> {
+        let unavailable = || crate::Error::InvalidArgument {
+            name: "kernels".into(),
+            message: format!("this CPU does not run the {kernel:?} sampling kernel"),
+        };
+        let mut times = [0.0; 2];
+        for (t, images) in times.iter_mut().zip([&self.rgb, &self.gray]) {
+            let [w, h] = [self.luts[0].width, self.luts[0].height];
+            let mut outs = images.each_ref().map(|i| crate::Image8::new(w, h, i.channels));
+            *t = median_ms(runs, || {
+                for ((lut, image), out) in self.luts.iter().zip(images).zip(&mut outs) {
+                    lut.remap_into_with(kernel, image, out).ok_or_else(unavailable)?;
+                }
+                Ok(())
+            })?;
+        }
+        Ok(times)
+    }
 }
 
 /// The bench's inputs for another tool: the fish-eye pair and its f32 maps.

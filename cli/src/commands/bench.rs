@@ -133,36 +133,68 @@ fn ms_of(rows: &[BenchRow], what: &str) -> Option<f64> {
     rows.iter().find(|r| r.what.starts_with(what)).map(|r| r.median_ms)
 }
 
-/// The rectification rows against OpenCV's on the same pair and maps (written to `dir`).
-fn rectify_against_opencv(rows: &[BenchRow], dir: &std::path::Path) -> Option<String> {
+/// Rounds of alternating timings of the per-frame rectification, ours then OpenCV's: this
+/// machine's speed drifts within minutes, so each ratio is taken within one round and the
+/// median of the rounds' ratios reported.
+const ROUNDS: usize = 3;
+
+/// The rectification rows against OpenCV's on the same pair and maps (written to `dir`), in
+/// [`ROUNDS`] alternating rounds (the first ours is the main table's).
+fn rectify_against_opencv(
+    rows: &[BenchRow],
+    dir: &std::path::Path,
+    runs: usize,
+    kernel: RemapKernel,
+) -> Option<String> {
     use fisheye_stereo::testbench::bench as b;
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let text = super::run_python(OPENCV_REMAP, &[dir.into(), cores.to_string().into()])?;
-    let (version, peer) = peer_rows(&text);
-    let peer_ms = |prefix: &str| peer.iter().filter(|(w, _)| w.starts_with(prefix)).map(|r| r.1).reduce(f64::min);
+    let opencv = || {
+        let text = super::run_python(OPENCV_REMAP, &[dir.into(), cores.to_string().into()])?;
+        let (version, peer) = peer_rows(&text);
+        let ms = |prefix: &str| peer.iter().filter(|(w, _)| w.starts_with(prefix)).map(|r| r.1).reduce(f64::min);
+        Some((
+            version,
+            [ms("OpenCV remap RGB pair")?, ms("OpenCV remap gray pair")?],
+            ms("OpenCV fisheye.initUndistortRectifyMap")?,
+        ))
+    };
+    let (version, first, map) = opencv()?;
+    let mut ours = vec![[ms_of(rows, b::RECTIFY_RGB)?, ms_of(rows, b::RECTIFY_GRAY)?]];
+    let mut theirs = vec![first];
+    let pair = b::RectifyPair::demo().ok()?;
+    for _ in 1..ROUNDS {
+        eprintln!("… another round, ours and OpenCV's");
+        ours.push(pair.time(runs, kernel).ok()?);
+        theirs.push(opencv()?.1);
+    }
     let copy_ms = ms_of(rows, b::MEMORY_COPY)?;
     let bandwidth = 2.0 * b::COPY_BYTES as f64 / (copy_ms * 1e-3) / 1e9;
     let mut t = format!(
-        "\n{version}; ratios in this run (OpenCV: the faster of its float and 16SC2 maps)\n\n\
+        "\n{version}; {ROUNDS} rounds in this run, each ours then OpenCV's (the faster of its float and 16SC2 \
+         maps); the ratio is the median of the rounds' ratios, the traffic's rate at ours' median\n\n\
          | per-frame work | this project ms | OpenCV ms | ratio | goal | traffic, achieved, bound at {bandwidth:.1} GB/s |\n\
-         |---|---:|---:|---:|---|---|\n"
+         |---|---|---|---:|---|---|\n"
     );
-    for (ours, theirs, channels, what) in [
-        (b::RECTIFY_RGB, "OpenCV remap RGB pair", 3, "rectify RGB pair"),
-        (b::RECTIFY_GRAY, "OpenCV remap gray pair", 1, "rectify gray pair"),
-    ] {
-        let (mine, peer) = (ms_of(rows, ours)?, peer_ms(theirs)?);
+    let list = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" / ");
+    for (k, channels, what) in [(0, 3, "rectify RGB pair"), (1, 1, "rectify gray pair")] {
+        let (mine, peer): (Vec<f64>, Vec<f64>) = ours.iter().zip(&theirs).map(|(o, p)| (o[k], p[k])).unzip();
+        let mut ratios: Vec<f64> = mine.iter().zip(&peer).map(|(o, p)| o / p).collect();
+        ratios.sort_by(f64::total_cmp);
+        let ratio = ratios[ratios.len() / 2];
+        let mut sorted = mine.clone();
+        sorted.sort_by(f64::total_cmp);
         let bytes = b::rectify_traffic_bytes(channels) as f64;
-        let extra = format!(
-            " {:.1} MB, {:.1} GB/s, {:.2} ms |",
+        let verdict = if ratio <= 0.5 { "≤ 0.5 ✓" } else { "≤ 0.5 ✗" };
+        t.push_str(&format!(
+            "| {what} | {} | {} | {ratio:.2} | {verdict} | {:.1} MB, {:.1} GB/s, {:.2} ms |\n",
+            list(&mine),
+            list(&peer),
             bytes / 1e6,
-            bytes / (mine * 1e-3) / 1e9,
+            bytes / (sorted[sorted.len() / 2] * 1e-3) / 1e9,
             bytes / (bandwidth * 1e9) * 1e3
-        );
-        t.push_str(&ratio_row(what, mine, peer, Some(0.5), &extra));
+        ));
     }
     let build = ms_of(rows, b::BUILD_EQUIDISTANT)?;
-    let map = peer_ms("OpenCV fisheye.initUndistortRectifyMap")?;
     t.push_str(&ratio_row(
         "both maps, equidistant cameras (OpenCV: its fisheye map twice)",
         build,
@@ -372,7 +404,7 @@ pub fn run(args: Args) -> Result<(), Error> {
                 say!("GPU adapter: {a}");
             }
             say_text!("{}", fisheye_stereo::testbench::bench::table(&rows));
-            scratch.compare(|dir| rectify_against_opencv(&rows, dir));
+            scratch.compare(|dir| rectify_against_opencv(&rows, dir, runs.max(1), kernels.remap()));
         }
     }
     Ok(())

@@ -51,7 +51,12 @@ pub fn run(args: Args) -> Result<(), Error> {
     fisheye_stereo::stereo::check_max_disparity(max_disparity)?;
     let names: &[&str] = if no_preview { &["disparity.pfm"] } else { &["disparity.pfm", "disparity.png"] };
     check_outputs(&[Output::folder("--out", &out, names)], force)?;
-    let (l, r) = (Image8::load(&left)?, Image8::load(&right)?);
+    // both decoded at once, one per core
+    let (l, r) = std::thread::scope(|s| {
+        let right = s.spawn(|| Image8::load(&right));
+        (Image8::load(&left), right.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+    });
+    let (l, r) = (l?, r?);
     let params = invalidation.params(max_disparity)?;
     fisheye_stereo::stereo::check_pair_size(&l, &r)?;
     let t = std::time::Instant::now();
