@@ -46,7 +46,7 @@ impl CpuLut {
     pub fn new(map: &RectificationMap, src_size: [u32; 2]) -> Self {
         let [sw, sh] = src_size;
         assert!(sw >= 2 && sh >= 2, "source images must be at least 2×2");
-        // zeroed (calloc'd) tables, filled row by row: one write per entry
+        // zeroed (calloc'd) tables, filled band by band in table order: one write per entry
         let mut offset = vec![0u32; map.xy.len()];
         let mut frac = vec![[0u16; 2]; map.xy.len()];
         let (sw1, sh1) = ((sw - 1) as f32, (sh - 1) as f32);
