@@ -111,8 +111,7 @@ pub fn write_rectification(
     for (i, m) in pair.maps.iter().enumerate() {
         for (j, img) in [m.map_x(), m.map_y()].iter().enumerate() {
             let path = &paths[3 + 2 * i + j];
-            let bytes = pfm::encode(img, &path.display().to_string())?;
-            crate::io::write_file(path, &bytes, true)?;
+            pfm::save(img, path, true)?;
         }
     }
     Ok(paths)

@@ -28,23 +28,39 @@ impl FloatImage {
 
 /// Encode as little-endian PFM. NaN is refused (a map never holds NaN: −1 marks "no source").
 pub fn encode(img: &FloatImage, label: &str) -> Result<Vec<u8>> {
+    refuse_nan(img, label)?;
+    let mut out = Vec::with_capacity(32 + img.data.len() * 4);
+    write_to(img, &mut out).expect("writing to a Vec does not fail");
+    Ok(out)
+}
+
+/// Write `img` as little-endian PFM to `path` straight from its rows (no encoded copy), by
+/// [`write_file_with`](crate::io::write_file_with)'s rules; NaN is refused as by [`encode`].
+pub fn save(img: &FloatImage, path: &std::path::Path, overwrite: bool) -> Result<()> {
+    refuse_nan(img, &path.display().to_string())?;
+    crate::io::write_file_with(path, overwrite, |w| write_to(img, w))
+}
+
+fn refuse_nan(img: &FloatImage, label: &str) -> Result<()> {
     if img.data.iter().any(|v| v.is_nan()) {
         return Err(Error::Pfm { path: label.to_string(), message: "refusing to write NaN".into() });
     }
-    let header = format!("Pf\n{} {}\n-1.0\n", img.width, img.height);
-    let mut out = Vec::with_capacity(header.len() + img.data.len() * 4);
-    out.extend_from_slice(header.as_bytes());
+    Ok(())
+}
+
+fn write_to(img: &FloatImage, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+    write!(out, "Pf\n{} {}\n-1.0\n", img.width, img.height)?;
     let w = img.width as usize;
     for row in img.data.chunks_exact(w.max(1)).rev() {
         if cfg!(target_endian = "little") {
-            out.extend_from_slice(bytemuck::cast_slice(row)); // the row's bytes as they are
+            out.write_all(bytemuck::cast_slice(row))?; // the row's bytes as they are
         } else {
             for v in row {
-                out.extend_from_slice(&v.to_le_bytes());
+                out.write_all(&v.to_le_bytes())?;
             }
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Decode a one-channel PFM (either endianness).

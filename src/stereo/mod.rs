@@ -275,8 +275,7 @@ pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overw
 }
 
 /// [`write_result`], the colour-mapped `disparity.png` only with `preview`. The preview is
-/// encoded on another thread while the other files are written (its PNG compression takes
-/// longer than all of them together) and written after them. Returns the files written.
+/// encoded on another thread while the other files are written, and written after them. Returns the files written.
 pub fn write_result_files(
     dir: &Path,
     result: &StereoResult,
@@ -292,15 +291,14 @@ pub fn write_result_files(
             return Err(crate::Error::WouldOverwrite { path: p.clone() });
         }
     }
-    let label = |i: usize| paths[i].display().to_string();
     let (data, png) = rayon::join(
         || -> Result<()> {
-            crate::io::write_file(&paths[0], &crate::io::pfm::encode(&result.disparity, &label(0))?, overwrite)?;
-            crate::io::write_file(&paths[1], &crate::io::pfm::encode(&result.depth, &label(1))?, overwrite)?;
-            crate::io::write_file(&paths[2], &crate::io::pfm::encode(&result.depth_sigma, &label(2))?, overwrite)?;
+            crate::io::pfm::save(&result.disparity, &paths[0], overwrite)?;
+            crate::io::pfm::save(&result.depth, &paths[1], overwrite)?;
+            crate::io::pfm::save(&result.depth_sigma, &paths[2], overwrite)?;
             crate::io::write_file(&paths[3], &encode_ply(&result.points, &result.sigma), overwrite)
         },
-        || preview.then(|| false_colour(&result.disparity, max_disparity).encode_png()).transpose(),
+        || preview.then(|| false_colour(&result.disparity, max_disparity).encode_png_fast()).transpose(),
     );
     data?;
     // the preview is written last, once the data files are: a failure leaves nothing after it
@@ -321,7 +319,7 @@ pub fn write_disparity(
 ) -> Result<Vec<PathBuf>> {
     let (pfm, png) = (dir.join(RESULT_FILES[0]), dir.join(RESULT_FILES[4]));
     let (data, colour) = rayon::join(
-        || crate::io::write_file(&pfm, &crate::io::pfm::encode(disparity, &pfm.display().to_string())?, overwrite),
+        || crate::io::pfm::save(disparity, &pfm, overwrite),
         || preview.then(|| false_colour(disparity, max_disparity).encode_png_fast()).transpose(),
     );
     data?;
