@@ -2,13 +2,15 @@
 """mrcal's calibration time on the same observations as `fisheye-stereo calibrate`.
 
     fisheye-stereo synth --seed 7 --views 30 --out obs.json     # bench --calibration's set
-    python3 benches/mrcal_speed.py obs.json [LENSMODEL] [FOCAL]  # Debian: apt-get install mrcal
-    time fisheye-stereo calibrate obs.json --out cal.json        # ours, for the ratio
+    python3 benches/mrcal_speed.py obs.json [LENSMODEL] [FOCAL] [--ours BINARY] [--rounds N]
+                                                                # Debian: apt-get install mrcal
 
 Writes the observations@1 file's corners as mrcal's corners cache (one row per board corner
 in the target's order, '-' where a corner was not seen; the target must be a planar grid with
 x fastest), runs mrcal-calibrate-cameras on it (LENSMODEL_OPENCV8 by default, FOCAL 350 px as
-the seed) and prints its wall time and RMS. Not part of the test suite: a side-by-side check.
+the seed) and prints its wall time and RMS; with --ours, each round also times
+`BINARY calibrate` on the same file (the default --model auto, and --distortion radial),
+alternating with mrcal in one run. Not part of the test suite: a side-by-side check.
 """
 import json
 import subprocess
@@ -16,9 +18,13 @@ import sys
 import tempfile
 import time
 
-obs = json.load(open(sys.argv[1]))
-model = sys.argv[2] if len(sys.argv) > 2 else "LENSMODEL_OPENCV8"
-focal = sys.argv[3] if len(sys.argv) > 3 else "350"
+argv = sys.argv[1:]
+ours = argv[argv.index("--ours") + 1] if "--ours" in argv else None
+rounds = int(argv[argv.index("--rounds") + 1]) if "--rounds" in argv else 1
+positional = [a for k, a in enumerate(argv) if not a.startswith("--") and (k == 0 or argv[k - 1] not in ("--ours", "--rounds"))]
+obs = json.load(open(positional[0]))
+model = positional[1] if len(positional) > 1 else "LENSMODEL_OPENCV8"
+focal = positional[2] if len(positional) > 2 else "350"
 points = obs["target"]["points"]
 xs, ys = sorted({p[0] for p in points}), sorted({p[1] for p in points})
 if len(xs) * len(ys) != len(points) or any(p[2] != 0 for p in points):
@@ -38,8 +44,20 @@ command = ["mrcal-calibrate-cameras", "--corners-cache", f"{work}/corners.vnl", 
            "--focal", focal, "--imagersize", str(size[0]), str(size[1]), "--object-spacing", str(spacing),
            "--object-width-n", str(len(xs)), "--object-height-n", str(len(ys)), "--outdir", work,
            "left-*.png", "right-*.png"]
-start = time.perf_counter()
-run = subprocess.run(command, capture_output=True, text=True)
-seconds = time.perf_counter() - start
-rms = [l for l in (run.stdout + run.stderr).splitlines() if l.startswith("RMS reprojection error")]
-print(f"mrcal {model}: {seconds:.2f} s wall (exit {run.returncode}); {rms[0] if rms else 'no RMS printed'}")
+def timed(cmd):
+    start = time.perf_counter()
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    return time.perf_counter() - start, run
+
+
+print("| round | mrcal " + model + " s | its RMS | ours default s | ours --distortion radial s |")
+print("|---|---:|---|---:|---:|")
+for k in range(rounds):
+    seconds, run = timed(command)
+    rms = [l for l in (run.stdout + run.stderr).splitlines() if l.startswith("RMS reprojection error")]
+    row = [f"{seconds:.2f}" + ("" if run.returncode == 0 else f" (exit {run.returncode})"),
+           rms[0].split(":")[1].strip() if rms else "–"]
+    for extra in ([], ["--distortion", "radial"]) if ours else ():
+        t, r = timed([ours, "calibrate", positional[0], "--out", f"{work}/cal.json", "--force", *extra])
+        row.append(f"{t:.2f}" + ("" if r.returncode == 0 else f" (exit {r.returncode})"))
+    print(f"| {k + 1} | " + " | ".join(row + ["–"] * (4 - len(row))) + " |")

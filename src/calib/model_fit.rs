@@ -166,6 +166,12 @@ pub(super) struct FitContext<'a> {
     pub(super) free_target: Vec<(usize, usize)>,
 }
 
+/// The adjustment's settings for `terms` free in both cameras.
+fn settings(state: &State, terms: DistortionTerms, ctx: &FitContext, max_iterations: usize) -> Settings {
+    let free = terms.free_for(state.cameras[0].model);
+    Settings { free_intrinsics: vec![free.clone(), free], free_target: ctx.free_target.clone(), max_iterations }
+}
+
 /// Adjust `state` on `obs` with `terms` free; an error where it fails or does not converge.
 pub(super) fn adjust_terms(
     state: &mut State,
@@ -173,13 +179,7 @@ pub(super) fn adjust_terms(
     terms: DistortionTerms,
     ctx: &FitContext,
 ) -> std::result::Result<Fit, String> {
-    let free = terms.free_for(state.cameras[0].model);
-    let settings = Settings {
-        free_intrinsics: vec![free.clone(), free],
-        free_target: ctx.free_target.clone(),
-        max_iterations: ctx.options.max_iterations,
-    };
-    let fit = adjust(state, obs, &settings)
+    let fit = adjust(state, obs, &settings(state, terms, ctx, ctx.options.max_iterations))
         .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
     if !fit.converged {
         return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
@@ -222,12 +222,7 @@ pub(super) fn screen(
     options: &CalibrationOptions,
 ) -> Option<(f64, bool)> {
     let (mut state, base, ctx) = first_fit_setup(start, terms, options);
-    let free = base.free_for(state.cameras[0].model);
-    let settings = Settings {
-        free_intrinsics: vec![free.clone(), free],
-        free_target: ctx.free_target.clone(),
-        max_iterations: options.max_iterations.min(SCREEN_ITERATIONS),
-    };
+    let settings = settings(&state, base, &ctx, options.max_iterations.min(SCREEN_ITERATIONS));
     let fit = adjust(&mut state, obs, &settings)?;
     fit.sigma0.is_finite().then_some((fit.sigma0, fit.converged))
 }

@@ -74,14 +74,8 @@ pub fn run(
     inputs_out: Option<&std::path::Path>,
     mut progress: impl FnMut(&str),
 ) -> Result<(Vec<BenchRow>, Option<String>)> {
-    let rig = demo_rig();
-    let rect = VirtualStereo::for_rig(
-        &rig,
-        RectificationModel::EpipolarEquidistant,
-        &VirtualOptions { size: Some([1280, 960]), ..Default::default() },
-    )?;
     progress("rendering the test pair");
-    let [left, right] = Room::default().render_pair(&rig);
+    let (rig, rect, [left, right]) = bench_pair()?;
     if let Some(dir) = inputs_out {
         write_inputs(dir, &rig, &rect, [&left, &right])?;
     }
@@ -137,6 +131,18 @@ pub fn run(
     Ok((rows, adapter))
 }
 
+/// The bench's rig, its 1280×960 epipolar-equidistant virtual camera and the rendered pair.
+fn bench_pair() -> Result<(crate::StereoRig, VirtualStereo, [crate::Image8; 2])> {
+    let rig = demo_rig();
+    let rect = VirtualStereo::for_rig(
+        &rig,
+        RectificationModel::EpipolarEquidistant,
+        &VirtualOptions { size: Some([1280, 960]), ..Default::default() },
+    )?;
+    let pair = Room::default().render_pair(&rig);
+    Ok((rig, rect, pair))
+}
+
 /// The per-frame rectification of the bench's pair on the CPU backend ([`RECTIFY_RGB`],
 /// [`RECTIFY_GRAY`]), made once and timed as often as wanted (to alternate with another
 /// tool's timing of the same work).
@@ -154,13 +160,7 @@ impl RectifyPair {
 
     /// The bench's own pair and maps.
     pub fn demo() -> Result<Self> {
-        let rig = demo_rig();
-        let rect = VirtualStereo::for_rig(
-            &rig,
-            RectificationModel::EpipolarEquidistant,
-            &VirtualOptions { size: Some([1280, 960]), ..Default::default() },
-        )?;
-        let [left, right] = Room::default().render_pair(&rig);
+        let (rig, rect, [left, right]) = bench_pair()?;
         let maps = Side::BOTH.map(|s| cpu::rectify_map(rig.camera(s), &rect, s));
         Ok(RectifyPair::new(&rig, &maps, [&left, &right]))
     }

@@ -121,12 +121,16 @@ fn peer_rows(text: &str) -> (String, Vec<(String, f64)>) {
 /// One line of the ratio table.
 fn ratio_row(what: &str, ours: f64, peer: f64, goal: Option<f64>, extra: &str) -> String {
     let ratio = ours / peer;
-    let verdict = match goal {
+    format!("| {what} | {ours:.2} | {peer:.2} | {ratio:.2} | {} |{extra}\n", verdict(ratio, goal))
+}
+
+/// The goal column: whether `ratio` meets `goal`.
+fn verdict(ratio: f64, goal: Option<f64>) -> String {
+    match goal {
         Some(g) if ratio <= g => format!("≤ {g} ✓"),
         Some(g) => format!("≤ {g} ✗"),
         None => "–".into(),
-    };
-    format!("| {what} | {ours:.2} | {peer:.2} | {ratio:.2} | {verdict} |{extra}\n")
+    }
 }
 
 fn ms_of(rows: &[BenchRow], what: &str) -> Option<f64> {
@@ -184,11 +188,11 @@ fn rectify_against_opencv(
         let mut sorted = mine.clone();
         sorted.sort_by(f64::total_cmp);
         let bytes = b::rectify_traffic_bytes(channels) as f64;
-        let verdict = if ratio <= 0.5 { "≤ 0.5 ✓" } else { "≤ 0.5 ✗" };
         t.push_str(&format!(
-            "| {what} | {} | {} | {ratio:.2} | {verdict} | {:.1} MB, {:.1} GB/s, {:.2} ms |\n",
+            "| {what} | {} | {} | {ratio:.2} | {} | {:.1} MB, {:.1} GB/s, {:.2} ms |\n",
             list(&mine),
             list(&peer),
+            verdict(ratio, Some(0.5)),
             bytes / 1e6,
             bytes / (sorted[sorted.len() / 2] * 1e-3) / 1e9,
             bytes / (bandwidth * 1e9) * 1e3
@@ -301,12 +305,12 @@ struct PeerInputs {
 }
 
 impl PeerInputs {
-    fn new(inputs_out: Option<PathBuf>, no_opencv: bool) -> Result<Self, Error> {
+    fn new(inputs_out: Option<PathBuf>, no_opencv: bool) -> Self {
         if inputs_out.is_some() || no_opencv {
-            return Ok(PeerInputs { dir: inputs_out, scratch: false, opencv: !no_opencv });
+            return PeerInputs { dir: inputs_out, scratch: false, opencv: !no_opencv };
         }
         let dir = std::env::temp_dir().join(format!("fisheye-stereo-bench-{}", std::process::id()));
-        Ok(PeerInputs { dir: Some(dir), scratch: true, opencv: true })
+        PeerInputs { dir: Some(dir), scratch: true, opencv: true }
     }
 
     fn dir(&self) -> Option<&std::path::Path> {
@@ -340,7 +344,7 @@ pub fn run(args: Args) -> Result<(), Error> {
     match args {
         Args { real_depth: Some(dir), board, .. } => real_depth(&dir, &board)?,
         Args { runs, stereo: true, cpu_only, inputs_out, kernels, no_opencv, .. } => {
-            let scratch = PeerInputs::new(inputs_out, no_opencv)?;
+            let scratch = PeerInputs::new(inputs_out, no_opencv);
             let (rows, adapter) = fisheye_stereo::testbench::bench::run_stereo(
                 runs.clamp(1, 10),
                 !cpu_only,
@@ -394,7 +398,7 @@ pub fn run(args: Args) -> Result<(), Error> {
             );
         }
         Args { runs, cpu_only, inputs_out, kernels, no_opencv, .. } => {
-            let scratch = PeerInputs::new(inputs_out, no_opencv)?;
+            let scratch = PeerInputs::new(inputs_out, no_opencv);
             let (rows, adapter) =
                 fisheye_stereo::testbench::bench::run(runs.max(1), !cpu_only, kernels.remap(), scratch.dir(), |s| {
                     eprintln!("… {s}")
