@@ -104,7 +104,7 @@ impl Engine {
 
     fn disparities(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool]), w: usize, h: usize) -> Result<Vec<f32>> {
         Ok(match self {
-            Engine::Fast(m) => m.match_gray(left, right)?.to_vec(),
+            Engine::Fast(m) => m.match_gray_owned(left, right)?,
             Engine::Reference(p) => {
                 let cl = cpu::census::census(left.0, left.1, w, h);
                 let cr = cpu::census::census(right.0, right.1, w, h);
@@ -127,7 +127,8 @@ impl PairMatcher {
     }
 
     /// The left disparity map of a rectified pair (gray or colour) of the matcher's size; an
-    /// error naming `--left`/`--right` where a size differs.
+    /// error naming `--left`/`--right` where a size differs. On the CPU the map the sweep
+    /// wrote is handed over, not copied.
     pub fn match_images(&mut self, left: &Image8, right: &Image8) -> Result<FloatImage> {
         for (name, image) in [("left", left), ("right", right)] {
             if (image.width, image.height) != (self.width, self.height) {

@@ -392,14 +392,24 @@ fn assert_every_kernel_set_gives(
         // a kept matcher (its buffers and labels from another frame: the pair swapped) gives
         // what a fresh one does
         m.match_gray(right, left).unwrap();
-        let d = m.match_gray(left, right).unwrap();
+        let mut maps = vec![("lent", m.match_gray(left, right).unwrap().to_vec())];
+        if !one_thread {
+            // the map handed over, and the new one the next frame makes (pages the sweep
+            // writes first: no value of the old map is left to rely on)
+            m.match_gray(right, left).unwrap();
+            maps.push(("handed over", m.match_gray_owned(left, right).unwrap()));
+            m.match_gray_owned(right, left).unwrap();
+            maps.push(("made again", m.match_gray(left, right).unwrap().to_vec()));
+        }
         let (nd, p1, p2) = (p.max_disparity, p.p1, p.p2);
-        assert_eq!(
-            same_bits(d, expected),
-            0,
-            "{:?}, {kernels:?}, one thread {one_thread}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}",
-            p.paths
-        );
+        for (how, d) in &maps {
+            assert_eq!(
+                same_bits(d, expected),
+                0,
+                "{:?}, {kernels:?}, one thread {one_thread}, map {how}: {w}×{h}, {nd} disparities, P1 {p1}, P2 {p2}",
+                p.paths
+            );
+        }
     }
 }
 

@@ -65,7 +65,7 @@ pub fn disparities(
 ) -> Option<Vec<f32>> {
     let mut m = FastMatcher::new(width, height, p)?;
     m.run(left, right);
-    Some(std::mem::take(&mut m.disparity))
+    Some(m.disparity)
 }
 
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
@@ -123,7 +123,8 @@ impl FastMatcher {
                 }
             }
         };
-        let disparity = vec![f32::INFINITY; n];
+        // the map is made by the first frame, whose threads touch its pages first
+        let disparity = Vec::new();
         Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), buffers, disparity })
     }
 
@@ -153,6 +154,20 @@ impl FastMatcher {
     /// Match a gray pair with its source masks (false: no source); the left disparities,
     /// x_L − x_R, ∞ where unknown. An error where the sizes are not the matcher's.
     pub fn match_gray(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) -> crate::Result<&[f32]> {
+        self.check_sizes(left, right)?;
+        self.run(left, right);
+        Ok(&self.disparity)
+    }
+
+    /// [`Self::match_gray`] with the map handed over instead of lent (no copy): the matcher
+    /// makes a new one for its next frame.
+    pub fn match_gray_owned(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) -> crate::Result<Vec<f32>> {
+        self.check_sizes(left, right)?;
+        self.run(left, right);
+        Ok(std::mem::take(&mut self.disparity))
+    }
+
+    fn check_sizes(&self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) -> crate::Result<()> {
         let n = self.width * self.height;
         for (g, v) in [left, right] {
             if g.len() != n || v.len() != n {
@@ -162,12 +177,16 @@ impl FastMatcher {
                 });
             }
         }
-        self.run(left, right);
-        Ok(&self.disparity)
+        Ok(())
     }
 
+    /// Every pixel of the map is written by the sweep (its left-right check), so a new map
+    /// needs no values: it is made zeroed, its pages untouched until the sweep writes them.
     fn run(&mut self, left: (&[u8], &[bool]), right: (&[u8], &[bool])) {
         let (width, height, p, isa) = (self.width, self.height, self.p, self.isa);
+        if self.disparity.len() != width * height {
+            self.disparity = vec![0.0; width * height];
+        }
         let disparity = &mut self.disparity;
         let refine_on_intensities =
             |l: &[u8], r: &[u8], w, h, radius, d: &mut [f32]| refine_with(isa, l, r, w, h, radius, d);
