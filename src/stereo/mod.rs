@@ -236,32 +236,71 @@ pub fn encode_ply(points: &[(Vec3, [u8; 3])], sigma: &[f32]) -> Vec<u8> {
     out
 }
 
+/// The colour-mapped preview of a disparity map: a short rainbow for 0 … `max`, black where
+/// the disparity is unknown; rows on all cores.
 pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
     use rayon::prelude::*;
-    // f32::round for 0 ≤ x < 2²⁴ without a libm call: x − ⌊x⌋ is exact there
-    let round = |x: f32| {
-        let i = x as u32;
-        (i + (x - i as f32 >= 0.5) as u32) as u8
-    };
     let mut img = Image8::new(disparity.width, disparity.height, 3);
     let w = disparity.width.max(1) as usize;
-    img.data.par_chunks_mut(3 * w).zip(disparity.data.par_chunks(w)).for_each(|(row, ds)| {
-        for (px, d) in row.chunks_exact_mut(3).zip(ds) {
-            if !d.is_finite() {
-                continue;
-            }
-            let t = (d / max.max(1e-6)).clamp(0.0, 1.0);
-            // a short rainbow: blue → cyan → green → yellow → red
-            let seg = [[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
-            let f = t * 4.0;
-            let k = (f as usize).min(3); // ⌊f⌋, f ≥ 0
-            let a = f - k as f32;
-            for c in 0..3 {
-                px[c] = round(255.0 * (seg[k][c] * (1.0 - a) + seg[k + 1][c] * a));
+    img.data
+        .par_chunks_mut(3 * w)
+        .zip(disparity.data.par_chunks(w))
+        .for_each(|(row, ds)| false_colour_row(ds, max, row));
+    img
+}
+
+/// Pixels of [`false_colour`] computed together, each channel into its own array (the loop
+/// has no branch and no float-to-integer conversion, so it vectorises), then interleaved.
+const COLOUR_RUN: usize = 64;
+
+/// One row of [`false_colour`]: a short rainbow, blue → cyan → green → yellow → red, for
+/// 0 … `max`, black where the disparity is unknown. Per channel it is
+/// round(255 · (seg[k] · (1 − a) + seg[k + 1] · a)) with k = min(⌊4t⌋, 3), a = 4t − k and
+/// t = clamp(d / max, 0, 1): the same operations on the same values as that formula
+/// (tests/stereo.rs compares them byte for byte).
+fn false_colour_row(ds: &[f32], max: f32, row: &mut [u8]) {
+    let m = max.max(1e-6);
+    const TWO_23: f32 = 8_388_608.0;
+    // ⌊x⌋ for 0 ≤ x < 2²³: the nearest integer (2²³ added and taken away again), less 1 where
+    // that is above x
+    let floor = |x: f32| {
+        let r = (x + TWO_23) - TWO_23;
+        r - if r > x { 1.0 } else { 0.0 }
+    };
+    // an integer-valued 0 ≤ y < 2²³ as an integer, from the bits of y + 2²³
+    let int = |y: f32| (y + TWO_23).to_bits().wrapping_sub(TWO_23.to_bits());
+    // rounded half up (f32::round for x ≥ 0)
+    let round = |x: f32| {
+        let i = floor(x);
+        int(i) + if x - i >= 0.5 { 1 } else { 0 }
+    };
+    let one = |c: bool| if c { 1.0f32 } else { 0.0 };
+    for (ds, row) in ds.chunks(COLOUR_RUN).zip(row.chunks_mut(3 * COLOUR_RUN)) {
+        let mut d = [0.0f32; COLOUR_RUN];
+        d[..ds.len()].copy_from_slice(ds);
+        let mut channels = [[0u32; COLOUR_RUN]; 3];
+        for x in 0..COLOUR_RUN {
+            let f = (d[x] / m).clamp(0.0, 1.0) * 4.0;
+            let k = floor(f).min(3.0);
+            let a = f - k;
+            let b = 1.0 - a;
+            // seg[k] and seg[k + 1] of each channel, 0 or 1
+            let rgb = [
+                one(k >= 3.0) * b + one(k >= 2.0) * a,
+                one(k >= 1.0) * b + one(k <= 2.0) * a,
+                one(k <= 1.0) * b + one(k == 0.0) * a,
+            ];
+            let known = if d[x].is_finite() { u32::MAX } else { 0 };
+            for (channel, v) in channels.iter_mut().zip(rgb) {
+                channel[x] = round(255.0 * v) & known;
             }
         }
-    });
-    img
+        for (x, px) in row.chunks_exact_mut(3).enumerate() {
+            for (c, channel) in channels.iter().enumerate() {
+                px[c] = channel[x] as u8;
+            }
+        }
+    }
 }
 
 /// The files [`write_result`] writes, in its order.
