@@ -206,6 +206,10 @@ mod avx2 {
     use super::{pixel, FRAC_BITS, NONE, ONE};
     use std::arch::x86_64::*;
 
+    /// How far ahead in a tile's row [`row`] prefetches the source: half a tile (16 was
+    /// slower for gray pixels).
+    const AHEAD: usize = 32;
+
     /// The largest table offset whose gathers stay inside `len` bytes: entry `o` reads 4
     /// (gray) or 8 bytes from byte CH·o and as many one source row lower.
     fn max_safe_offset<const CH: usize>(len: usize, stride: usize) -> Option<i32> {
@@ -235,6 +239,19 @@ mod avx2 {
             let round = _mm256_set1_epi32(1 << (2 * FRAC_BITS - 1));
             let stride_v = _mm256_set1_epi32(stride as i32);
             while x + 8 <= n {
+                // the source lines of the pixels AHEAD on asked for now (their rows are curves
+                // across the source, which the hardware prefetcher does not follow); a
+                // prefetch reads nothing, so any address is sound
+                if x + AHEAD + 8 <= n {
+                    for k in [x + AHEAD, x + AHEAD + 7] {
+                        let o = offs[k];
+                        if o != NONE {
+                            let p = data.as_ptr().wrapping_add(o as usize * CH) as *const i8;
+                            _mm_prefetch::<_MM_HINT_T0>(p);
+                            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(stride));
+                        }
+                    }
+                }
                 let o: __m256i = bytemuck::cast(<[u32; 8]>::try_from(&offs[x..x + 8]).unwrap());
                 let f: __m256i = bytemuck::cast(<[[u16; 2]; 8]>::try_from(&fracs[x..x + 8]).unwrap());
                 let none = _mm256_cmpeq_epi32(o, all_ones);
