@@ -347,8 +347,9 @@ pub fn write_result_files(
     Ok(paths)
 }
 
-/// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (encoded on
-/// another thread meanwhile) into `dir`, as `match` does. Returns the files written.
+/// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (coloured on
+/// all cores first, then encoded on another thread while the PFM is written) into `dir`, as
+/// `match` does. Returns the files written.
 pub fn write_disparity(
     dir: &Path,
     disparity: &FloatImage,
@@ -357,9 +358,11 @@ pub fn write_disparity(
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
     let (pfm, png) = (dir.join(RESULT_FILES[0]), dir.join(RESULT_FILES[4]));
+    // the colours first, on all cores; then the PNG's encoding (one thread) beside the PFM
+    let colour = preview.then(|| false_colour(disparity, max_disparity));
     let (data, colour) = rayon::join(
         || crate::io::pfm::save(disparity, &pfm, overwrite),
-        || preview.then(|| false_colour(disparity, max_disparity).encode_png_fast()).transpose(),
+        || colour.map(|c| c.encode_png_fast()).transpose(),
     );
     data?;
     match colour? {
