@@ -71,8 +71,8 @@ pub fn disparities(
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
 /// (downward paths: 8·w·h bytes of speckle labels, 4·w·h of the map and the sweep's row
 /// buffers, [`RING`]·2·w·D + 7·w·D bytes and 18 row inputs of 14·w + 7·D + w·D, all kept
-/// from frame to frame; cross paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per
-/// thread).
+/// from frame to frame, the map unless [`FastMatcher::match_gray_owned`] hands it over; cross
+/// paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per thread).
 pub struct FastMatcher {
     width: usize,
     height: usize,
