@@ -472,16 +472,18 @@ fn fit_every_model(
 }
 
 /// With the distortion terms given, a model whose σ̂0 after 30 iterations of its first fit
-/// is more than this many times the lowest first fit's is not fitted further: what is left to it, outlier rejection, lowers σ̂0 by a quarter at most in the
-/// benches (3.84 → 2.89 px), so it cannot come within the selection's tolerance of the winner.
+/// is more than this many times the lowest first fit's is not fitted further: what is left
+/// to it, outlier rejection, lowers σ̂0 by a quarter at most in the benches (3.84 → 2.89 px),
+/// so it cannot come within the selection's tolerance of the winner.
 /// With `--distortion auto` no model is stopped: the term selection can take a model from
 /// 3.8 px to the winner's 0.1 px (ucm, ds and stereographic on the bench's set).
 pub const HOPELESS_SIGMA0_RATIO: f64 = 10.0;
 
 /// For `--model auto` with given terms: per start, why the model is not fitted further
 /// (`None`: it is). Every model's first fit runs [`model_fit::SCREEN_ITERATIONS`] at most,
-/// in parallel; a model is stopped where its σ̂0 then exceeds [`HOPELESS_SIGMA0_RATIO`] × the lowest σ̂0 of a first
-/// fit that had converged by then. The decision depends on the data alone, not on timing.
+/// in parallel; a model is stopped where its σ̂0 then exceeds [`HOPELESS_SIGMA0_RATIO`] × the
+/// lowest σ̂0 of a first fit that had converged by then. The decision depends on the data
+/// alone, not on timing.
 fn hopeless_models(
     starts: &[(ProjectionModel, std::result::Result<Start, String>)],
     options: &CalibrationOptions,

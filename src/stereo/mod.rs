@@ -314,7 +314,8 @@ pub fn write_result(dir: &Path, result: &StereoResult, max_disparity: f32, overw
 }
 
 /// [`write_result`], the colour-mapped `disparity.png` only with `preview`. The preview is
-/// encoded on another thread while the other files are written, and written after them. Returns the files written.
+/// coloured and encoded on another thread while the other files are written, and written
+/// after them. Returns the files written.
 pub fn write_result_files(
     dir: &Path,
     result: &StereoResult,

@@ -239,9 +239,9 @@ mod avx2 {
             let round = _mm256_set1_epi32(1 << (2 * FRAC_BITS - 1));
             let stride_v = _mm256_set1_epi32(stride as i32);
             while x + 8 <= n {
-                // the source lines of the pixels AHEAD on asked for now (their rows are curves
-                // across the source, which the hardware prefetcher does not follow); a
-                // prefetch reads nothing, so any address is sound
+                // ask now for the source lines of the pixels AHEAD entries on (a fish-eye row's
+                // texels lie on a curve across the source, which the hardware prefetcher does
+                // not follow); a prefetch reads nothing, so any address is sound
                 if x + AHEAD + 8 <= n {
                     for k in [x + AHEAD, x + AHEAD + 7] {
                         let o = offs[k];
