@@ -101,27 +101,44 @@ impl Layout {
     }
 }
 
-/// The most global parameters one observation depends on: its camera's intrinsics, the
-/// relative orientation and its point's three coordinates.
-const MAX_GLOBAL_PER_OBS: usize = N_INTRINSICS + 6 + 3;
+/// The most parameters of an observation's camera block: its camera's intrinsics and, for
+/// the second camera, the relative orientation (contiguous in the [`Layout`]).
+const MAX_BLOCK: usize = N_INTRINSICS + 6;
 
-/// Prediction of one observation with its Jacobians: global (sparse, the first `n_global`
-/// entries of `global`: no allocation per observation) and pose (2×6).
+/// Prediction of one observation with its Jacobians, filled in place by [`linearise`] (one
+/// per adjustment, no copy per observation): w.r.t. its camera block (the camera's free
+/// intrinsics and, for the second camera, the relative orientation's δ rotation and
+/// translation: global slots `block_start..block_start + n_block`), its free target
+/// coordinates (global slot, ∂) and the view's pose (2×6).
 struct Linearised {
     pixel: DVec2,
-    global: [(usize, [f64; 2]); MAX_GLOBAL_PER_OBS],
-    n_global: usize,
+    block_start: usize,
+    n_block: usize,
+    /// ∂u and ∂v per block parameter.
+    block: [[f64; MAX_BLOCK]; 2],
+    target: [(usize, [f64; 2]); 3],
+    n_target: usize,
     pose: [[f64; 6]; 2],
 }
 
 impl Linearised {
-    fn push(&mut self, slot: usize, j: [f64; 2]) {
-        self.global[self.n_global] = (slot, j);
-        self.n_global += 1;
+    fn new() -> Self {
+        Linearised {
+            pixel: DVec2::ZERO,
+            block_start: 0,
+            n_block: 0,
+            block: [[0.0; MAX_BLOCK]; 2],
+            target: [(0, [0.0; 2]); 3],
+            n_target: 0,
+            pose: [[0.0; 6]; 2],
+        }
     }
 
-    fn global(&self) -> &[(usize, [f64; 2])] {
-        &self.global[..self.n_global]
+    /// Every global (slot, ∂) of the observation, block first.
+    fn global(&self) -> impl Iterator<Item = (usize, [f64; 2])> + '_ {
+        (0..self.n_block)
+            .map(|a| (self.block_start + a, [self.block[0][a], self.block[1][a]]))
+            .chain(self.target[..self.n_target].iter().copied())
     }
 }
 
@@ -136,13 +153,15 @@ fn mat_rows(j: &[[f64; 3]; 2], m: DMat3) -> [[f64; 3]; 2] {
     out
 }
 
+/// Linearise one observation into `l`; `false` where its point has no image.
 fn linearise(
     state: &State,
     settings: &Settings,
     layout: &Layout,
     target_index: &[[Option<usize>; 3]],
     o: &Obs,
-) -> Option<Linearised> {
+    l: &mut Linearised,
+) -> bool {
     let (r, t) = state.poses[o.view];
     let x = state.target[o.point];
     let q = r * (x - t);
@@ -150,22 +169,28 @@ fn linearise(
     let (ray, to_ray) = match (o.cam, state.relative) {
         (0, _) => (q, DMat3::IDENTITY),
         (_, Some(rel)) => (rel.rotation * (q - rel.translation), rel.rotation),
-        _ => return None,
+        _ => return false,
     };
-    let (pixel, j) = cam.project_with_jacobians(ray)?;
-    let mut l = Linearised { pixel, global: [(0, [0.0; 2]); MAX_GLOBAL_PER_OBS], n_global: 0, pose: [[0.0; 6]; 2] };
-    for (k, &p) in settings.free_intrinsics[o.cam].iter().enumerate() {
-        l.push(layout.camera_start[o.cam] + k, [j.intrinsics[0][p], j.intrinsics[1][p]]);
+    let Some((pixel, j)) = cam.project_with_jacobians(ray) else { return false };
+    l.pixel = pixel;
+    l.block_start = layout.camera_start[o.cam];
+    let free = &settings.free_intrinsics[o.cam];
+    for (k, &p) in free.iter().enumerate() {
+        l.block[0][k] = j.intrinsics[0][p];
+        l.block[1][k] = j.intrinsics[1][p];
     }
+    l.n_block = free.len();
     if o.cam == 1 {
+        // the relative orientation follows the second camera's intrinsics in the layout
         let rel = state.relative.unwrap();
-        let s = layout.relative_start.unwrap();
+        debug_assert_eq!(layout.relative_start, Some(l.block_start + free.len()));
         let d_rot = mat_rows(&j.ray, -skew(ray));
         let d_t = mat_rows(&j.ray, -rel.rotation);
-        for k in 0..3 {
-            l.push(s + k, [d_rot[0][k], d_rot[1][k]]);
-            l.push(s + 3 + k, [d_t[0][k], d_t[1][k]]);
+        for row in 0..2 {
+            l.block[row][l.n_block..l.n_block + 3].copy_from_slice(&d_rot[row]);
+            l.block[row][l.n_block + 3..l.n_block + 6].copy_from_slice(&d_t[row]);
         }
+        l.n_block += 6;
     }
     // d ray / d q = to_ray; q = R (X − t)
     let j_q = mat_rows(&j.ray, to_ray);
@@ -177,15 +202,17 @@ fn linearise(
             l.pose[row][3 + k] = d_pose_t[row][k];
         }
     }
+    l.n_target = 0;
     if !settings.free_target.is_empty() {
         let d_x = mat_rows(&j_q, r);
         for (axis, slot) in target_index[o.point].iter().enumerate() {
             if let Some(g) = slot {
-                l.push(layout.target_start + g, [d_x[0][axis], d_x[1][axis]]);
+                l.target[l.n_target] = (layout.target_start + g, [d_x[0][axis], d_x[1][axis]]);
+                l.n_target += 1;
             }
         }
     }
-    Some(l)
+    true
 }
 
 fn cost(state: &State, obs: &[Obs]) -> Option<f64> {
@@ -227,13 +254,17 @@ fn build(
         bp: vec![[0.0; 6]; nv],
         omega: 0.0,
     };
+    let mut l = Linearised::new();
     for o in obs {
-        let mut l = linearise(state, settings, layout, target_index, o)?;
+        if !linearise(state, settings, layout, target_index, o, &mut l) {
+            return None;
+        }
         // weighted: the residual and its Jacobian rows scaled by 1/σ
         let e = (o.pixel - l.pixel) * o.weight;
         let e = [e.x, e.y];
         if o.weight != 1.0 {
-            for (_, j) in l.global[..l.n_global].iter_mut() {
+            l.block.iter_mut().for_each(|row| row[..l.n_block].iter_mut().for_each(|v| *v *= o.weight));
+            for (_, j) in l.target[..l.n_target].iter_mut() {
                 *j = [j[0] * o.weight, j[1] * o.weight];
             }
             for row in l.pose.iter_mut() {
@@ -241,12 +272,30 @@ fn build(
             }
         }
         n.omega += e[0] * e[0] + e[1] * e[1];
-        let global = l.global();
-        for (a, &(i, ji)) in global.iter().enumerate() {
+        // the camera block: contiguous slots, so its upper triangle is summed row by row over
+        // contiguous memory (each cell gets the same products in the same order as one pair
+        // at a time would give it: the same sums)
+        let (m, s0) = (l.n_block, l.block_start);
+        let [ju, jv] = &l.block;
+        for a in 0..m {
+            let i = s0 + a;
+            n.bg[i] += ju[a] * e[0] + jv[a] * e[1];
+            let row = &mut n.u.a[i * g + i..i * g + s0 + m];
+            for ((cell, uk), vk) in row.iter_mut().zip(&ju[a..m]).zip(&jv[a..m]) {
+                *cell += ju[a] * uk + jv[a] * vk;
+            }
+            let w = &mut n.w[o.view][i];
+            for (p, wp) in w.iter_mut().enumerate() {
+                *wp += ju[a] * l.pose[0][p] + jv[a] * l.pose[1][p];
+            }
+        }
+        // free target coordinates: against the block and each other, one pair at a time
+        for (b, &(i, ji)) in l.target[..l.n_target].iter().enumerate() {
             n.bg[i] += ji[0] * e[0] + ji[1] * e[1];
-            // one triangle (in the order the observation lists its parameters; each pair has
-            // the same order in every observation), mirrored below
-            for &(k, jk) in &global[a..] {
+            for a in 0..m {
+                n.u.add(s0 + a, i, ju[a] * ji[0] + jv[a] * ji[1]);
+            }
+            for &(k, jk) in &l.target[b..l.n_target] {
                 n.u.add(i, k, ji[0] * jk[0] + ji[1] * jk[1]);
             }
             let w = &mut n.w[o.view][i];
@@ -406,8 +455,11 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let (_, _, s) = solve(&n, 0.0).or_else(|| solve(&n, 1e-9))?;
     let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
-    let residuals: Vec<Option<DVec2>> =
-        obs.iter().map(|o| linearise(state, settings, &layout, &target_index, o).map(|l| o.pixel - l.pixel)).collect();
+    let mut l = Linearised::new();
+    let residuals: Vec<Option<DVec2>> = obs
+        .iter()
+        .map(|o| linearise(state, settings, &layout, &target_index, o, &mut l).then(|| o.pixel - l.pixel))
+        .collect();
     // in pixels, unweighted (what OpenCV's calibration functions return)
     let sum_sq: f64 = residuals.iter().flatten().map(|r| r.x * r.x + r.y * r.y).sum();
     let rms = (sum_sq / obs.len().max(1) as f64).sqrt();
@@ -423,9 +475,12 @@ pub type ObservationJacobian = (DVec2, Vec<[f64; 2]>, [[f64; 6]; 2]);
 pub fn jacobian(state: &State, settings: &Settings, o: &Obs) -> Option<ObservationJacobian> {
     let layout = Layout::new(state, settings);
     let target_index = target_slots(state, settings);
-    let l = linearise(state, settings, &layout, &target_index, o)?;
+    let mut l = Linearised::new();
+    if !linearise(state, settings, &layout, &target_index, o, &mut l) {
+        return None;
+    }
     let mut dense = vec![[0.0; 2]; layout.n_global];
-    for &(i, j) in l.global() {
+    for (i, j) in l.global() {
         dense[i][0] += j[0];
         dense[i][1] += j[1];
     }
