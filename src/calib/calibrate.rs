@@ -418,17 +418,30 @@ fn fit_every_model(
     let stopped = hopeless_models(&starts, options);
     let mut table = Vec::new();
     let mut fits: Vec<(ProjectionModel, ModelFit)> = Vec::new();
-    let results: Vec<_> = starts
-        .par_iter()
-        .zip(&stopped)
-        .map(|((model, st), stop)| {
-            let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| match stop {
-                Some(why) => Err(why.clone()),
-                None => fit_model(&st.state, &st.obs, options.distortion, options)
-                    .map(|m| (m, st.used.clone(), st.skipped.clone())),
-            });
-            (*model, r)
-        })
+    let fit_one = |k: usize| {
+        let ((model, st), stop) = (&starts[k], &stopped[k]);
+        let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| match stop {
+            Some(why) => Err(why.clone()),
+            None => fit_model(&st.state, &st.obs, options.distortion, options)
+                .map(|m| (m, st.used.clone(), st.skipped.clone())),
+        });
+        (*model, r)
+    };
+    // the fits are independent: started longest first (the models with shape parameters,
+    // whose Levenberg–Marquardt follows curved valleys, take the longest), each core takes
+    // the next as it finishes one, and the results keep the models' order
+    let mut order: Vec<usize> = (0..starts.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(starts[k].0.shape_names().len()));
+    let slots: Vec<std::sync::Mutex<Option<_>>> = (0..starts.len()).map(|_| std::sync::Mutex::new(None)).collect();
+    rayon::scope_fifo(|scope| {
+        for &k in &order {
+            let (slot, fit_one) = (&slots[k], &fit_one);
+            scope.spawn_fifo(move |_| *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(fit_one(k)));
+        }
+    });
+    let results: Vec<_> = slots
+        .into_iter()
+        .map(|slot| slot.into_inner().unwrap_or_else(|e| e.into_inner()).expect("every fit ran"))
         .collect();
     let mut meta = Vec::new();
     let mut selection = Vec::new();
