@@ -384,7 +384,7 @@ fn assert_every_kernel_set_gives(
     h: usize,
     p: &SgmParams,
 ) {
-    use fisheye_stereo::stereo::fast::{FastMatcher, Kernels};
+    use fisheye_stereo::stereo::fast::{FastMatcher, Handover, Kernels};
     // the two-thread sweep, and the one-thread path a machine with one core takes
     for (kernels, one_thread) in Kernels::available().into_iter().flat_map(|k| [(k, false), (k, true)]) {
         let m = FastMatcher::new(w, h, p).unwrap().with_kernels(kernels).unwrap();
@@ -400,6 +400,15 @@ fn assert_every_kernel_set_gives(
             maps.push(("handed over", m.match_gray_owned(left, right).unwrap()));
             m.match_gray_owned(right, left).unwrap();
             maps.push(("made again", m.match_gray(left, right).unwrap().to_vec()));
+            // the sums streamed past the caches (what Auto chooses across dies), and cached
+            // (a single row has no second thread to hand over to)
+            if p.paths == SgmPaths::Downward && h >= 2 {
+                for (handover, how) in [(Handover::Streamed, "streamed"), (Handover::Cached, "cached")] {
+                    m = m.with_handover(handover);
+                    maps.push((how, m.match_gray(left, right).unwrap().to_vec()));
+                    assert_eq!(m.last_handover().map(|h| h.0), Some(handover), "{kernels:?}");
+                }
+            }
         }
         let (nd, p1, p2) = (p.max_disparity, p.p1, p.p2);
         for (how, d) in &maps {

@@ -8,6 +8,7 @@ use crate::testbench::floor::{FloorKernel, SamplingFloor};
 
 use crate::rectify::{cpu, RectificationModel, VirtualOptions, VirtualStereo};
 use crate::rig::Side;
+use crate::stereo::fast::Handover;
 use crate::testbench::room::Room;
 use std::time::Instant;
 
@@ -460,6 +461,14 @@ pub fn run_stereo(
     let mut fast = fast_matcher(&params)?;
     let t = median_ms(runs, || fast.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
     rows.push(BenchRow { what: label(MATCH_KEPT), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
+    // the hand-over of the sums forced either way (Auto chooses per frame by the threads'
+    // round trip: the same disparities, not always the same speed)
+    for (handover, how) in [(Handover::Cached, "cached"), (Handover::Streamed, "streamed")] {
+        let mut forced = fast_matcher(&params)?.with_handover(handover);
+        let t = median_ms(runs, || forced.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+        let what = format!("CPU fast per frame, kept, the sums handed over {how} (`Handover::{handover:?}`)");
+        rows.push(BenchRow { what: label(&what), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
+    }
     progress("fast CPU matcher, cross paths, reused");
     let cross = SgmParams { paths: crate::stereo::SgmPaths::Cross, ..params };
     let mut fast_cross = fast_matcher(&cross)?;

@@ -117,6 +117,7 @@ impl Kernels {
 impl Kernels {
     /// [`downward_paths_body`] with the costs of this instruction set.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn downward_paths(
         self,
         row: &DownwardRow<'_>,
@@ -125,6 +126,7 @@ impl Kernels {
         cur: &mut PathRow,
         costs: &[u8],
         partial: &mut [u16],
+        stream: bool,
     ) {
         match self {
             #[cfg(target_arch = "x86_64")]
@@ -132,7 +134,7 @@ impl Kernels {
             // and POPCNT, and for Avx512Bitalg AVX-512 F, BW, VL and BITALG
             #[allow(unsafe_code)]
             Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
-                registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, prev, cur, costs, partial)
+                registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, prev, cur, costs, partial, stream)
             },
             _ => self.downward_paths_generic(row, p, prev, cur, costs, partial),
         }

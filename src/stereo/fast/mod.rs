@@ -47,6 +47,26 @@ pub use refine::refine_on_intensities;
 /// Row buffers in flight between the two threads of the downward sweep.
 pub const RING: usize = 6;
 
+pub use scheduler::HANDOVER_ROUND_TRIP;
+
+/// How the downward sweep's producer thread hands each row's path sums (w × D u16) to the
+/// consumer thread; the disparities are the same bit for bit either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Handover {
+    /// Chosen at each frame: [`Handover::Streamed`] where a round trip between the two
+    /// threads takes longer than [`HANDOVER_ROUND_TRIP`] (their cores share no cache), else
+    /// [`Handover::Cached`].
+    #[default]
+    Auto,
+    /// Plain stores: the consumer reads the sums from the cache both cores share.
+    Cached,
+    /// Streaming stores past the caches (AVX2 and AVX-512 kernels; the others store plainly):
+    /// the consumer reads the sums from memory instead of from the other core's cache,
+    /// across dies, where each line costs a round trip between them.
+    Streamed,
+}
+
 /// Whether the fast path takes `p` (byte path costs): 48 + max(P2, P1 + 1) ≤ 255.
 pub fn supports(p: &SgmParams) -> bool {
     48 + p.p2.max(p.p1.saturating_add(1)) as u32 <= 255 && p.max_disparity >= 1
@@ -149,6 +169,25 @@ impl FastMatcher {
     /// The kernels this matcher runs.
     pub fn kernels(&self) -> Kernels {
         self.isa
+    }
+
+    /// The same matcher with the sums handed over as `handover` says (the default,
+    /// [`Handover::Auto`], chooses at each frame); the same disparities.
+    pub fn with_handover(mut self, handover: Handover) -> Self {
+        if let Buffers::Downward { sweep } = &mut self.buffers {
+            sweep.handover = handover;
+        }
+        self
+    }
+
+    /// How the last two-thread frame handed its sums over ([`Handover::Cached`] or
+    /// [`Handover::Streamed`]) and, where it measured it ([`Handover::Auto`]), the round trip
+    /// between its threads; `None` before such a frame (or with cross paths).
+    pub fn last_handover(&self) -> Option<(Handover, Option<std::time::Duration>)> {
+        match &self.buffers {
+            Buffers::Downward { sweep } => sweep.last_handover,
+            Buffers::Cross { .. } => None,
+        }
     }
 
     /// Match a gray pair with its source masks (false: no source); the left disparities,

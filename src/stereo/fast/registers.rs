@@ -75,6 +75,7 @@ macro_rules! row_kernels {
                 cur: &mut PathRow,
                 costs: &[u8],
                 partial: &mut [u16],
+                stream: bool,
             ) {
                 // lengths known at compile time, so that the loads below need no bounds checks
                 let nd = 32 * K;
@@ -149,9 +150,19 @@ macro_rules! row_kernels {
                     for i in 0..K {
                         let [a0, a1] = pair_sums(d[i], dr[i]);
                         let [b0, b1] = pair_sums(dl[i], forward[i]);
-                        store16(&mut partial_out[32 * i..], _mm256_add_epi16(a0, b0));
-                        store16(&mut partial_out[32 * i + 16..], _mm256_add_epi16(a1, b1));
+                        let (s0, s1) = (_mm256_add_epi16(a0, b0), _mm256_add_epi16(a1, b1));
+                        if stream {
+                            stream16(&mut partial_out[32 * i..], s0);
+                            stream16(&mut partial_out[32 * i + 16..], s1);
+                        } else {
+                            store16(&mut partial_out[32 * i..], s0);
+                            store16(&mut partial_out[32 * i + 16..], s1);
+                        }
                     }
+                }
+                if stream {
+                    // the streamed sums are seen by the consumer before the row's hand-over
+                    _mm_sfence();
                 }
             }
 
@@ -319,6 +330,21 @@ macro_rules! row_kernels {
                 bytemuck::cast_slice_mut::<u16, u8>(&mut v[..16]).copy_from_slice(bytemuck::bytes_of(&a));
             }
 
+            /// [`store16`] past the caches (a streaming store: [`Handover::Streamed`]), where
+            /// `v` starts at a 32-byte boundary (else a plain store).
+            #[inline]
+            #[target_feature(enable = $features)]
+            #[allow(unsafe_code)]
+            fn stream16(v: &mut [u16], a: __m256i) {
+                let v = &mut v[..16];
+                if (v.as_ptr() as usize).is_multiple_of(32) {
+                    // SAFETY: 32 writable bytes at a 32-byte boundary (just checked)
+                    unsafe { _mm256_stream_si256(v.as_mut_ptr() as *mut __m256i, a) }
+                } else {
+                    store16(v, a)
+                }
+            }
+
             /// A step from a padded slot of the row above (n + 2 bytes, 255 at both ends).
             #[inline]
             #[target_feature(enable = $features)]
@@ -367,7 +393,7 @@ pub(super) unsafe fn costs_row(bitalg: bool, row: &DownwardRow<'_>, p: &SgmParam
 ///
 /// # Safety
 /// As for [`costs_row`].
-#[allow(unsafe_code)]
+#[allow(unsafe_code, clippy::too_many_arguments)]
 pub(super) unsafe fn producer(
     bitalg: bool,
     row: &DownwardRow<'_>,
@@ -376,8 +402,9 @@ pub(super) unsafe fn producer(
     cur: &mut PathRow,
     costs: &[u8],
     partial: &mut [u16],
+    stream: bool,
 ) {
-    by_k!(bitalg, p, producer(row, p, prev, cur, costs, partial))
+    by_k!(bitalg, p, producer(row, p, prev, cur, costs, partial, stream))
 }
 
 /// [`downward_finish_body`] in registers; `bitalg` as for [`costs_row`].

@@ -4,15 +4,26 @@
 use super::*;
 
 /// One row in flight: the sum of its ↓ ↘ ↙ → paths (w × D, u16; its costs come with its
-/// [`CensusRow`]).
+/// [`CensusRow`]), at a 64-byte boundary of its buffer (whole cache lines, which the
+/// producer's streaming stores need: [`Handover`]).
 pub(super) struct RowJob {
     pub(super) y: usize,
-    pub(super) partial: Vec<u16>,
+    buffer: Vec<u16>,
+    plane: usize,
 }
+
+/// The u16 a buffer has beyond its plane, for the alignment.
+const ALIGN_SLACK: usize = 32;
 
 impl RowJob {
     pub(super) fn new(plane: usize) -> Self {
-        RowJob { y: 0, partial: vec![0; plane] }
+        RowJob { y: 0, buffer: vec![0; plane + ALIGN_SLACK], plane }
+    }
+
+    /// The row's sums (`plane` u16 from a 64-byte boundary).
+    pub(super) fn partial(&mut self) -> &mut [u16] {
+        let start = self.buffer.as_ptr().align_offset(64).min(ALIGN_SLACK);
+        &mut self.buffer[start..start + self.plane]
     }
 }
 

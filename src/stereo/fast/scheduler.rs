@@ -2,6 +2,8 @@
 //! there first, rows handed over through a ring of buffers, waiting that spins, yields, sleeps.
 
 use super::*;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
 
 /// What the downward sweep keeps from frame to frame: its row buffers in flight, the rows
 /// of paths across rows, the consumer's scratch and the speckle labels (no frame allocates
@@ -25,6 +27,10 @@ pub(super) struct SweepState {
     /// Run the sweep on this thread alone (a machine with one core, or asked for:
     /// [`FastMatcher::with_one_thread`]).
     pub(super) one_thread: bool,
+    /// How the producer hands its sums over ([`FastMatcher::with_handover`]).
+    pub(super) handover: Handover,
+    /// The last two-thread frame's hand-over and probed round trip.
+    pub(super) last_handover: Option<(Handover, Option<Duration>)>,
 }
 
 impl SweepState {
@@ -41,6 +47,8 @@ impl SweepState {
             census_rows: (0..CENSUS_ROWS).map(|_| CensusRow::new(width, nd)).collect(),
             census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
             one_thread: std::thread::available_parallelism().map_or(1, |n| n.get()) < 2,
+            handover: Handover::Auto,
+            last_handover: None,
         }
     }
 }
@@ -62,8 +70,20 @@ pub(super) fn run_downward(
     let nd = p.max_disparity;
     let gray = left.0;
     let plane = width * nd;
-    let SweepState { jobs, paths, scratch, regions, above, refined, texture, census_rows, census_scratch, one_thread } =
-        state;
+    let SweepState {
+        jobs,
+        paths,
+        scratch,
+        regions,
+        above,
+        refined,
+        texture,
+        census_rows,
+        census_scratch,
+        one_thread,
+        handover,
+        last_handover,
+    } = state;
     refined.fill(false);
     // a sweep that stopped early may have kept buffers in flight: make them again
     jobs.resize_with(RING, || RowJob::new(plane));
@@ -85,7 +105,7 @@ pub(super) fn run_downward(
         row
     };
     let [producer_scratch, consumer_scratch] = census_scratch;
-    let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize| {
+    let mut produce = move |paths: &mut (PathRow, PathRow), job: &mut RowJob, y: usize, stream: bool| {
         // row y's census: made here unless the consumer has taken it (then it comes); a
         // free buffer comes back from the consumer as it finishes a row
         let mut waits = 0;
@@ -105,7 +125,7 @@ pub(super) fn run_downward(
             wait_a_little(&mut waits);
         };
         let (prev, cur) = (&paths.0, &mut paths.1);
-        isa.downward_paths(&row.inputs(gray, width, y), p, prev, cur, &row.costs, &mut job.partial);
+        isa.downward_paths(&row.inputs(gray, width, y), p, prev, cur, &row.costs, job.partial(), stream);
         job.y = y;
         std::mem::swap(&mut paths.0, &mut paths.1);
         row
@@ -116,7 +136,7 @@ pub(super) fn run_downward(
         crate::stereo::cpu::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
         let left_ok = &row.left_ok;
         let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
-        isa.finish_downward(&rows, &row.costs, &mut job.partial, p, scratch, lrow);
+        isa.finish_downward(&rows, &row.costs, job.partial(), p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
             above.copy_from_slice(lrow);
@@ -127,7 +147,7 @@ pub(super) fn run_downward(
     if *one_thread || height < 2 {
         let job = &mut jobs[0];
         for (y, lrow) in rows.enumerate() {
-            let row = produce(paths, job, y);
+            let row = produce(paths, job, y, false);
             consume(scratch, job, row, lrow);
         }
         census_rows.append(&mut lock(census).free);
@@ -135,7 +155,7 @@ pub(super) fn run_downward(
     }
     let frame = Frame { isa, left: left.0, right: right.0, width, height, p };
     let two = TwoThreads { census, jobs, paths, scratch, refined, consumer_scratch };
-    sweep_on_two_threads(&frame, two, rows, make_census, produce, consume);
+    *last_handover = Some(sweep_on_two_threads(&frame, two, *handover, rows, make_census, produce, consume));
     // the census rows come back too (any the consumer made beyond a stopped sweep's rows)
     let mut queue = lock(census);
     census_rows.append(&mut queue.free);
@@ -163,15 +183,18 @@ struct TwoThreads<'a> {
 }
 
 /// The sweep on two threads: the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest
-/// (finishing each row, census rows ahead, refinement while waiting) on this one.
+/// (finishing each row, census rows ahead, refinement while waiting) on this one. Returns
+/// the hand-over the producer used, with the round trip it measured ([`Handover::Auto`]).
+#[allow(clippy::too_many_arguments)]
 fn sweep_on_two_threads<'r>(
     frame: &Frame,
     two: TwoThreads,
+    handover: Handover,
     rows: std::slice::ChunksExactMut<'r, f32>,
     make_census: impl Fn(usize, CensusRow, &mut CensusScratch) -> CensusRow + Copy,
-    mut produce: impl FnMut(&mut (PathRow, PathRow), &mut RowJob, usize) -> CensusRow + Send,
+    mut produce: impl FnMut(&mut (PathRow, PathRow), &mut RowJob, usize, bool) -> CensusRow + Send,
     mut consume: impl FnMut(&mut FinishScratch, &mut RowJob, CensusRow, &mut [f32]),
-) {
+) -> (Handover, Option<Duration>) {
     let Frame { isa, left, right, width, height, p } = *frame;
     let TwoThreads { census, jobs, paths, scratch, refined, consumer_scratch } = two;
     // the producer (↓ ↘ ↙ → paths) on a thread of its own, the rest here; buffers go round
@@ -180,17 +203,27 @@ fn sweep_on_two_threads<'r>(
     for job in jobs.drain(..) {
         free_tx.send(job).expect("the receiver is alive");
     }
+    let probe_flag = AtomicU32::new(0);
+    let probe_flag = &probe_flag;
     std::thread::scope(|scope| {
         let producer = scope.spawn(move || {
+            // Auto: cached until the probe, a few rows in (both threads settled on their cores)
+            let mut used = (if handover == Handover::Streamed { Handover::Streamed } else { Handover::Cached }, None);
+            let mut stream = used.0 == Handover::Streamed;
             for y in 0..height {
+                if handover == Handover::Auto && y == PROBE_ROW {
+                    let round_trip = probe_round_trip(probe_flag);
+                    stream = round_trip.is_some_and(|t| t > HANDOVER_ROUND_TRIP && t < ONE_CORE_ROUND_TRIP);
+                    used = (if stream { Handover::Streamed } else { Handover::Cached }, round_trip);
+                }
                 let Some(mut job) = receive(&free_rx, || false) else { break };
-                let row = produce(paths, &mut job, y);
+                let row = produce(paths, &mut job, y, stream);
                 if full_tx.send((job, row)).is_err() {
                     break;
                 }
             }
             // the buffers come back to it: the next frame uses them again
-            free_rx
+            (free_rx, used)
         });
         // rows matched here and not yet refined, the latest last (speckles are labelled
         // before the refinement, on the map as matched)
@@ -199,7 +232,14 @@ fn sweep_on_two_threads<'r>(
             // while the producer's next row is not there: census rows ahead of it (which
             // it would make itself), else the refinement of a finished row; this thread's
             // share of the work then follows the two threads' speeds on any CPU
+            let auto = handover == Handover::Auto;
+            if auto {
+                echo_while_probed(probe_flag);
+            }
             let idle = || {
+                if auto && echo_while_probed(probe_flag) {
+                    return true;
+                }
                 let ahead = {
                     let mut queue = lock(census);
                     let r = queue.next;
@@ -233,10 +273,86 @@ fn sweep_on_two_threads<'r>(
             unrefined.push((y, lrow));
         }
         match producer.join() {
-            Ok(free_rx) => jobs.extend(free_rx.try_iter()),
+            Ok((free_rx, used)) => {
+                jobs.extend(free_rx.try_iter());
+                used
+            }
             Err(panic) => std::panic::resume_unwind(panic),
         }
-    });
+    })
+}
+
+/// A round trip between the two threads above this means their cores share no cache (two
+/// dies of a multi-die CPU): the sums are then streamed ([`Handover::Auto`]). It lies
+/// between the round trips measured on one die and across dies (docs/matcher.md).
+pub const HANDOVER_ROUND_TRIP: Duration = Duration::from_nanos(220);
+
+/// A round trip above this is two threads taking turns on one core (a context switch each
+/// way), not a trip between caches: no reason to stream.
+const ONE_CORE_ROUND_TRIP: Duration = Duration::from_micros(2);
+
+/// The row at which the producer probes the round trip (its first rows start both threads).
+const PROBE_ROW: usize = 2 * RING;
+
+/// Round trips the producer times ([`probe_round_trip`]), after one that waits for the
+/// consumer to notice.
+const PROBE_ROUNDS: u32 = 32;
+
+/// How long either side of the probe waits for the other before it goes on without.
+const PROBE_PATIENCE: Duration = Duration::from_micros(500);
+
+/// The probe's value once the producer is done with it.
+const PROBE_DONE: u32 = u32::MAX;
+
+/// The producer's side of the probe: the median of [`PROBE_ROUNDS`] round trips of a value
+/// through `flag` to the consumer ([`echo_while_probed`]) and back; `None` where the consumer
+/// did not answer within [`PROBE_PATIENCE`].
+fn probe_round_trip(flag: &AtomicU32) -> Option<Duration> {
+    let start = Instant::now();
+    let mut times = [Duration::ZERO; PROBE_ROUNDS as usize];
+    for i in 0..=PROBE_ROUNDS {
+        let sent = Instant::now();
+        flag.store(2 * i + 1, Ordering::Release);
+        let mut waits = 0;
+        while flag.load(Ordering::Acquire) != 2 * i + 2 {
+            if start.elapsed() > PROBE_PATIENCE {
+                flag.store(PROBE_DONE, Ordering::Release);
+                return None;
+            }
+            wait_a_little(&mut waits);
+        }
+        if i > 0 {
+            times[i as usize - 1] = sent.elapsed();
+        }
+    }
+    flag.store(PROBE_DONE, Ordering::Release);
+    times.sort_unstable();
+    Some(times[times.len() / 2])
+}
+
+/// The consumer's side of the probe: where the producer has begun it, each odd value it
+/// sets comes back one higher until it is done (or [`PROBE_PATIENCE`] passed). Whether it
+/// had begun.
+fn echo_while_probed(flag: &AtomicU32) -> bool {
+    let v = flag.load(Ordering::Acquire);
+    if v == PROBE_DONE || v.is_multiple_of(2) {
+        return false;
+    }
+    let start = Instant::now();
+    let mut waits = 0;
+    loop {
+        let v = flag.load(Ordering::Acquire);
+        if v == PROBE_DONE || start.elapsed() > PROBE_PATIENCE {
+            return true;
+        }
+        if v % 2 == 1 {
+            // not over the producer's PROBE_DONE: only where the value is still the one seen
+            let _ = flag.compare_exchange(v, v + 1, Ordering::AcqRel, Ordering::Acquire);
+            waits = 0;
+        } else {
+            wait_a_little(&mut waits);
+        }
+    }
 }
 
 /// How many rows beyond its own the consumer makes census rows for the producer (which is
