@@ -398,20 +398,10 @@ pub fn run_detection(
     Ok(rows)
 }
 
-/// Dense-matching speed on the demo's rectified pair (epipolar-equidistant, 64 disparities):
-/// the GPU matcher created once and run per frame (upload, match, download of the disparity
-/// map), and the CPU twin. Also writes the rectified pair to `inputs_out` for OpenCV's
-/// StereoSGBM (benches/opencv_sgbm.py).
-pub fn run_stereo(
-    runs: usize,
-    gpu: bool,
-    kernels: crate::stereo::fast::Kernels,
-    inputs_out: Option<&std::path::Path>,
-    mut progress: impl FnMut(&str),
-) -> Result<(Vec<BenchRow>, Option<String>)> {
-    use crate::stereo::{cpu as scpu, luma, SgmParams};
+/// The demo scene rendered and rectified (epipolar-equidistant): the bench's pair for
+/// dense matching.
+fn demo_rectified() -> Result<(VirtualStereo, crate::pipeline::RectifiedPair)> {
     use crate::testbench::render_scene::Scene;
-    progress("rendering and rectifying the demo scene");
     let rig = demo_rig();
     let (images, _) = Scene::default().render_pair(&rig);
     let rect = VirtualStereo::for_rig(&rig, RectificationModel::EpipolarEquidistant, &VirtualOptions::default())?;
@@ -423,78 +413,134 @@ pub fn run_stereo(
         crate::backend::Backend::Cpu,
         SamplingMode::Lut,
     )?;
+    Ok((rect, pair))
+}
+
+/// The demo's rectified gray pair with its source masks, for timing the fast matcher (in
+/// rounds that alternate with another tool: `bench --stereo`).
+pub struct StereoPair {
+    gray: [Vec<u8>; 2],
+    valid: [Vec<bool>; 2],
+    width: usize,
+    height: usize,
+}
+
+impl StereoPair {
+    fn new(rect: &VirtualStereo, pair: &crate::pipeline::RectifiedPair) -> Self {
+        let [w, h] = rect.size;
+        StereoPair {
+            gray: pair.images.each_ref().map(crate::stereo::luma),
+            valid: pair.maps.each_ref().map(|m| m.source_mask()),
+            width: w as usize,
+            height: h as usize,
+        }
+    }
+
+    /// The bench's own pair.
+    pub fn demo() -> Result<Self> {
+        let (rect, pair) = demo_rectified()?;
+        Ok(StereoPair::new(&rect, &pair))
+    }
+
+    fn fast_matcher(
+        &self,
+        p: &crate::stereo::SgmParams,
+        kernels: crate::stereo::fast::Kernels,
+    ) -> Result<crate::stereo::fast::FastMatcher> {
+        crate::stereo::fast::FastMatcher::new(self.width, self.height, p)
+            .and_then(|m| m.with_kernels(kernels))
+            .ok_or_else(|| crate::Error::InvalidArgument {
+                name: "kernels".into(),
+                message: format!("the fast matcher does not run these parameters with {kernels:?} on this CPU"),
+            })
+    }
+
+    /// Median ms of a frame of `matcher`.
+    fn time_kept(&self, runs: usize, matcher: &mut crate::stereo::fast::FastMatcher) -> Result<f64> {
+        let ([gl, gr], [vl, vr]) = (&self.gray, &self.valid);
+        median_ms(runs, || matcher.match_gray((gl, vl), (gr, vr)).map(|_| ()))
+    }
+
+    /// Median ms of a frame with a matcher made, run once and dropped in the timed call (its
+    /// buffers allocated and first touched there).
+    fn time_one_shot(
+        &self,
+        runs: usize,
+        p: &crate::stereo::SgmParams,
+        kernels: crate::stereo::fast::Kernels,
+    ) -> Result<f64> {
+        let ([gl, gr], [vl, vr]) = (&self.gray, &self.valid);
+        median_ms(runs, || self.fast_matcher(p, kernels)?.match_gray((gl, vl), (gr, vr)).map(|_| ()))
+    }
+
+    /// Median ms of the default parameters' frame with the matcher kept, and one shot.
+    pub fn time(&self, runs: usize, kernels: crate::stereo::fast::Kernels) -> Result<[f64; 2]> {
+        let p = crate::stereo::SgmParams::default();
+        let kept = self.time_kept(runs, &mut self.fast_matcher(&p, kernels)?)?;
+        Ok([kept, self.time_one_shot(runs, &p, kernels)?])
+    }
+}
+
+/// Dense-matching speed on the demo's rectified pair (epipolar-equidistant, 64 disparities):
+/// the GPU matcher created once and run per frame (upload, match, download of the disparity
+/// map), and the CPU twin. Also writes the rectified pair to `inputs_out` for OpenCV's
+/// StereoSGBM (benches/opencv_sgbm.py).
+pub fn run_stereo(
+    runs: usize,
+    gpu: bool,
+    kernels: crate::stereo::fast::Kernels,
+    inputs_out: Option<&std::path::Path>,
+    mut progress: impl FnMut(&str),
+) -> Result<(Vec<BenchRow>, Option<String>)> {
+    use crate::stereo::{cpu as scpu, SgmParams};
+    progress("rendering and rectifying the demo scene");
+    let (rect, pair) = demo_rectified()?;
     if let Some(dir) = inputs_out {
         std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io { path: dir.to_path_buf(), source })?;
         pair.images[0].save_png(&dir.join("rectified_left.png"), true)?;
         pair.images[1].save_png(&dir.join("rectified_right.png"), true)?;
     }
+    let stereo = StereoPair::new(&rect, &pair);
     let [w, h] = rect.size;
     let (wu, hu) = (w as usize, h as usize);
     let params = SgmParams::default();
-    let (gl, gr) = (luma(&pair.images[0]), luma(&pair.images[1]));
-    let valid: Vec<Vec<bool>> = pair.maps.iter().map(|m| m.source_mask()).collect();
+    let ([gl, gr], valid) = (&stereo.gray, &stereo.valid);
     let mpx = (w * h) as f64 * 1e-6;
     let label = |what: &str| format!("{what} ({w}×{h} virtual pair, {} disparities)", params.max_disparity);
     let mut rows = Vec::new();
     let mut adapter = None;
+    let mut row = |what: String, t: f64| rows.push(BenchRow { what, median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
     if gpu {
         progress("GPU matcher");
         let ctx = GpuContext::headless()?;
         adapter = Some(ctx.describe());
         let matcher = crate::gpu::StereoMatcher::new(&ctx.device, &ctx.queue, w, h, &params)?;
-        let t = median_ms(runs, || matcher.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
-        rows.push(BenchRow {
-            what: label("GPU census + SGM 5 downward paths + LR check, per frame"),
-            median_ms: t,
-            mpx_per_s: Some(mpx / (t * 1e-3)),
-        });
+        let t = median_ms(runs, || matcher.match_gray((gl, &valid[0]), (gr, &valid[1])).map(|_| ()))?;
+        row(label("GPU census + SGM 5 downward paths + LR check, per frame"), t);
     }
-    let fast_matcher = |p: &SgmParams| {
-        crate::stereo::fast::FastMatcher::new(wu, hu, p).and_then(|m| m.with_kernels(kernels)).ok_or_else(|| {
-            crate::Error::InvalidArgument {
-                name: "kernels".into(),
-                message: format!("the fast matcher does not run these parameters with {kernels:?} on this CPU"),
-            }
-        })
-    };
     progress("fast CPU matcher, reused");
-    let mut fast = fast_matcher(&params)?;
-    let t = median_ms(runs, || fast.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
-    rows.push(BenchRow { what: label(MATCH_KEPT), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
+    row(label(MATCH_KEPT), stereo.time_kept(runs, &mut stereo.fast_matcher(&params, kernels)?)?);
     // the hand-over of the sums forced either way (Auto chooses per frame by the threads'
     // round trip: the same disparities, not always the same speed)
     for (handover, how) in [(Handover::Cached, "cached"), (Handover::Streamed, "streamed")] {
-        let mut forced = fast_matcher(&params)?.with_handover(handover);
-        let t = median_ms(runs, || forced.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
+        let mut forced = stereo.fast_matcher(&params, kernels)?.with_handover(handover);
         let what = format!("CPU fast per frame, kept, the sums handed over {how} (`Handover::{handover:?}`)");
-        rows.push(BenchRow { what: label(&what), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
+        row(label(&what), stereo.time_kept(runs, &mut forced)?);
     }
     progress("fast CPU matcher, cross paths, reused");
     let cross = SgmParams { paths: crate::stereo::SgmPaths::Cross, ..params };
-    let mut fast_cross = fast_matcher(&cross)?;
-    let t = median_ms(runs, || fast_cross.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
-    rows.push(BenchRow {
-        what: label("CPU fast per frame, `--paths cross` (4 axis paths, two byte volumes)"),
-        median_ms: t,
-        mpx_per_s: Some(mpx / (t * 1e-3)),
-    });
+    let t = stereo.time_kept(runs, &mut stereo.fast_matcher(&cross, kernels)?)?;
+    row(label("CPU fast per frame, `--paths cross` (4 axis paths, two byte volumes)"), t);
     progress("fast CPU matcher");
-    // a matcher made, run once and dropped per frame: its buffers allocated and first
-    // touched in the timed call
-    let t = median_ms(runs, || fast_matcher(&params)?.match_gray((&gl, &valid[0]), (&gr, &valid[1])).map(|_| ()))?;
-    rows.push(BenchRow { what: label(MATCH_ONE_SHOT), median_ms: t, mpx_per_s: Some(mpx / (t * 1e-3)) });
+    row(label(MATCH_ONE_SHOT), stereo.time_one_shot(runs, &params, kernels)?);
     progress("CPU reference twin");
     let t = median_ms(runs.min(5), || {
-        let cl = scpu::census::census(&gl, &valid[0], wu, hu);
-        let cr = scpu::census::census(&gr, &valid[1], wu, hu);
-        let s = scpu::sgm::aggregate(&cl, &cr, &gl, wu, hu, &params);
-        let _ = scpu::sgm::disparities(&s, &cl, (&gl, &gr), wu, hu, &params);
+        let cl = scpu::census::census(gl, &valid[0], wu, hu);
+        let cr = scpu::census::census(gr, &valid[1], wu, hu);
+        let s = scpu::sgm::aggregate(&cl, &cr, gl, wu, hu, &params);
+        let _ = scpu::sgm::disparities(&s, &cl, (gl, gr), wu, hu, &params);
         Ok(())
     })?;
-    rows.push(BenchRow {
-        what: label("CPU reference twin census + SGM 5 downward paths + LR check"),
-        median_ms: t,
-        mpx_per_s: Some(mpx / (t * 1e-3)),
-    });
+    row(label("CPU reference twin census + SGM 5 downward paths + LR check"), t);
     Ok((rows, adapter))
 }

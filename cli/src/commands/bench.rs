@@ -137,9 +137,9 @@ fn ms_of(rows: &[BenchRow], what: &str) -> Option<f64> {
     rows.iter().find(|r| r.what.starts_with(what)).map(|r| r.median_ms)
 }
 
-/// Rounds of alternating timings of the per-frame rectification, ours then OpenCV's: this
-/// machine's speed drifts within minutes, so each ratio is taken within one round and the
-/// median of the rounds' ratios reported.
+/// Rounds of alternating timings of the per-frame rectification and matching, ours then
+/// OpenCV's: this machine's speed drifts within minutes, so each ratio is taken within one
+/// round and the median of the rounds' ratios reported.
 const ROUNDS: usize = 3;
 
 /// The rectification rows against OpenCV's on the same pair and maps (written to `dir`), in
@@ -179,19 +179,16 @@ fn rectify_against_opencv(
          | per-frame work | this project ms | OpenCV ms | ratio | goal | traffic, achieved, bound at {bandwidth:.1} GB/s |\n\
          |---|---|---|---:|---|---|\n"
     );
-    let list = |v: &[f64]| v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" / ");
     for (k, channels, what) in [(0, 3, "rectify RGB pair"), (1, 1, "rectify gray pair")] {
         let (mine, peer): (Vec<f64>, Vec<f64>) = ours.iter().zip(&theirs).map(|(o, p)| (o[k], p[k])).unzip();
-        let mut ratios: Vec<f64> = mine.iter().zip(&peer).map(|(o, p)| o / p).collect();
-        ratios.sort_by(f64::total_cmp);
-        let ratio = ratios[ratios.len() / 2];
+        let ratio = median_ratio(&mine, &peer);
         let mut sorted = mine.clone();
         sorted.sort_by(f64::total_cmp);
         let bytes = b::rectify_traffic_bytes(channels) as f64;
         t.push_str(&format!(
             "| {what} | {} | {} | {ratio:.2} | {} | {:.1} MB, {:.1} GB/s, {:.2} ms |\n",
-            list(&mine),
-            list(&peer),
+            list_ms(&mine),
+            list_ms(&peer),
             verdict(ratio, Some(0.5)),
             bytes / 1e6,
             bytes / (sorted[sorted.len() / 2] * 1e-3) / 1e9,
@@ -209,8 +206,14 @@ fn rectify_against_opencv(
     Some(t)
 }
 
-/// The matcher rows against OpenCV's StereoSGBM_3WAY on the same rectified pair (in `dir`).
-fn stereo_against_opencv(rows: &[BenchRow], dir: &std::path::Path) -> Option<String> {
+/// The matcher rows against OpenCV's StereoSGBM_3WAY on the same rectified pair (in `dir`), in
+/// [`ROUNDS`] alternating rounds (the first ours is the main table's).
+fn stereo_against_opencv(
+    rows: &[BenchRow],
+    dir: &std::path::Path,
+    runs: usize,
+    kernels: fisheye_stereo::stereo::fast::Kernels,
+) -> Option<String> {
     use fisheye_stereo::testbench::bench as b;
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let args = [
@@ -219,23 +222,51 @@ fn stereo_against_opencv(rows: &[BenchRow], dir: &std::path::Path) -> Option<Str
         fisheye_stereo::stereo::SgmParams::default().max_disparity.to_string().into(),
         cores.to_string().into(),
     ];
-    let text = super::run_python(include_str!("../../../benches/demo_opencv_sgbm.py"), &args)?;
-    let mut words = text.split_whitespace();
-    let peer = words.next()?.parse::<f64>().ok().filter(|v| v.is_finite())?;
-    let version = words.next().unwrap_or("?");
+    let opencv = || {
+        let text = super::run_python(include_str!("../../../benches/demo_opencv_sgbm.py"), &args)?;
+        let mut words = text.split_whitespace();
+        let ms = words.next()?.parse::<f64>().ok().filter(|v| v.is_finite())?;
+        Some((ms, words.next().unwrap_or("?").to_string()))
+    };
+    let (first, version) = opencv()?;
+    let mut ours = vec![[ms_of(rows, b::MATCH_KEPT)?, ms_of(rows, b::MATCH_ONE_SHOT)?]];
+    let mut theirs = vec![first];
+    let pair = b::StereoPair::demo().ok()?;
+    for _ in 1..ROUNDS {
+        eprintln!("… another round, ours and OpenCV's");
+        ours.push(pair.time(runs, kernels).ok()?);
+        theirs.push(opencv()?.0);
+    }
     let mut t = format!(
-        "\nOpenCV {version} StereoSGBM MODE_SGBM_3WAY, {cores} threads, warmed up once, median of 5; ratios in this run\n\n\
-         | per-frame work | this project ms | OpenCV ms | ratio | goal |\n|---|---:|---:|---:|---|\n"
+        "\nOpenCV {version} StereoSGBM MODE_SGBM_3WAY, {cores} threads, warmed up once, median of 5; {ROUNDS} rounds in \
+         this run, each ours then OpenCV's; the ratio is the median of the rounds' ratios\n\n\
+         | per-frame work | this project ms | OpenCV ms | ratio | goal |\n|---|---|---|---:|---|\n"
     );
-    t.push_str(&ratio_row("match, matcher kept", ms_of(rows, b::MATCH_KEPT)?, peer, Some(0.5), ""));
-    t.push_str(&ratio_row(
-        "match, one shot (matcher made in the timed call)",
-        ms_of(rows, b::MATCH_ONE_SHOT)?,
-        peer,
-        Some(0.7),
-        "",
-    ));
+    for (k, what, goal) in
+        [(0, "match, matcher kept", 0.5), (1, "match, one shot (matcher made in the timed call)", 0.7)]
+    {
+        let mine: Vec<f64> = ours.iter().map(|o| o[k]).collect();
+        let ratio = median_ratio(&mine, &theirs);
+        t.push_str(&format!(
+            "| {what} | {} | {} | {ratio:.2} | {} |\n",
+            list_ms(&mine),
+            list_ms(&theirs),
+            verdict(ratio, Some(goal))
+        ));
+    }
     Some(t)
+}
+
+/// The median of the rounds' ratios ours / theirs.
+fn median_ratio(ours: &[f64], theirs: &[f64]) -> f64 {
+    let mut ratios: Vec<f64> = ours.iter().zip(theirs).map(|(o, p)| o / p).collect();
+    ratios.sort_by(f64::total_cmp);
+    ratios[ratios.len() / 2]
+}
+
+/// Milliseconds of the rounds, "a / b / c".
+fn list_ms(v: &[f64]) -> String {
+    v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(" / ")
 }
 
 /// OpenCV's StereoSGBM_3WAY on a folder of rectified pairs (benches/real_depth_sgbm.py).
@@ -361,7 +392,7 @@ pub fn run(args: Args) -> Result<(), Error> {
                 fisheye_stereo::testbench::bench::table(&rows)
                     .replace("1280×960 pair → 1280×960 virtual pair", "dense matching")
             );
-            scratch.compare(|dir| stereo_against_opencv(&rows, dir));
+            scratch.compare(|dir| stereo_against_opencv(&rows, dir, runs.clamp(1, 10), kernels.matcher()));
         }
         Args { runs, detection: true, detect_dir, board, .. } => {
             let rows = fisheye_stereo::testbench::bench::run_detection(detect_dir.as_deref(), &board, runs, |s| {
