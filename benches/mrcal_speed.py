@@ -35,7 +35,7 @@ with open(f"{work}/corners.vnl", "w") as f:
     f.write("# filename x y level\n")
     for k, view in enumerate(obs["views"]):
         for side in ("left", "right"):
-            seen = {i: (x, y) for i, x, y in view[side]}
+            seen = {c[0]: (c[1], c[2]) for c in view[side]}  # a fourth number (the corner's σ) is left out
             for i in range(len(points)):
                 x, y = seen.get(i, ("-", "-"))
                 f.write(f"{side}-{k:03d}.png {x} {y} {'0' if i in seen else '-'}\n")
