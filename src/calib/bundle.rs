@@ -235,6 +235,8 @@ struct Normal {
     w: Vec<Vec<[f64; 6]>>,
     bp: Vec<[f64; 6]>,
     omega: f64,
+    /// Per observation, observed − predicted (unweighted), where asked for.
+    residuals: Vec<DVec2>,
 }
 
 fn build(
@@ -243,6 +245,7 @@ fn build(
     layout: &Layout,
     target_index: &[[Option<usize>; 3]],
     obs: &[Obs],
+    keep_residuals: bool,
 ) -> Option<Normal> {
     let g = layout.n_global;
     let nv = state.poses.len();
@@ -253,11 +256,15 @@ fn build(
         w: vec![vec![[0.0; 6]; g]; nv],
         bp: vec![[0.0; 6]; nv],
         omega: 0.0,
+        residuals: Vec::with_capacity(if keep_residuals { obs.len() } else { 0 }),
     };
     let mut l = Linearised::new();
     for o in obs {
         if !linearise(state, settings, layout, target_index, o, &mut l) {
             return None;
+        }
+        if keep_residuals {
+            n.residuals.push(o.pixel - l.pixel);
         }
         // weighted: the residual and its Jacobian rows scaled by 1/σ
         let e = (o.pixel - l.pixel) * o.weight;
@@ -415,7 +422,7 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let mut converged = false;
     while iterations < settings.max_iterations {
         iterations += 1;
-        let n = build(state, settings, &layout, &target_index, obs)?;
+        let n = build(state, settings, &layout, &target_index, obs, false)?;
         let mut improved = false;
         for _ in 0..12 {
             let Some((dg, dp, _)) = solve(&n, lambda) else {
@@ -446,7 +453,9 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
             break;
         }
     }
-    let n = build(state, settings, &layout, &target_index, obs)?;
+    // at the final state, with every observation's residual (each has an image: else the
+    // build fails)
+    let mut n = build(state, settings, &layout, &target_index, obs, true)?;
     let n_params = layout.n_global + 6 * state.poses.len();
     let redundancy = 2 * obs.len() as i64 - n_params as i64;
     let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
@@ -455,11 +464,7 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let (_, _, s) = solve(&n, 0.0).or_else(|| solve(&n, 1e-9))?;
     let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
-    let mut l = Linearised::new();
-    let residuals: Vec<Option<DVec2>> = obs
-        .iter()
-        .map(|o| linearise(state, settings, &layout, &target_index, o, &mut l).then(|| o.pixel - l.pixel))
-        .collect();
+    let residuals: Vec<Option<DVec2>> = std::mem::take(&mut n.residuals).into_iter().map(Some).collect();
     // in pixels, unweighted (what OpenCV's calibration functions return)
     let sum_sq: f64 = residuals.iter().flatten().map(|r| r.x * r.x + r.y * r.y).sum();
     let rms = (sum_sq / obs.len().max(1) as f64).sqrt();
