@@ -284,16 +284,17 @@ fn build(
         // at a time would give it: the same sums)
         let (m, s0) = (l.n_block, l.block_start);
         let [ju, jv] = &l.block;
-        for a in 0..m {
-            let i = s0 + a;
-            n.bg[i] += ju[a] * e[0] + jv[a] * e[1];
+        let [p0, p1] = l.pose;
+        let w_block = &mut n.w[o.view][s0..s0 + m];
+        for (a, w) in w_block.iter_mut().enumerate() {
+            let (ua, va, i) = (ju[a], jv[a], s0 + a);
+            n.bg[i] += ua * e[0] + va * e[1];
             let row = &mut n.u.a[i * g + i..i * g + s0 + m];
             for ((cell, uk), vk) in row.iter_mut().zip(&ju[a..m]).zip(&jv[a..m]) {
-                *cell += ju[a] * uk + jv[a] * vk;
+                *cell += ua * uk + va * vk;
             }
-            let w = &mut n.w[o.view][i];
-            for (p, wp) in w.iter_mut().enumerate() {
-                *wp += ju[a] * l.pose[0][p] + jv[a] * l.pose[1][p];
+            for ((wp, q0), q1) in w.iter_mut().zip(&p0).zip(&p1) {
+                *wp += ua * q0 + va * q1;
             }
         }
         // free target coordinates: against the block and each other, one pair at a time
@@ -310,11 +311,11 @@ fn build(
                 *wp += ji[0] * l.pose[0][p] + ji[1] * l.pose[1][p];
             }
         }
-        let v = &mut n.v[o.view];
+        let (v, bp) = (&mut n.v[o.view], &mut n.bp[o.view]);
         for a in 0..6 {
-            n.bp[o.view][a] += l.pose[0][a] * e[0] + l.pose[1][a] * e[1];
+            bp[a] += p0[a] * e[0] + p1[a] * e[1];
             for b in 0..6 {
-                v[a][b] += l.pose[0][a] * l.pose[0][b] + l.pose[1][a] * l.pose[1][b];
+                v[a][b] += p0[a] * p0[b] + p1[a] * p1[b];
             }
         }
     }
