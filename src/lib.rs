@@ -4,8 +4,9 @@
 //! Förstner, *Fish-Eye-Stereo Calibration and Epipolar Rectification*, with the
 //! rectification maps evaluated by WGSL compute shaders on any wgpu device (lavapipe
 //! included) and a CPU twin in f64 for every kernel.
-// unsafe only in stereo::fast and rectify::cpu::lut: calling their AVX2 builds after the CPU
-// check, and the table's gathers (whose offsets are checked against the image first)
+// unsafe only in stereo::fast, rectify::cpu::lut and calib::bundle: calling their AVX2 builds
+// after the CPU check, the table's gathers (whose offsets are checked against the image
+// first) and the sums' streaming stores (at a checked 32-byte boundary)
 #![deny(unsafe_code)]
 
 pub mod camera;

@@ -239,7 +239,41 @@ struct Normal {
     residuals: Vec<DVec2>,
 }
 
+/// The normal equations of `obs` at `state` ([`build_body`]), compiled for AVX2's wider
+/// vectors where the CPU has them: the same sums (the same products in the same order, no
+/// fused multiply-adds), more cells per instruction.
 fn build(
+    state: &State,
+    settings: &Settings,
+    layout: &Layout,
+    target_index: &[[Option<usize>; 3]],
+    obs: &[Obs],
+    keep_residuals: bool,
+) -> Option<Normal> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (just checked)
+        #[allow(unsafe_code)]
+        return unsafe { build_avx2(state, settings, layout, target_index, obs, keep_residuals) };
+    }
+    build_body(state, settings, layout, target_index, obs, keep_residuals)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn build_avx2(
+    state: &State,
+    settings: &Settings,
+    layout: &Layout,
+    target_index: &[[Option<usize>; 3]],
+    obs: &[Obs],
+    keep_residuals: bool,
+) -> Option<Normal> {
+    build_body(state, settings, layout, target_index, obs, keep_residuals)
+}
+
+#[inline(always)]
+fn build_body(
     state: &State,
     settings: &Settings,
     layout: &Layout,
@@ -512,3 +546,74 @@ pub fn predict(state: &State, o: &Obs) -> Option<DVec2> {
 
 /// All intrinsics free.
 pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Distortion, ProjectionModel};
+
+    /// A two-camera board problem with weights ≠ 1 on some observations.
+    fn problem(model: ProjectionModel) -> (State, Vec<Obs>) {
+        let distortion = Distortion { k1: 0.02, k2: -0.003, k3: 0.0004, k4: 0.0, p1: 3e-4, p2: -2e-4 };
+        let camera = Camera::new(model, [1280, 960], 330.0, 331.0, 641.5, 480.5, distortion);
+        let target: Vec<DVec3> =
+            (0..48).map(|k| DVec3::new((k % 8) as f64 * 0.03, (k / 8) as f64 * 0.03, 0.0)).collect();
+        let poses: Vec<Pose> = (0..5)
+            .map(|j| {
+                let a = 0.15 * j as f64;
+                (
+                    DMat3::from_rotation_y(a - 0.3) * DMat3::from_rotation_x(0.1 * a),
+                    DVec3::new(0.1 - 0.05 * a, 0.1, -0.6),
+                )
+            })
+            .collect();
+        let relative =
+            RelativeOrientation { rotation: DMat3::from_rotation_y(0.02), translation: DVec3::new(0.12, 0.0, 0.0) };
+        let state = State { cameras: vec![camera, camera], relative: Some(relative), poses, target };
+        let mut obs = Vec::new();
+        for view in 0..state.poses.len() {
+            for cam in 0..2 {
+                for point in 0..state.target.len() {
+                    let o = Obs { view, cam, point, pixel: DVec2::ZERO, weight: 1.0 };
+                    if let Some(p) = predict(&state, &o) {
+                        let noise = DVec2::new(((point * 7 + view) % 5) as f64 * 0.1, ((point + cam) % 3) as f64 * 0.1);
+                        obs.push(Obs { pixel: p + noise, weight: if point % 4 == 0 { 0.5 } else { 1.0 }, ..o });
+                    }
+                }
+            }
+        }
+        (state, obs)
+    }
+
+    fn bits(n: &Normal) -> Vec<u64> {
+        let flat = n.v.iter().flatten().flatten().chain(n.w.iter().flatten().flatten()).chain(n.bp.iter().flatten());
+        n.u.a.iter().chain(&n.bg).chain(flat).chain([&n.omega]).map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_avx2_build_gives_the_portable_sums_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            for model in [ProjectionModel::Equidistant, ProjectionModel::Ucm] {
+                let (state, obs) = problem(model);
+                assert!(obs.len() > 300, "{} observations", obs.len());
+                let free = crate::calib::calibrate::DistortionTerms::RadTanK4.free_for(model);
+                for free_target in [Vec::new(), vec![(3, 0), (3, 2), (17, 1), (40, 2)]] {
+                    let settings =
+                        Settings { free_intrinsics: vec![free.clone(), free.clone()], free_target, max_iterations: 1 };
+                    let layout = Layout::new(&state, &settings);
+                    let slots = target_slots(&state, &settings);
+                    let portable = build_body(&state, &settings, &layout, &slots, &obs, true).unwrap();
+                    // SAFETY: the CPU runs AVX2 (just checked)
+                    #[allow(unsafe_code)]
+                    let avx2 = unsafe { build_avx2(&state, &settings, &layout, &slots, &obs, true) }.unwrap();
+                    assert_eq!(bits(&portable), bits(&avx2), "{model}");
+                    assert_eq!(portable.residuals, avx2.residuals);
+                    assert!(portable.omega > 0.0 && portable.u.a.iter().any(|v| *v != 0.0));
+                }
+            }
+            return;
+        }
+        eprintln!("this CPU has no AVX2: only the portable build runs here");
+    }
+}

@@ -52,8 +52,14 @@ impl Mat {
 
     /// Solve A x = b with A's Cholesky factor `self`.
     pub fn cholesky_solve(&self, b: &[f64]) -> Vec<f64> {
-        let n = self.n;
         let mut y = b.to_vec();
+        self.cholesky_solve_in_place(&mut y);
+        y
+    }
+
+    /// [`Self::cholesky_solve`] in place: `y` holds b and then x.
+    pub fn cholesky_solve_in_place(&self, y: &mut [f64]) {
+        let n = self.n;
         for i in 0..n {
             for k in 0..i {
                 y[i] -= self.at(i, k) * y[k];
@@ -66,18 +72,17 @@ impl Mat {
             }
             y[i] /= self.at(i, i);
         }
-        y
     }
 
     /// Inverse of an SPD matrix from its Cholesky factor `self`.
     pub fn cholesky_inverse(&self) -> Mat {
         let n = self.n;
         let mut inv = Mat::zeros(n);
-        let mut e = vec![0.0; n];
+        let mut col = vec![0.0; n];
         for j in 0..n {
-            e.iter_mut().for_each(|v| *v = 0.0);
-            e[j] = 1.0;
-            let col = self.cholesky_solve(&e);
+            col.iter_mut().for_each(|v| *v = 0.0);
+            col[j] = 1.0;
+            self.cholesky_solve_in_place(&mut col);
             for i in 0..n {
                 inv.a[i * n + j] = col[i];
             }
