@@ -239,48 +239,38 @@ struct Normal {
     residuals: Vec<DVec2>,
 }
 
-/// The normal equations of `obs` at `state` ([`build_body`]), compiled for AVX2's wider
-/// vectors where the CPU has them: the same sums (the same products in the same order, no
-/// fused multiply-adds), more cells per instruction.
-fn build(
-    state: &State,
-    settings: &Settings,
-    layout: &Layout,
-    target_index: &[[Option<usize>; 3]],
-    obs: &[Obs],
-    keep_residuals: bool,
-) -> Option<Normal> {
+/// What one build of the normal equations reads.
+#[derive(Clone, Copy)]
+struct Problem<'a> {
+    state: &'a State,
+    settings: &'a Settings,
+    layout: &'a Layout,
+    target_index: &'a [[Option<usize>; 3]],
+    obs: &'a [Obs],
+}
+
+/// The normal equations of the observations at the state ([`build_body`]), compiled for
+/// AVX2's wider vectors where the CPU has them: the same sums (the same products in the same
+/// order, no fused multiply-adds), more cells per instruction.
+fn build(problem: Problem, keep_residuals: bool) -> Option<Normal> {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU runs AVX2 (just checked)
         #[allow(unsafe_code)]
-        return unsafe { build_avx2(state, settings, layout, target_index, obs, keep_residuals) };
+        return unsafe { build_avx2(problem, keep_residuals) };
     }
-    build_body(state, settings, layout, target_index, obs, keep_residuals)
+    build_body(problem, keep_residuals)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn build_avx2(
-    state: &State,
-    settings: &Settings,
-    layout: &Layout,
-    target_index: &[[Option<usize>; 3]],
-    obs: &[Obs],
-    keep_residuals: bool,
-) -> Option<Normal> {
-    build_body(state, settings, layout, target_index, obs, keep_residuals)
+fn build_avx2(problem: Problem, keep_residuals: bool) -> Option<Normal> {
+    build_body(problem, keep_residuals)
 }
 
 #[inline(always)]
-fn build_body(
-    state: &State,
-    settings: &Settings,
-    layout: &Layout,
-    target_index: &[[Option<usize>; 3]],
-    obs: &[Obs],
-    keep_residuals: bool,
-) -> Option<Normal> {
+fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
+    let Problem { state, settings, layout, target_index, obs } = problem;
     let g = layout.n_global;
     let nv = state.poses.len();
     let mut n = Normal {
@@ -457,7 +447,7 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let mut converged = false;
     while iterations < settings.max_iterations {
         iterations += 1;
-        let n = build(state, settings, &layout, &target_index, obs, false)?;
+        let n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, false)?;
         let mut improved = false;
         for _ in 0..12 {
             let Some((dg, dp, _)) = solve(&n, lambda) else {
@@ -490,7 +480,7 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     }
     // at the final state, with every observation's residual (each has an image: else the
     // build fails)
-    let mut n = build(state, settings, &layout, &target_index, obs, true)?;
+    let mut n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, true)?;
     let n_params = layout.n_global + 6 * state.poses.len();
     let redundancy = 2 * obs.len() as i64 - n_params as i64;
     let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
@@ -603,10 +593,17 @@ mod tests {
                         Settings { free_intrinsics: vec![free.clone(), free.clone()], free_target, max_iterations: 1 };
                     let layout = Layout::new(&state, &settings);
                     let slots = target_slots(&state, &settings);
-                    let portable = build_body(&state, &settings, &layout, &slots, &obs, true).unwrap();
+                    let problem = Problem {
+                        state: &state,
+                        settings: &settings,
+                        layout: &layout,
+                        target_index: &slots,
+                        obs: &obs,
+                    };
+                    let portable = build_body(problem, true).unwrap();
                     // SAFETY: the CPU runs AVX2 (just checked)
                     #[allow(unsafe_code)]
-                    let avx2 = unsafe { build_avx2(&state, &settings, &layout, &slots, &obs, true) }.unwrap();
+                    let avx2 = unsafe { build_avx2(problem, true) }.unwrap();
                     assert_eq!(bits(&portable), bits(&avx2), "{model}");
                     assert_eq!(portable.residuals, avx2.residuals);
                     assert!(portable.omega > 0.0 && portable.u.a.iter().any(|v| *v != 0.0));
