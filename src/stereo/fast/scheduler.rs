@@ -204,14 +204,14 @@ fn sweep_on_two_threads<'r>(
         free_tx.send(job).expect("the receiver is alive");
     }
     let probe_flag = AtomicU32::new(0);
-    let probe_flag = &probe_flag;
+    let (probe_flag, auto) = (&probe_flag, handover == Handover::Auto);
     std::thread::scope(|scope| {
         let producer = scope.spawn(move || {
             // Auto: cached until the probe, a few rows in (both threads settled on their cores)
-            let mut used = (if handover == Handover::Streamed { Handover::Streamed } else { Handover::Cached }, None);
-            let mut stream = used.0 == Handover::Streamed;
+            let mut stream = handover == Handover::Streamed;
+            let mut used = (if stream { Handover::Streamed } else { Handover::Cached }, None);
             for y in 0..height {
-                if handover == Handover::Auto && y == PROBE_ROW {
+                if auto && y == PROBE_ROW {
                     let round_trip = probe_round_trip(probe_flag);
                     stream = round_trip.is_some_and(|t| t > HANDOVER_ROUND_TRIP && t < ONE_CORE_ROUND_TRIP);
                     used = (if stream { Handover::Streamed } else { Handover::Cached }, round_trip);
@@ -229,13 +229,13 @@ fn sweep_on_two_threads<'r>(
         // before the refinement, on the map as matched)
         let mut unrefined: Vec<(usize, &mut [f32])> = Vec::with_capacity(height);
         for (y, lrow) in rows.enumerate() {
-            // while the producer's next row is not there: census rows ahead of it (which
-            // it would make itself), else the refinement of a finished row; this thread's
-            // share of the work then follows the two threads' speeds on any CPU
-            let auto = handover == Handover::Auto;
+            // the producer's probe of the round trip, answered here as soon as it begins
             if auto {
                 echo_while_probed(probe_flag);
             }
+            // while the producer's next row is not there: census rows ahead of it (which
+            // it would make itself), else the refinement of a finished row; this thread's
+            // share of the work then follows the two threads' speeds on any CPU
             let idle = || {
                 if auto && echo_while_probed(probe_flag) {
                     return true;
@@ -345,7 +345,7 @@ fn echo_while_probed(flag: &AtomicU32) -> bool {
         if v == PROBE_DONE || start.elapsed() > PROBE_PATIENCE {
             return true;
         }
-        if v % 2 == 1 {
+        if !v.is_multiple_of(2) {
             // not over the producer's PROBE_DONE: only where the value is still the one seen
             let _ = flag.compare_exchange(v, v + 1, Ordering::AcqRel, Ordering::Acquire);
             waits = 0;
