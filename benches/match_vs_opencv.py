@@ -14,14 +14,15 @@ otherwise). Ours twice: the one-shot time of a fresh process (its buffers made a
 touched in the timed call), and, with `--repeat`, the 3 frames after it with the matcher
 kept; OpenCV's objects are warmed up once before timing and then timed 3 times per run.
 Also the whole runs: a `match` process from start to exit (reading the PNGs and writing its
-outputs, with and without the PNG preview) against OpenCV's imread of both PNGs plus one
-compute(). Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
+outputs into a new folder, with and without the PNG preview, and writing over the files of the
+run before) against OpenCV's imread of both PNGs plus one compute(). Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
 prints it, else from wait4 of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
 """
 import os
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -66,8 +67,12 @@ ours = {"fisheye-stereo match --backend cpu": ["--repeat", str(KEPT + 1)],
 KEPT_NAME = "fisheye-stereo match --backend cpu, matcher kept (--repeat)"
 times = {**{n: [] for n in ours}, KEPT_NAME: [], **{f"OpenCV {n}": [] for n in sgbm}}
 ours_rss = {n: 0 for n in ours}
+# each run of a process writes into a new folder, as a run over a folder of pairs does; the
+# last row writes over the outputs of the run before (`--force`): on ext4 replacing a file by a
+# rename makes the rename start the new file's writeback first (its `auto_da_alloc`)
 PROCESS = {"fisheye-stereo match process (read PNGs, match, write disparity.pfm + .png)": [],
-           "fisheye-stereo match --no-preview process (write disparity.pfm)": ["--no-preview"]}
+           "fisheye-stereo match --no-preview process (write disparity.pfm)": ["--no-preview"],
+           "fisheye-stereo match process, writing over the last run's files (--force)": ["--force"]}
 OPENCV_PROCESS = "OpenCV imread both + MODE_SGBM_3WAY compute (in-process)"
 whole = {**{n: [] for n in PROCESS}, OPENCV_PROCESS: []}
 for run in range(runs):
@@ -90,12 +95,14 @@ for run in range(runs):
             times[KEPT_NAME] += [float(t) for t in kept.group(1).split(", ")]
     # whole processes: ours from fork to exit (read the PNGs, match, write the outputs), OpenCV's
     # imread of both PNGs and one compute() of the warmed-up 3WAY object, in this process
-    for name, extra in PROCESS.items():
+    for k, (name, extra) in enumerate(PROCESS.items()):
+        folder = os.path.join(work, "ours-process" if "--force" in extra else f"ours-process-{run}-{k}")
         start = time.perf_counter()
         subprocess.run([binary, "match", "--left", left, "--right", right, "--max-disparity", "64",
-                        "--out", os.path.join(work, "ours-process"), "--backend", "cpu", "--force", *extra],
-                       check=True, capture_output=True)
+                        "--out", folder, "--backend", "cpu", *extra], check=True, capture_output=True)
         whole[name].append(1e3 * (time.perf_counter() - start))
+        if "--force" not in extra:
+            shutil.rmtree(folder)
     start = time.perf_counter()
     sgbm["MODE_SGBM_3WAY"].compute(cv2.imread(left, cv2.IMREAD_GRAYSCALE), cv2.imread(right, cv2.IMREAD_GRAYSCALE))
     whole[OPENCV_PROCESS].append(1e3 * (time.perf_counter() - start))

@@ -944,4 +944,9 @@ fn false_colour_is_the_rainbow_formula_byte_for_byte() {
         };
         assert_eq!(px, expect, "disparity {d} ({:#x})", d.to_bits());
     }
+    // the PNG made strip by strip on all cores holds the same pixels
+    let png = fisheye_stereo::stereo::false_colour_png(&image, max);
+    let decoded = image::load_from_memory_with_format(&png, image::ImageFormat::Png).expect("a PNG").to_rgb8();
+    assert_eq!((decoded.width(), decoded.height()), (image.width, image.height));
+    assert!(decoded.into_raw() == colour.data, "the PNG's pixels are false_colour's");
 }

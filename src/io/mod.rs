@@ -5,6 +5,7 @@ pub mod image_io;
 pub(crate) mod json;
 pub mod outputs;
 pub mod pfm;
+pub mod png_strips;
 
 use crate::error::{Error, Result};
 use std::path::Path;

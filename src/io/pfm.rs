@@ -51,13 +51,28 @@ fn refuse_nan(img: &FloatImage, label: &str) -> Result<()> {
 fn write_to(img: &FloatImage, out: &mut dyn std::io::Write) -> std::io::Result<()> {
     write!(out, "Pf\n{} {}\n-1.0\n", img.width, img.height)?;
     let w = img.width as usize;
-    for row in img.data.chunks_exact(w.max(1)).rev() {
-        if cfg!(target_endian = "little") {
-            out.write_all(bytemuck::cast_slice(row))?; // the row's bytes as they are
-        } else {
-            for v in row {
-                out.write_all(&v.to_le_bytes())?;
+    if cfg!(target_endian = "little") {
+        // the rows' bytes as they are, bottom row first, handed over a few hundred rows a call
+        // (a buffered writer passes slices longer than its buffer through without a copy)
+        let rows: Vec<&[f32]> = img.data.chunks_exact(w.max(1)).rev().collect();
+        for group in rows.chunks(512) {
+            let mut slices: Vec<std::io::IoSlice> =
+                group.iter().map(|r| std::io::IoSlice::new(bytemuck::cast_slice(r))).collect();
+            let mut slices = &mut slices[..];
+            while !slices.is_empty() {
+                match out.write_vectored(slices) {
+                    Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+                    Ok(n) => std::io::IoSlice::advance_slices(&mut slices, n),
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e),
+                }
             }
+        }
+        return Ok(());
+    }
+    for row in img.data.chunks_exact(w.max(1)).rev() {
+        for v in row {
+            out.write_all(&v.to_le_bytes())?;
         }
     }
     Ok(())

@@ -249,8 +249,17 @@ pub fn false_colour(disparity: &FloatImage, max: f32) -> Image8 {
     img
 }
 
-/// Pixels of [`false_colour`] computed together, each channel into its own array (the loop
-/// has no branch and no float-to-integer conversion, so it vectorises), then interleaved.
+/// [`false_colour`] as PNG bytes, made and encoded strip by strip on all cores
+/// ([`crate::io::png_strips`]): the same pixels, without an image-sized buffer.
+pub fn false_colour_png(disparity: &FloatImage, max: f32) -> Vec<u8> {
+    let w = disparity.width.max(1) as usize;
+    crate::io::png_strips::encode(disparity.width, disparity.height, 3, |y, row| {
+        false_colour_row(&disparity.data[y * w..(y + 1) * w], max, row)
+    })
+}
+
+/// Pixels of [`false_colour`] computed together, each packed into a word (the loop has no
+/// branch and no float-to-integer conversion, so it vectorises), then written.
 const COLOUR_RUN: usize = 64;
 
 /// One row of [`false_colour`]: a short rainbow, blue → cyan → green → yellow → red, for
@@ -259,6 +268,25 @@ const COLOUR_RUN: usize = 64;
 /// t = clamp(d / max, 0, 1): the same operations on the same values as that formula
 /// (tests/stereo.rs compares them byte for byte).
 fn false_colour_row(ds: &[f32], max: f32, row: &mut [u8]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU runs AVX2 (just checked)
+        #[allow(unsafe_code)]
+        return unsafe { false_colour_row_avx2(ds, max, row) };
+    }
+    false_colour_row_body(ds, max, row)
+}
+
+/// [`false_colour_row_body`] compiled for AVX2's wider vectors: the same operations (no fused
+/// multiply-adds), so the same bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn false_colour_row_avx2(ds: &[f32], max: f32, row: &mut [u8]) {
+    false_colour_row_body(ds, max, row)
+}
+
+#[inline(always)]
+fn false_colour_row_body(ds: &[f32], max: f32, row: &mut [u8]) {
     let m = max.max(1e-6);
     const TWO_23: f32 = 8_388_608.0;
     // ⌊x⌋ for 0 ≤ x < 2²³: the nearest integer (2²³ added and taken away again), less 1 where
@@ -278,7 +306,9 @@ fn false_colour_row(ds: &[f32], max: f32, row: &mut [u8]) {
     for (ds, row) in ds.chunks(COLOUR_RUN).zip(row.chunks_mut(3 * COLOUR_RUN)) {
         let mut d = [0.0f32; COLOUR_RUN];
         d[..ds.len()].copy_from_slice(ds);
-        let mut channels = [[0u32; COLOUR_RUN]; 3];
+        // each pixel's bytes R, G, B packed into one word, written 4 bytes at a time (the
+        // next pixel's store overwrites the fourth)
+        let mut packed = [0u32; COLOUR_RUN];
         for x in 0..COLOUR_RUN {
             let f = (d[x] / m).clamp(0.0, 1.0) * 4.0;
             let k = floor(f).min(3.0);
@@ -291,15 +321,14 @@ fn false_colour_row(ds: &[f32], max: f32, row: &mut [u8]) {
                 one(k <= 1.0) * b + one(k == 0.0) * a,
             ];
             let known = if d[x].is_finite() { u32::MAX } else { 0 };
-            for (channel, v) in channels.iter_mut().zip(rgb) {
-                channel[x] = round(255.0 * v) & known;
-            }
+            let [r, g, b] = rgb.map(|v| round(255.0 * v) & known);
+            packed[x] = r | g << 8 | b << 16;
         }
-        for (x, px) in row.chunks_exact_mut(3).enumerate() {
-            for (c, channel) in channels.iter().enumerate() {
-                px[c] = channel[x] as u8;
-            }
+        let n = ds.len();
+        for (x, p) in packed[..n - 1].iter().enumerate() {
+            row[3 * x..3 * x + 4].copy_from_slice(&p.to_le_bytes());
         }
+        row[3 * n - 3..3 * n].copy_from_slice(&packed[n - 1].to_le_bytes()[..3]);
     }
 }
 
@@ -338,19 +367,18 @@ pub fn write_result_files(
             crate::io::pfm::save(&result.depth_sigma, &paths[2], overwrite)?;
             crate::io::write_file(&paths[3], &encode_ply(&result.points, &result.sigma), overwrite)
         },
-        || preview.then(|| false_colour(&result.disparity, max_disparity).encode_png_fast()).transpose(),
+        || preview.then(|| false_colour_png(&result.disparity, max_disparity)),
     );
     data?;
     // the preview is written last, once the data files are: a failure leaves nothing after it
-    if let Some(bytes) = png? {
+    if let Some(bytes) = png {
         crate::io::write_file(&paths[4], &bytes, overwrite)?;
     }
     Ok(paths)
 }
 
-/// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (coloured on
-/// all cores first, then encoded on another thread while the PFM is written) into `dir`, as
-/// `match` does. Returns the files written.
+/// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (coloured and
+/// encoded strip by strip on all cores while the PFM is written) into `dir`, as `match` does. Returns the files written.
 pub fn write_disparity(
     dir: &Path,
     disparity: &FloatImage,
@@ -359,18 +387,47 @@ pub fn write_disparity(
     overwrite: bool,
 ) -> Result<Vec<PathBuf>> {
     let (pfm, png) = (dir.join(RESULT_FILES[0]), dir.join(RESULT_FILES[4]));
-    // the colours first, on all cores; then the PNG's encoding (one thread) beside the PFM
-    let colour = preview.then(|| false_colour(disparity, max_disparity));
+    // the preview's strips on all cores, beside the PFM
     let (data, colour) = rayon::join(
         || crate::io::pfm::save(disparity, &pfm, overwrite),
-        || colour.map(|c| c.encode_png_fast()).transpose(),
+        || preview.then(|| false_colour_png(disparity, max_disparity)),
     );
     data?;
-    match colour? {
+    match colour {
         Some(bytes) => {
             crate::io::write_file(&png, &bytes, overwrite)?;
             Ok(vec![pfm, png])
         }
         None => Ok(vec![pfm]),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_avx2_colour_build_gives_the_portable_bytes() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // a sweep over 0 … max and beyond, unknown pixels, a row that ends mid-run
+            let ds: Vec<f32> = (0..5000)
+                .map(|k| match k % 97 {
+                    0 => f32::INFINITY,
+                    1 => f32::NAN,
+                    _ => k as f32 * 0.0137 - 2.0,
+                })
+                .collect();
+            for max in [64.0f32, 17.5, 1e-9] {
+                let (mut portable, mut wide) = (vec![0u8; 3 * ds.len()], vec![1u8; 3 * ds.len()]);
+                super::false_colour_row_body(&ds, max, &mut portable);
+                // SAFETY: the CPU runs AVX2 (checked above)
+                #[allow(unsafe_code)]
+                unsafe {
+                    super::false_colour_row_avx2(&ds, max, &mut wide)
+                };
+                assert!(portable == wide, "max {max}");
+            }
+            return;
+        }
+        println!("no AVX2 on this CPU: only the portable build runs here");
     }
 }
