@@ -115,14 +115,15 @@ impl CpuLut {
             |(rows, (offs, fracs))| {
                 for (tile, [r, x0, x1]) in tiles(w, offs.len() / w) {
                     let n = x1 - x0;
-                    let (offs, fracs) = (&offs[tile..tile + n], &fracs[tile..tile + n]);
+                    // the band's entries from this piece on: what to prefetch for
+                    let (next, fracs) = (&offs[tile..], &fracs[tile..tile + n]);
                     let row = &mut rows[(r * w + x0) * CH..(r * w + x1) * CH];
                     match kernel {
                         #[cfg(target_arch = "x86_64")]
                         // SAFETY: `is_available` checked AVX2 on this CPU (remap_into_with)
                         #[allow(unsafe_code)]
-                        RemapKernel::Avx2 => unsafe { avx2::row::<CH>(data, stride, offs, fracs, row) },
-                        _ => row_portable::<CH>(data, stride, offs, fracs, row),
+                        RemapKernel::Avx2 => unsafe { avx2::row::<CH>(data, stride, next, fracs, row) },
+                        _ => row_portable::<CH>(data, stride, &next[..n], fracs, row),
                     }
                 }
             },
@@ -206,9 +207,10 @@ mod avx2 {
     use super::{pixel, FRAC_BITS, NONE, ONE};
     use std::arch::x86_64::*;
 
-    /// How far ahead in a tile's row [`row`] prefetches the source: half a tile (16 was
-    /// slower for gray pixels).
-    const AHEAD: usize = 32;
+    /// How many table entries ahead [`row`] prefetches the source, in the band's table order
+    /// (on into the tile's next rows): four rows of a tile, as far as a source read waits
+    /// when other tenants load the memory (32, within the row only, was slower).
+    const AHEAD: usize = 256;
 
     /// The largest table offset whose gathers stay inside `len` bytes: entry `o` reads 4
     /// (gray) or 8 bytes from byte CH·o and as many one source row lower.
@@ -218,17 +220,21 @@ mod avx2 {
         (len < i32::MAX as usize).then_some((end / CH) as i32)
     }
 
+    /// One piece of a tile's row: `fracs.len()` pixels, whose offsets are the first of
+    /// `next` (the band's table from the piece on, what the prefetches look ahead into).
+    ///
     /// # Safety
     /// The CPU runs AVX2.
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn row<const CH: usize>(
         data: &[u8],
         stride: usize,
-        offs: &[u32],
+        next: &[u32],
         fracs: &[[u16; 2]],
         out: &mut [u8],
     ) {
-        let n = offs.len();
+        let n = fracs.len();
+        let offs = &next[..n];
         let mut x = 0;
         if let Some(limit) = max_safe_offset::<CH>(data.len(), stride) {
             let base = data.as_ptr() as *const i32;
@@ -239,12 +245,12 @@ mod avx2 {
             let round = _mm256_set1_epi32(1 << (2 * FRAC_BITS - 1));
             let stride_v = _mm256_set1_epi32(stride as i32);
             while x + 8 <= n {
-                // ask now for the source lines of the pixels AHEAD entries on (a fish-eye row's
-                // texels lie on a curve across the source, which the hardware prefetcher does
-                // not follow); a prefetch reads nothing, so any address is sound
-                if x + AHEAD + 8 <= n {
+                // ask now for the source lines of the pixels AHEAD entries on in the band (a
+                // fish-eye row's texels lie on a curve across the source, which the hardware
+                // prefetcher does not follow); a prefetch reads nothing, so any address is sound
+                if x + AHEAD + 8 <= next.len() {
                     for k in [x + AHEAD, x + AHEAD + 7] {
-                        let o = offs[k];
+                        let o = next[k];
                         if o != NONE {
                             let p = data.as_ptr().wrapping_add(o as usize * CH) as *const i8;
                             _mm_prefetch::<_MM_HINT_T0>(p);
