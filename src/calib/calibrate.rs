@@ -2,7 +2,10 @@
 //! iterative outlier rejection and the paper's quality figures.
 
 use super::bundle::{Fit, Obs, Pose, State};
-use super::model_fit::{self, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
+use super::init::CameraStart;
+use super::model_fit::{
+    self, camera_starts, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start,
+};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
 use crate::camera::{Camera, ProjectionModel};
@@ -260,7 +263,13 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
     let mut views_skipped = Vec::new();
     let lists = usable_views(obs, options, &mut warnings)?;
     let weighted = obs.views.iter().any(|v| v.left.iter().chain(&v.right).any(|o| o.sigma.is_some()));
-    let mut candidates = fit_every_model(obs, options, &lists, 0.0)?;
+    let models: Vec<ProjectionModel> = match options.model {
+        Some(m) => vec![m],
+        // Every model gets its own start and fit; one that cannot image the field fails there.
+        None => ProjectionModel::EVERY.to_vec(),
+    };
+    let cameras: Vec<CameraStarts> = models.par_iter().map(|&m| (m, camera_starts(m, obs, &lists))).collect();
+    let mut candidates = fit_every_model(obs, options, &lists, &cameras, 0.0)?;
     // with the observations' own σ: what they leave out is estimated from the best fit and
     // added to each (a variance component), and every model fitted again with it
     let mut common = 0.0;
@@ -268,7 +277,7 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         let best = choose_model(&candidates.fits, options);
         common = common_sigma(&candidates.fits[best].1);
         if common > 0.0 {
-            candidates = fit_every_model(obs, options, &lists, common)?;
+            candidates = fit_every_model(obs, options, &lists, &cameras, common)?;
             let mut own: Vec<f64> =
                 obs.views.iter().flat_map(|v| v.left.iter().chain(&v.right)).filter_map(|o| o.sigma).collect();
             own.sort_by(f64::total_cmp);
@@ -398,20 +407,20 @@ struct Candidates {
     selection: Vec<ModelCandidate>,
 }
 
-/// Start and fit every model of `options` (all of them for `--model auto`), in parallel.
+/// Per model, both cameras' starts ([`camera_starts`]) or why there are none.
+type CameraStarts = (ProjectionModel, std::result::Result<[CameraStart; 2], String>);
+
+/// Start and fit every model of `cameras` (all of them for `--model auto`), in parallel, the
+/// observations weighted with their σ and `common_sigma`.
 fn fit_every_model(
     obs: &Observations,
     options: &CalibrationOptions,
     lists: &ViewLists,
+    cameras: &[CameraStarts],
     common_sigma: f64,
 ) -> Result<Candidates> {
-    let models: Vec<ProjectionModel> = match options.model {
-        Some(m) => vec![m],
-        // Every model gets its own start and fit; one that cannot image the field fails there.
-        None => ProjectionModel::EVERY.to_vec(),
-    };
     let starts: Vec<(ProjectionModel, std::result::Result<Start, String>)> =
-        models.par_iter().map(|&m| (m, start_for_model(m, obs, lists, common_sigma))).collect();
+        cameras.iter().map(|(m, c)| (*m, start_for_model(*m, c, obs, lists, common_sigma))).collect();
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }

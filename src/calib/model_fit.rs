@@ -4,7 +4,7 @@
 
 use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
 use super::calibrate::{free_target_coordinates, CalibrationOptions, DistortionTerms, TermsCandidate};
-use super::init::{init_camera, relative_from_poses};
+use super::init::{init_camera, relative_from_poses, CameraStart};
 use super::observations::Observations;
 use super::stats;
 use crate::camera::{Camera, ProjectionModel};
@@ -58,20 +58,35 @@ pub(super) struct Start {
     pub(super) skipped: Vec<(String, String)>,
 }
 
-/// The start for `model` (paper section 4: a DLT-like start): each camera on its own
-/// ([`init_camera`]), then the relative orientation from the views both cameras saw.
-pub(super) fn start_for_model(
+/// Each camera's start for `model` on its own ([`init_camera`], the two at once): what
+/// [`start_for_model`] begins with. It does not depend on the observations' weights, so a
+/// second fit of every model with other weights starts from the same.
+pub(super) fn camera_starts(
     model: ProjectionModel,
     obs: &Observations,
     lists: &[Vec<Vec<(usize, DVec2)>>; 2],
-    common_sigma: f64,
-) -> std::result::Result<Start, String> {
+) -> std::result::Result<[CameraStart; 2], String> {
     let (l, r) = rayon::join(
         || init_camera(model, obs.image_size[0], &obs.target, &lists[0]),
         || init_camera(model, obs.image_size[1], &obs.target, &lists[1]),
     );
-    let (cam_l, poses_l, _) = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
-    let (cam_r, poses_r, _) = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
+    let l = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
+    let r = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
+    Ok([l, r])
+}
+
+/// The start for `model` (paper section 4: a DLT-like start): each camera on its own
+/// (`cameras`, from [`camera_starts`]), then the relative orientation from the views both
+/// cameras saw; the observations weighted with their σ and `common_sigma`.
+pub(super) fn start_for_model(
+    model: ProjectionModel,
+    cameras: &std::result::Result<[CameraStart; 2], String>,
+    obs: &Observations,
+    lists: &[Vec<Vec<(usize, DVec2)>>; 2],
+    common_sigma: f64,
+) -> std::result::Result<Start, String> {
+    let [(cam_l, poses_l, _), (cam_r, poses_r, _)] = cameras.as_ref().map_err(|e| e.clone())?;
+    let (cam_l, cam_r) = (*cam_l, *cam_r);
     let cams = [cam_l, cam_r];
     let poses: Vec<[Option<Pose>; 2]> = (0..obs.views.len())
         .map(|j| {
