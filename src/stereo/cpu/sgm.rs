@@ -202,9 +202,11 @@ pub(crate) struct SpeckleRegions {
 
 impl SpeckleRegions {
     /// Regions of `width × height` maps; one is labelled again from row 0 without being
-    /// cleared (every row added overwrites its labels), so a matcher keeps it.
+    /// cleared (every row added overwrites its labels), so a matcher keeps it. Nothing is
+    /// read before a row writes it (the labels of rows 0..y, then counts at roots first), so
+    /// both tables start as zeroed pages, first touched where the rows are labelled.
     pub(crate) fn new(width: usize, height: usize, range: f32) -> Self {
-        SpeckleRegions { width, range, parent: vec![u32::MAX; width * height], count: vec![0; width * height] }
+        SpeckleRegions { width, range, parent: vec![0; width * height], count: vec![0; width * height] }
     }
 
     fn root(&mut self, mut i: u32) -> u32 {
