@@ -851,12 +851,32 @@ fn the_speckle_filter_removes_exactly_the_small_regions() {
 fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
     use fisheye_stereo::stereo::{cpu::sgm, fast};
     let mut next = xorshift(0x9e3779b97f4a7c15u64);
-    // windows at every border, disparities that put them outside, ∞, and the last rows
-    for (w, h) in [(40, 30), (9, 7), (64, 5), (6, 6)] {
+    // windows at every border, disparities that put them outside, ∞, and the last rows;
+    // random disparities per pixel, and runs of one whole disparity (what the fast build
+    // takes eight pixels at a time) with ∞ among them and values at k + 0.5 and just below
+    for (w, h, runs) in [(40, 30, false), (9, 7, false), (64, 5, false), (6, 6, false), (120, 20, true), (23, 9, true)]
+    {
         let left: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let right: Vec<u8> = (0..w * h).map(|i| left[(i + 2) % (w * h)].wrapping_add((next() % 7) as u8)).collect();
+        let mut k = 0u64;
         let d: Vec<f32> = (0..w * h)
-            .map(|_| if next().is_multiple_of(10) { f32::INFINITY } else { (next() % 4000) as f32 / 100.0 })
+            .map(|i| {
+                if runs {
+                    if i % w == 0 || next().is_multiple_of(11) {
+                        k = next() % 40;
+                    }
+                    match next() % 16 {
+                        0 => f32::INFINITY,
+                        1 => k as f32 + 0.5,
+                        2 => k as f32 + 0.499_999_97,
+                        _ => k as f32 + (next() % 1000) as f32 / 1000.0 - 0.499,
+                    }
+                } else if next().is_multiple_of(10) {
+                    f32::INFINITY
+                } else {
+                    (next() % 4000) as f32 / 100.0
+                }
+            })
             .collect();
         for radius in [0, 1, 2, 3] {
             let (mut a, mut b) = (d.clone(), d.clone());
