@@ -138,9 +138,10 @@ fn ms_of(rows: &[BenchRow], what: &str) -> Option<f64> {
 }
 
 /// Rounds of alternating timings of the per-frame rectification and matching, ours then
-/// OpenCV's: this machine's speed drifts within minutes, so each ratio is taken within one
-/// round and the median of the rounds' ratios reported.
-const ROUNDS: usize = 3;
+/// OpenCV's: a shared machine's speed drifts within minutes (other tenants' memory traffic,
+/// the vCPUs moved between dies), so each ratio is taken within one round and the median of
+/// the rounds' ratios reported; five, so that one disturbed round does not move it.
+const ROUNDS: usize = 5;
 
 /// The rectification rows against OpenCV's on the same pair and maps (written to `dir`), in
 /// [`ROUNDS`] alternating rounds (the first ours is the main table's).
