@@ -2,12 +2,13 @@
 //! cut into strips, and each strip is made, filtered and deflated by one thread into an IDAT
 //! chunk of its own — the zlib stream of a PNG may be split across IDAT chunks anywhere, and a
 //! deflate stream may be cut wherever a block ends on a byte boundary. No whole-image buffer
-//! is written: a strip's rows are made into a buffer of two rows.
+//! is written: a strip's rows are made into a buffer of two rows, its filtered bytes into one
+//! of the strip's size.
 //!
 //! The compression is deliberately simple (what a preview on the critical path wants): every
-//! row is Up-filtered, and the filtered bytes are coded with deflate's fixed Huffman codes,
-//! runs of a repeated byte as copies at distance 1 (RFC 1951, 3.2.6). Decoders see an
-//! ordinary 8-bit PNG.
+//! row is Up-filtered, runs of zero words become copies at distance 1, and each strip is one
+//! deflate block with Huffman codes of its own (from a sample of its rows; RFC 1951). Decoders
+//! see an ordinary 8-bit PNG.
 
 use rayon::prelude::*;
 
