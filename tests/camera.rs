@@ -194,6 +194,42 @@ fn closed_form_radial_scale_equals_the_angle_form() {
 }
 
 #[test]
+fn closed_form_radial_derivatives_equal_the_angle_forms() {
+    // the Jacobians' radial law from ρ, Z and |X| against r*(φ), dr*/dφ and ∂r*/∂shape at
+    // φ = atan2(ρ, Z), over rays of two lengths, and None exactly outside the domain
+    for cam in ProjectionModel::EVERY.iter().flat_map(|m| m.sample_cameras()) {
+        let (model, shape) = (cam.model, cam.shape);
+        for i in 1..=1790 {
+            let phi = (i as f64 * 0.1).to_radians();
+            for n in [0.4, 3.0] {
+                let (rho, z) = (phi.sin() * n, phi.cos() * n);
+                let got = model.radius_with_derivatives(rho, z, n, shape);
+                // 1e-9 rad of the domain's edge, where the two forms may round differently
+                if (phi - model.max_angle(shape)).abs() < 1e-9 {
+                    continue;
+                }
+                if !model.in_domain(phi, shape) {
+                    assert!(got.is_none(), "{model} {shape:?} {:.1}°: {got:?} outside the domain", i as f64 * 0.1);
+                    continue;
+                }
+                let (r, dr, ds) =
+                    got.unwrap_or_else(|| panic!("{model} {shape:?} {:.1}°: None in the domain", i as f64 * 0.1));
+                let expect = [model.radius(phi, shape), model.radius_derivative(phi, shape)]
+                    .into_iter()
+                    .chain(model.radius_shape_derivative(phi, shape));
+                for (k, (v, e)) in [r, dr].into_iter().chain(ds).zip(expect).enumerate() {
+                    assert!(
+                        (v - e).abs() <= 1e-12 * e.abs().max(1.0),
+                        "{model} {shape:?} {:.1}° term {k}: {v} vs {e}",
+                        i as f64 * 0.1
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn a_binned_camera_sees_each_ray_at_the_binned_pixel() {
     for model in ProjectionModel::EVERY {
         for cam in model.sample_cameras() {

@@ -78,6 +78,22 @@ impl Projection for Ds {
         (z > -w2(s) * n && den > 0.0).then(|| 1.0 / den)
     }
 
+    /// With K = ξ|X| + Z, D₂ = sqrt(ρ² + K²) and D = αD₂ + (1 − α)K (|X| times `parts`' k, d₂
+    /// and n): r* = ρ/D, dr*/dφ = (Z D − ρ D')/D² with D' = αρ(Z − K)/D₂ − (1 − α)ρ,
+    /// ∂r*/∂ξ = −ρ|X|(αK/D₂ + 1 − α)/D², ∂r*/∂α = −ρ(D₂ − K)/D².
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let (xi, alpha) = (s[0], s[1]);
+        let k = xi * n + z;
+        let d2 = (rho * rho + k * k).sqrt();
+        let den = alpha * d2 + (1.0 - alpha) * k;
+        (z > -w2(s) * n && den > 0.0).then(|| {
+            let den2 = den * den;
+            let d_den = alpha * rho * (z - k) / d2 - (1.0 - alpha) * rho;
+            let d_shape = [-rho * n * (alpha * k / d2 + 1.0 - alpha) / den2, -rho * (d2 - k) / den2];
+            (rho / den, (z * den - rho * d_den) / den2, d_shape)
+        })
+    }
+
     /// φ(r*): m_z = (1 − α²r²) / (α sqrt(1 − (2α − 1)r²) + 1 − α),
     /// s = (m_z ξ + sqrt(m_z² + (1 − ξ²)r²)) / (m_z² + r²), ray (s x*, s y*, s m_z − ξ).
     fn angle(&self, r: f64, s: Shape) -> Option<f64> {

@@ -39,6 +39,19 @@ impl Projection for Equisolid {
         }
     }
 
+    /// r* = sin(φ/2) = ρ/sqrt(2|X|(|X| + Z)) = sqrt((|X| − Z)/(2|X|)),
+    /// dr*/dφ = cos(φ/2)/2 = sqrt((|X| + Z)/(2|X|))/2.
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, _shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let r = if z >= 0.0 {
+            rho / (2.0 * n * (n + z)).sqrt()
+        } else if rho > 0.0 {
+            ((n - z) / (2.0 * n)).sqrt()
+        } else {
+            return None;
+        };
+        Some((r, 0.5 * ((n + z) / (2.0 * n)).sqrt(), [0.0, 0.0]))
+    }
+
     fn angle(&self, r: f64, _shape: Shape) -> Option<f64> {
         (0.0..1.0).contains(&r).then(|| 2.0 * r.asin())
     }

@@ -83,6 +83,21 @@ impl Projection for Eucm {
         (z > -w(alpha) * re && den > 0.0).then(|| 1.0 / den)
     }
 
+    /// With ρ_e = sqrt(βρ² + Z²) and D = αρ_e + (1 − α)Z (|X| times `parts`' ρ and n):
+    /// r* = ρ/D, dr*/dφ = (Z D − ρ D')/D² with D' = α(β − 1)ρZ/ρ_e − (1 − α)ρ, ∂r*/∂α =
+    /// −ρ(ρ_e − Z)/D², ∂r*/∂β = −αρ³/(2ρ_e D²).
+    fn radius_with_derivatives(&self, rho: f64, z: f64, _n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let (alpha, beta) = (s[0], s[1]);
+        let re = (beta * rho * rho + z * z).sqrt();
+        let den = alpha * re + (1.0 - alpha) * z;
+        (z > -w(alpha) * re && den > 0.0).then(|| {
+            let den2 = den * den;
+            let d_den = alpha * (beta - 1.0) * rho * z / re - (1.0 - alpha) * rho;
+            let d_shape = [-rho * (re - z) / den2, -alpha * rho * rho * rho / (2.0 * re * den2)];
+            (rho / den, (z * den - rho * d_den) / den2, d_shape)
+        })
+    }
+
     /// φ(r*): m_z = (1 − βα²r²) / (α sqrt(1 − (2α − 1)βr²) + 1 − α), ray ∝ (x*, y*, m_z).
     fn angle(&self, r: f64, s: Shape) -> Option<f64> {
         let (alpha, beta) = (s[0], s[1]);

@@ -71,6 +71,17 @@ pub trait Projection {
     /// trigonometry where they exist; `None` outside the domain.
     fn radial_scale(&self, rho: f64, z: f64, n: f64, shape: Shape) -> Option<f64>;
 
+    /// (r*(φ), dr*/dφ, ∂r*/∂shape) of a ray given by ρ, Z and |X| (φ = atan2(ρ, Z)), for the
+    /// Jacobians; `None` outside the domain. Models with closed forms in ρ, Z and |X| give
+    /// them here (no trigonometry, the domain of [`radial_scale`](Self::radial_scale)); the
+    /// default goes through φ.
+    fn radius_with_derivatives(&self, rho: f64, z: f64, _n: f64, shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let phi = rho.atan2(z);
+        self.in_domain(phi, shape).then(|| {
+            (self.radius(phi, shape), self.radius_derivative(phi, shape), self.radius_shape_derivative(phi, shape))
+        })
+    }
+
     /// φ(r*), the inverse; `None` for a radius the model never reaches.
     fn angle(&self, r: f64, shape: Shape) -> Option<f64>;
 
@@ -156,6 +167,12 @@ macro_rules! projection_models {
             #[inline]
             pub fn radial_scale(self, rho: f64, z: f64, n: f64, shape: Shape) -> Option<f64> {
                 match self { $(ProjectionModel::$variant => $file::$formulas.radial_scale(rho, z, n, shape),)* }
+            }
+
+            /// See [`Projection::radius_with_derivatives`].
+            #[inline]
+            pub fn radius_with_derivatives(self, rho: f64, z: f64, n: f64, shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+                match self { $(ProjectionModel::$variant => $file::$formulas.radius_with_derivatives(rho, z, n, shape),)* }
             }
 
             /// See [`Projection::angle`].
@@ -285,6 +302,11 @@ impl Camera {
     /// Whether a ray (any length) lies beyond the trusted field.
     #[inline]
     fn beyond_field(&self, ray: DVec3, n: f64) -> bool {
+        if ray.z >= 0.0 && self.max_angle > 1.571 {
+            // a field wider than 90° (cos < 0) holds every ray with Z ≥ 0: decided without
+            // the model's domain angle (trigonometry for ucm, eucm and ds)
+            return false;
+        }
         self.max_angle < self.domain_angle() && ray.z < n * self.max_angle.cos()
     }
 
@@ -415,24 +437,19 @@ impl Camera {
     }
 }
 
-/// (ρ, φ, |X|²) of a ray inside the model's domain.
-fn polar(model: ProjectionModel, shape: Shape, ray: DVec3) -> Option<(f64, f64, f64)> {
+/// Ray → (x*, y*) with its 2×3 Jacobian and ∂(x*, y*)/∂shape.
+fn ideal_with_jacobian(model: ProjectionModel, shape: Shape, ray: DVec3) -> Option<(DVec2, [[f64; 3]; 2], [DVec2; 2])> {
     let n2 = ray.length_squared();
     if !n2.is_finite() || n2 == 0.0 {
         return None;
     }
-    let rho = (ray.x * ray.x + ray.y * ray.y).sqrt();
-    let phi = rho.atan2(ray.z);
-    model.in_domain(phi, shape).then_some((rho, phi, n2))
-}
-
-/// Ray → (x*, y*) with its 2×3 Jacobian and ∂(x*, y*)/∂shape.
-fn ideal_with_jacobian(model: ProjectionModel, shape: Shape, ray: DVec3) -> Option<(DVec2, [[f64; 3]; 2], [DVec2; 2])> {
-    let (rho, phi, n2) = polar(model, shape, ray)?;
     let (x, y, z) = (ray.x, ray.y, ray.z);
-    let r = model.radius(phi, shape);
-    let dr = model.radius_derivative(phi, shape);
-    if rho <= 1e-12 * n2.sqrt() {
+    let (rho, n) = ((x * x + y * y).sqrt(), n2.sqrt());
+    if z < 0.0 && rho <= 1e-12 * n {
+        return None; // within 1e-12 rad of φ = 180°, as in `Camera::ideal`
+    }
+    let (r, dr, dshape_r) = model.radius_with_derivatives(rho, z, n, shape)?;
+    if rho <= 1e-12 * n {
         // On the axis (z > 0 here: φ = π is outside every domain): x* → r*'(0) X / Z.
         let s = dr / z;
         return Some((DVec2::new(s * x, s * y), [[s, 0.0, 0.0], [0.0, s, 0.0]], [DVec2::ZERO; 2]));
@@ -442,7 +459,7 @@ fn ideal_with_jacobian(model: ProjectionModel, shape: Shape, ray: DVec3) -> Opti
     let q = (dr * z / n2 - s) / (rho * rho);
     let ds_dz = -dr / n2;
     let j = [[s + x * x * q, x * y * q, x * ds_dz], [x * y * q, s + y * y * q, y * ds_dz]];
-    let dshape = model.radius_shape_derivative(phi, shape).map(|d| DVec2::new(x, y) * (d / rho));
+    let dshape = dshape_r.map(|d| DVec2::new(x, y) * (d / rho));
     Some((DVec2::new(s * x, s * y), j, dshape))
 }
 

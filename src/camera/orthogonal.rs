@@ -34,6 +34,11 @@ impl Projection for Orthogonal {
         (z >= 0.0).then(|| 1.0 / n)
     }
 
+    /// r* = sin φ = ρ/|X|, dr*/dφ = cos φ = Z/|X|.
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, _shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+        (z >= 0.0).then(|| (rho / n, z / n, [0.0, 0.0]))
+    }
+
     fn angle(&self, r: f64, _shape: Shape) -> Option<f64> {
         (0.0..=1.0).contains(&r).then(|| r.asin())
     }

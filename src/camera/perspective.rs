@@ -36,6 +36,11 @@ impl Projection for Perspective {
         (z > 1e-12 * n).then(|| 1.0 / z)
     }
 
+    /// r* = ρ/Z, dr*/dφ = 1/cos²φ = |X|²/Z².
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, _shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+        (z > 1e-12 * n).then(|| (rho / z, (n * n) / (z * z), [0.0, 0.0]))
+    }
+
     fn angle(&self, r: f64, _shape: Shape) -> Option<f64> {
         (r >= 0.0).then(|| r.atan())
     }

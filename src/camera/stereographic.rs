@@ -40,6 +40,18 @@ impl Projection for Stereographic {
         }
     }
 
+    /// r* = tan(φ/2) = ρ/(|X| + Z) = (|X| − Z)/ρ, dr*/dφ = (1 + r*²)/2.
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, _shape: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let r = if z >= 0.0 {
+            rho / (n + z)
+        } else if rho > 0.0 {
+            (n - z) / rho
+        } else {
+            return None;
+        };
+        Some((r, 0.5 * (1.0 + r * r), [0.0, 0.0]))
+    }
+
     fn angle(&self, r: f64, _shape: Shape) -> Option<f64> {
         (r >= 0.0).then(|| 2.0 * r.atan())
     }

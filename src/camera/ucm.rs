@@ -61,6 +61,17 @@ impl Projection for Ucm {
         (inside && den > 0.0).then(|| 1.0 / den)
     }
 
+    /// With D = Z + ξ|X|: r* = ρ/D, dr*/dφ = |X|(|X| + ξZ)/D², ∂r*/∂ξ = −ρ|X|/D².
+    fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
+        let xi = s[0];
+        let inside = if xi <= 1.0 { z > -xi * n } else { z > -n / xi };
+        let den = z + xi * n;
+        (inside && den > 0.0).then(|| {
+            let den2 = den * den;
+            (rho / den, n * (n + xi * z) / den2, [-rho * n / den2, 0.0])
+        })
+    }
+
     /// φ(r*): η = (ξ + sqrt(1 + (1 − ξ²) r²)) / (1 + r²), ray (η x*, η y*, η − ξ).
     fn angle(&self, r: f64, s: Shape) -> Option<f64> {
         let xi = s[0];
