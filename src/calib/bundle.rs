@@ -7,7 +7,7 @@
 // Index loops read like the matrix algebra they implement.
 #![allow(clippy::needless_range_loop)]
 
-use super::linalg::{exp_so3, skew, Mat};
+use super::linalg::{exp_so3, skew, spd_inverse6, Mat};
 use crate::camera::{Camera, N_INTRINSICS};
 use crate::rig::RelativeOrientation;
 use glam::{DMat3, DVec2, DVec3};
@@ -364,14 +364,11 @@ fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
     let mut rhs = n.bg.clone();
     let mut vinv_all = Vec::with_capacity(n.v.len());
     for (j, v) in n.v.iter().enumerate() {
-        let mut m = Mat::zeros(6);
+        let mut m = *v;
         for a in 0..6 {
-            for b in 0..6 {
-                m.a[a * 6 + b] = v[a][b];
-            }
-            m.a[a * 6 + a] += lambda * v[a][a] + 1e-12;
+            m[a][a] += lambda * v[a][a] + 1e-12;
         }
-        let vinv = m.cholesky()?.cholesky_inverse();
+        let vinv = spd_inverse6(&m)?;
         // Y = W V⁻¹ (g × 6)
         let w = &n.w[j];
         let y: Vec<[f64; 6]> = w
@@ -379,7 +376,7 @@ fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
             .map(|wi| {
                 let mut r = [0.0; 6];
                 for (b, rb) in r.iter_mut().enumerate() {
-                    *rb = (0..6).map(|a| wi[a] * vinv.at(a, b)).sum();
+                    *rb = (0..6).map(|a| wi[a] * vinv[a][b]).sum();
                 }
                 r
             })
@@ -405,7 +402,7 @@ fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
                 *ba -= (0..g).map(|i| n.w[j][i][a] * dg[i]).sum::<f64>();
             }
             for (a, ra) in r.iter_mut().enumerate() {
-                *ra = (0..6).map(|c| vinv_all[j].at(a, c) * b[c]).sum();
+                *ra = (0..6).map(|c| vinv_all[j][a][c] * b[c]).sum();
             }
             r
         })

@@ -91,6 +91,50 @@ impl Mat {
     }
 }
 
+/// [`Mat::cholesky`] then [`Mat::cholesky_inverse`] of a 6×6 SPD matrix on the stack: the same
+/// operations in the same order (the same bits), without the heap (the bundle's per-view
+/// pose blocks, once per view and damping).
+pub fn spd_inverse6(m: &[[f64; 6]; 6]) -> Option<[[f64; 6]; 6]> {
+    let mut l = [[0.0; 6]; 6];
+    for i in 0..6 {
+        for j in 0..=i {
+            let mut s = m[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s.is_nan() || s <= 0.0 || !s.is_finite() {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut inv = [[0.0; 6]; 6];
+    for j in 0..6 {
+        let mut y = [0.0; 6];
+        y[j] = 1.0;
+        for i in 0..6 {
+            for k in 0..i {
+                y[i] -= l[i][k] * y[k];
+            }
+            y[i] /= l[i][i];
+        }
+        for i in (0..6).rev() {
+            for k in i + 1..6 {
+                y[i] -= l[k][i] * y[k];
+            }
+            y[i] /= l[i][i];
+        }
+        for i in 0..6 {
+            inv[i][j] = y[i];
+        }
+    }
+    Some(inv)
+}
+
 /// Eigen-decomposition of a symmetric matrix by cyclic Jacobi rotations: (eigenvalues,
 /// eigenvectors as columns of a row-major matrix), unsorted.
 pub fn symmetric_eigen(m: &Mat) -> (Vec<f64>, Mat) {
@@ -195,4 +239,47 @@ pub fn log_so3(r: DMat3) -> DVec3 {
 /// \[v\]× such that \[v\]× u = v × u.
 pub fn skew(v: DVec3) -> DMat3 {
     DMat3::from_cols(DVec3::new(0.0, v.z, -v.y), DVec3::new(-v.z, 0.0, v.x), DVec3::new(v.y, -v.x, 0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stack_inverse_gives_the_heap_inverse_bit_for_bit() {
+        // A = Bᵀ B + d I from a fixed pseudo-random B: SPD, conditioned from well to badly
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for d in [1.0, 1e-3, 1e-9] {
+            for _ in 0..20 {
+                let b: Vec<f64> = (0..36).map(|_| next()).collect();
+                let mut a = [[0.0; 6]; 6];
+                let mut heap = Mat::zeros(6);
+                for i in 0..6 {
+                    for j in 0..6 {
+                        a[i][j] =
+                            (0..6).map(|k| b[k * 6 + i] * b[k * 6 + j]).sum::<f64>() + if i == j { d } else { 0.0 };
+                        heap.a[i * 6 + j] = a[i][j];
+                    }
+                }
+                let want = heap.cholesky().unwrap().cholesky_inverse();
+                let got = spd_inverse6(&a).unwrap();
+                for i in 0..6 {
+                    for j in 0..6 {
+                        assert_eq!(got[i][j].to_bits(), want.at(i, j).to_bits(), "d = {d}, ({i}, {j})");
+                    }
+                }
+            }
+        }
+        let mut indefinite = [[0.0; 6]; 6];
+        (0..6).for_each(|i| indefinite[i][i] = if i == 4 { -1.0 } else { 1.0 });
+        assert!(spd_inverse6(&indefinite).is_none());
+        indefinite[4][4] = f64::NAN;
+        assert!(spd_inverse6(&indefinite).is_none());
+    }
 }
