@@ -257,19 +257,21 @@ fn build(problem: Problem, keep_residuals: bool) -> Option<Normal> {
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU runs AVX2 (just checked)
         #[allow(unsafe_code)]
-        return unsafe { build_avx2(problem, keep_residuals) };
+        return unsafe { build_avx2(problem, keep_residuals, BATCH) };
     }
-    build_body(problem, keep_residuals)
+    build_body(problem, keep_residuals, BATCH)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn build_avx2(problem: Problem, keep_residuals: bool) -> Option<Normal> {
-    build_body(problem, keep_residuals)
+fn build_avx2(problem: Problem, keep_residuals: bool, batch: usize) -> Option<Normal> {
+    build_body(problem, keep_residuals, batch)
 }
 
 #[inline(always)]
-fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
+/// `batch`: how many observations of one block are summed together (≤ [`BATCH`]; 1 sums one
+/// observation at a time, for the tests).
+fn build_body(problem: Problem, keep_residuals: bool, batch: usize) -> Option<Normal> {
     let Problem { state, settings, layout, target_index, obs } = problem;
     let g = layout.n_global;
     let nv = state.poses.len();
@@ -283,6 +285,7 @@ fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
         residuals: Vec::with_capacity(if keep_residuals { obs.len() } else { 0 }),
     };
     let mut l = Linearised::new();
+    let mut batch = BlockBatch::new(batch);
     for o in obs {
         if !linearise(state, settings, layout, target_index, o, &mut l) {
             return None;
@@ -303,24 +306,11 @@ fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
             }
         }
         n.omega += e[0] * e[0] + e[1] * e[1];
-        // the camera block: contiguous slots, so its upper triangle is summed row by row over
-        // contiguous memory (each cell gets the same products in the same order as one pair
-        // at a time would give it: the same sums)
+        // the camera block and the view's pose block: summed with the batch's other
+        // observations of this view and camera
+        batch.push(o.view, &l, e, &mut n, g);
         let (m, s0) = (l.n_block, l.block_start);
         let [ju, jv] = &l.block;
-        let [p0, p1] = l.pose;
-        let w_block = &mut n.w[o.view][s0..s0 + m];
-        for (a, w) in w_block.iter_mut().enumerate() {
-            let (ua, va, i) = (ju[a], jv[a], s0 + a);
-            n.bg[i] += ua * e[0] + va * e[1];
-            let row = &mut n.u.a[i * g + i..i * g + s0 + m];
-            for ((cell, uk), vk) in row.iter_mut().zip(&ju[a..m]).zip(&jv[a..m]) {
-                *cell += ua * uk + va * vk;
-            }
-            for ((wp, q0), q1) in w.iter_mut().zip(&p0).zip(&p1) {
-                *wp += ua * q0 + va * q1;
-            }
-        }
         // free target coordinates: against the block and each other, one pair at a time
         for (b, &(i, ji)) in l.target[..l.n_target].iter().enumerate() {
             n.bg[i] += ji[0] * e[0] + ji[1] * e[1];
@@ -335,14 +325,8 @@ fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
                 *wp += ji[0] * l.pose[0][p] + ji[1] * l.pose[1][p];
             }
         }
-        let (v, bp) = (&mut n.v[o.view], &mut n.bp[o.view]);
-        for a in 0..6 {
-            bp[a] += p0[a] * e[0] + p1[a] * e[1];
-            for b in 0..6 {
-                v[a][b] += p0[a] * p0[b] + p1[a] * p1[b];
-            }
-        }
     }
+    batch.flush(&mut n, g);
     // each pair (i, k) was summed into one of its two cells, the other holding 0
     for i in 0..g {
         for k in i + 1..g {
@@ -352,6 +336,133 @@ fn build_body(problem: Problem, keep_residuals: bool) -> Option<Normal> {
         }
     }
     Some(n)
+}
+
+/// Observations of one camera block in one view, at most this many at a time, are summed
+/// together ([`BlockBatch`]).
+const BATCH: usize = 32;
+/// A block row as [`BlockBatch`] keeps it: room for a 4-wide chunk past the block's end.
+const PADDED_BLOCK: usize = MAX_BLOCK + 3;
+
+/// The weighted camera-block rows, residuals and pose rows of consecutive observations of one
+/// view and camera block, kept until their sums go into the normal equations together: each
+/// cell of the block's upper triangle, W, the gradient and the view's pose block is then
+/// loaded and stored once per batch instead of once per observation, its running sum kept in
+/// registers. Each cell gets the same products in the same order as one observation at a
+/// time: the same sums.
+struct BlockBatch {
+    /// At most this many (≤ [`BATCH`]) before the sums go in.
+    limit: usize,
+    view: usize,
+    block_start: usize,
+    n_block: usize,
+    len: usize,
+    ju: [[f64; PADDED_BLOCK]; BATCH],
+    jv: [[f64; PADDED_BLOCK]; BATCH],
+    e: [[f64; 2]; BATCH],
+    p0: [[f64; 6]; BATCH],
+    p1: [[f64; 6]; BATCH],
+}
+
+impl BlockBatch {
+    fn new(limit: usize) -> Self {
+        BlockBatch {
+            limit: limit.clamp(1, BATCH),
+            view: 0,
+            block_start: 0,
+            n_block: 0,
+            len: 0,
+            ju: [[0.0; PADDED_BLOCK]; BATCH],
+            jv: [[0.0; PADDED_BLOCK]; BATCH],
+            e: [[0.0; 2]; BATCH],
+            p0: [[0.0; 6]; BATCH],
+            p1: [[0.0; 6]; BATCH],
+        }
+    }
+
+    /// Keep one observation's (weighted) rows, first summing the batch where it is full or
+    /// holds another view or block.
+    #[inline(always)]
+    fn push(&mut self, view: usize, l: &Linearised, e: [f64; 2], n: &mut Normal, g: usize) {
+        if self.len > 0
+            && (self.len == self.limit
+                || view != self.view
+                || l.block_start != self.block_start
+                || l.n_block != self.n_block)
+        {
+            self.flush(n, g);
+        }
+        let (k, m) = (self.len, l.n_block);
+        (self.view, self.block_start, self.n_block) = (view, l.block_start, m);
+        self.ju[k][..m].copy_from_slice(&l.block[0][..m]);
+        self.jv[k][..m].copy_from_slice(&l.block[1][..m]);
+        self.e[k] = e;
+        [self.p0[k], self.p1[k]] = l.pose;
+        self.len += 1;
+    }
+
+    /// Add the batch's sums to the block's upper triangle, gradient and W of its view.
+    #[inline(always)]
+    fn flush(&mut self, n: &mut Normal, g: usize) {
+        let (m, s0, len) = (self.n_block, self.block_start, self.len);
+        if len == 0 {
+            return;
+        }
+        let w_block = &mut n.w[self.view][s0..s0 + m];
+        for (a, w) in w_block.iter_mut().enumerate() {
+            let i = s0 + a;
+            let mut gradient = n.bg[i];
+            for (o, e) in self.e[..len].iter().enumerate() {
+                gradient += self.ju[o][a] * e[0] + self.jv[o][a] * e[1];
+            }
+            n.bg[i] = gradient;
+            let row = &mut n.u.a[i * g + i..i * g + s0 + m];
+            match row.len().div_ceil(4) {
+                1 => self.row_sums::<4>(a, row),
+                2 => self.row_sums::<8>(a, row),
+                3 => self.row_sums::<12>(a, row),
+                4 => self.row_sums::<16>(a, row),
+                _ => self.row_sums::<20>(a, row),
+            }
+            let mut acc = *w;
+            for o in 0..len {
+                let (ua, va) = (self.ju[o][a], self.jv[o][a]);
+                for ((wp, q0), q1) in acc.iter_mut().zip(&self.p0[o]).zip(&self.p1[o]) {
+                    *wp += ua * q0 + va * q1;
+                }
+            }
+            *w = acc;
+        }
+        // the view's pose block: a batch is a run of consecutive observations, flushed before
+        // the next, so its view's sums too get every observation in order
+        let (mut v, mut bp) = (n.v[self.view], n.bp[self.view]);
+        for ((p0, p1), e) in self.p0[..len].iter().zip(&self.p1[..len]).zip(&self.e[..len]) {
+            for a in 0..6 {
+                bp[a] += p0[a] * e[0] + p1[a] * e[1];
+                for b in 0..6 {
+                    v[a][b] += p0[a] * p0[b] + p1[a] * p1[b];
+                }
+            }
+        }
+        (n.v[self.view], n.bp[self.view]) = (v, bp);
+        self.len = 0;
+    }
+
+    /// Row `a` of the block's upper triangle (`row`: its cells a..m), summed over the batch in
+    /// `W` ≥ row.len() lanes (the lanes past the row are computed and dropped).
+    #[inline(always)]
+    fn row_sums<const W: usize>(&self, a: usize, row: &mut [f64]) {
+        let mut acc = [0.0; W];
+        acc[..row.len()].copy_from_slice(row);
+        for o in 0..self.len {
+            let (ua, va) = (self.ju[o][a], self.jv[o][a]);
+            let (ju, jv) = (&self.ju[o][a..a + W], &self.jv[o][a..a + W]);
+            for k in 0..W {
+                acc[k] += ua * ju[k] + va * jv[k];
+            }
+        }
+        row.copy_from_slice(&acc[..row.len()]);
+    }
 }
 
 /// Solve the damped normal equations by the Schur complement; returns (Δglobal, Δposes, S).
@@ -597,10 +708,10 @@ mod tests {
                         target_index: &slots,
                         obs: &obs,
                     };
-                    let portable = build_body(problem, true).unwrap();
+                    let portable = build_body(problem, true, BATCH).unwrap();
                     // SAFETY: the CPU runs AVX2 (just checked)
                     #[allow(unsafe_code)]
-                    let avx2 = unsafe { build_avx2(problem, true) }.unwrap();
+                    let avx2 = unsafe { build_avx2(problem, true, BATCH) }.unwrap();
                     assert_eq!(bits(&portable), bits(&avx2), "{model}");
                     assert_eq!(portable.residuals, avx2.residuals);
                     assert!(portable.omega > 0.0 && portable.u.a.iter().any(|v| *v != 0.0));
@@ -609,5 +720,32 @@ mod tests {
             return;
         }
         eprintln!("this CPU has no AVX2: only the portable build runs here");
+    }
+
+    #[test]
+    fn batched_sums_equal_one_observation_at_a_time_bit_for_bit() {
+        for model in [ProjectionModel::Equisolid, ProjectionModel::Eucm] {
+            let (state, in_order) = problem(model);
+            // the cameras interleaved and the views out of order too: batches of one and of many
+            let mut shuffled = in_order.clone();
+            shuffled.sort_by_key(|o| (o.point % 3, o.cam, (o.view * 7) % 5));
+            let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
+            for (obs, free_target) in
+                [(&in_order, Vec::new()), (&shuffled, Vec::new()), (&in_order, vec![(3, 0), (3, 2), (17, 1), (40, 2)])]
+            {
+                let settings =
+                    Settings { free_intrinsics: vec![free.clone(), free.clone()], free_target, max_iterations: 1 };
+                let layout = Layout::new(&state, &settings);
+                let slots = target_slots(&state, &settings);
+                let problem =
+                    Problem { state: &state, settings: &settings, layout: &layout, target_index: &slots, obs };
+                let one_at_a_time = build_body(problem, true, 1).unwrap();
+                for batch in [2, 7, BATCH] {
+                    let batched = build_body(problem, true, batch).unwrap();
+                    assert_eq!(bits(&one_at_a_time), bits(&batched), "{model}, batches of {batch}");
+                }
+                assert!(one_at_a_time.u.a.iter().filter(|v| **v != 0.0).count() > 100);
+            }
+        }
     }
 }
