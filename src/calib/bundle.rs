@@ -394,8 +394,9 @@ impl BlockBatch {
         }
         let (k, m) = (self.len, l.n_block);
         (self.view, self.block_start, self.n_block) = (view, l.block_start, m);
-        self.ju[k][..m].copy_from_slice(&l.block[0][..m]);
-        self.jv[k][..m].copy_from_slice(&l.block[1][..m]);
+        // whole rows (a fixed size, no call to memcpy): the cells past the block are never summed
+        self.ju[k][..MAX_BLOCK].copy_from_slice(&l.block[0]);
+        self.jv[k][..MAX_BLOCK].copy_from_slice(&l.block[1]);
         self.e[k] = e;
         [self.p0[k], self.p1[k]] = l.pose;
         self.len += 1;
@@ -745,6 +746,21 @@ mod tests {
                     assert_eq!(bits(&one_at_a_time), bits(&batched), "{model}, batches of {batch}");
                 }
                 assert!(one_at_a_time.u.a.iter().filter(|v| **v != 0.0).count() > 100);
+                // the pose blocks, every cell summed in full, observation by observation
+                let mut v = vec![[[0.0; 6]; 6]; state.poses.len()];
+                for o in obs.iter() {
+                    let (_, _, mut p) = jacobian(&state, &settings, o).unwrap();
+                    if o.weight != 1.0 {
+                        p.iter_mut().flatten().for_each(|x| *x *= o.weight);
+                    }
+                    for a in 0..6 {
+                        for b in 0..6 {
+                            v[o.view][a][b] += p[0][a] * p[0][b] + p[1][a] * p[1][b];
+                        }
+                    }
+                }
+                let flat = |v: &[[[f64; 6]; 6]]| v.iter().flatten().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(flat(&one_at_a_time.v), flat(&v), "{model}: the pose blocks");
             }
         }
     }

@@ -371,6 +371,7 @@ impl Camera {
     }
 
     /// Pixel with analytic Jacobians w.r.t. the ray and the intrinsics.
+    #[inline]
     pub fn project_with_jacobians(&self, ray: DVec3) -> Option<(DVec2, ProjectionJacobians)> {
         if self.beyond_field(ray, ray.length()) {
             return None;
