@@ -606,15 +606,17 @@ fn every_command_creates_missing_output_folders_or_refuses_before_any_work() {
 #[test]
 fn a_closed_pipe_ends_the_program_quietly_as_a_unix_tool() {
     let dir = scratch("pipe");
-    // the reader is gone before the command prints anything (it generates 30 views first)
-    let mut child = bin()
+    // the reader is gone before the command starts: its stdout is a pipe nobody reads (not a
+    // race against the command's first line, which a busy test machine can lose)
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let child = bin()
         .args(["synth", "--views", "30", "--out"])
         .arg(dir.join("obs.json"))
-        .stdout(std::process::Stdio::piped())
+        .stdout(writer)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
