@@ -15,8 +15,9 @@ touched in the timed call), and, with `--repeat`, the 3 frames after it with the
 kept; OpenCV's objects are warmed up once before timing and then timed 3 times per run.
 Also the whole runs: a `match` process from start to exit (reading the PNGs and writing its
 outputs into a new folder, with and without the PNG preview, and writing over the files of the
-run before) against OpenCV's imread of both PNGs plus one compute(). Prints the medians and each matcher's peak memory (the CLI's peak resident set as `match`
-prints it, else from wait4 of each child; OpenCV's from the growth of this process's). Needs
+run before) against OpenCV's imread of both PNGs plus one compute(). Prints the medians and
+each matcher's peak memory (the CLI's peak resident set as `match` prints it, else from wait4
+of each child; OpenCV's from the growth of this process's). Needs
 `pip install opencv-python-headless`; a measuring tool, not a dependency of the build.
 """
 import os

@@ -402,7 +402,8 @@ impl BlockBatch {
         self.len += 1;
     }
 
-    /// Add the batch's sums to the block's upper triangle, gradient and W of its view.
+    /// Add the batch's sums to the block's upper triangle, gradient and W, and to its view's
+    /// pose block.
     #[inline(always)]
     fn flush(&mut self, n: &mut Normal, g: usize) {
         let (m, s0, len) = (self.n_block, self.block_start, self.len);

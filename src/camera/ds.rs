@@ -19,6 +19,16 @@ fn parts(phi: f64, s: Shape) -> (f64, f64, f64, f64, f64) {
     (sn, cs, k, d2, alpha * d2 + (1.0 - alpha) * k)
 }
 
+/// (K, D₂, D) = (ξ|X| + Z, sqrt(ρ² + K²), αD₂ + (1 − α)K) of a ray inside the domain
+/// (x* = X/D), `None` outside.
+fn denominator(rho: f64, z: f64, n: f64, s: Shape) -> Option<(f64, f64, f64)> {
+    let (xi, alpha) = (s[0], s[1]);
+    let k = xi * n + z;
+    let d2 = (rho * rho + k * k).sqrt();
+    let den = alpha * d2 + (1.0 - alpha) * k;
+    (z > -w2(s) * n && den > 0.0).then_some((k, d2, den))
+}
+
 /// The ds model's formulas ([`Projection`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ds;
@@ -71,22 +81,15 @@ impl Projection for Ds {
     }
 
     fn radial_scale(&self, rho: f64, z: f64, n: f64, s: Shape) -> Option<f64> {
-        let (xi, alpha) = (s[0], s[1]);
-        let k = xi * n + z;
-        let d2 = (rho * rho + k * k).sqrt();
-        let den = alpha * d2 + (1.0 - alpha) * k;
-        (z > -w2(s) * n && den > 0.0).then(|| 1.0 / den)
+        denominator(rho, z, n, s).map(|(_, _, den)| 1.0 / den)
     }
 
     /// With K = ξ|X| + Z, D₂ = sqrt(ρ² + K²) and D = αD₂ + (1 − α)K (|X| times `parts`' k, d₂
     /// and n): r* = ρ/D, dr*/dφ = (Z D − ρ D')/D² with D' = αρ(Z − K)/D₂ − (1 − α)ρ,
     /// ∂r*/∂ξ = −ρ|X|(αK/D₂ + 1 − α)/D², ∂r*/∂α = −ρ(D₂ − K)/D².
     fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
-        let (xi, alpha) = (s[0], s[1]);
-        let k = xi * n + z;
-        let d2 = (rho * rho + k * k).sqrt();
-        let den = alpha * d2 + (1.0 - alpha) * k;
-        (z > -w2(s) * n && den > 0.0).then(|| {
+        let alpha = s[1];
+        denominator(rho, z, n, s).map(|(k, d2, den)| {
             let den2 = den * den;
             let d_den = alpha * rho * (z - k) / d2 - (1.0 - alpha) * rho;
             let d_shape = [-rho * n * (alpha * k / d2 + 1.0 - alpha) / den2, -rho * (d2 - k) / den2];

@@ -20,6 +20,15 @@ fn parts(phi: f64, s: Shape) -> (f64, f64, f64, f64) {
     (sn, cs, rho, alpha * rho + (1.0 - alpha) * cs)
 }
 
+/// (ρ_e, D) = (sqrt(βρ² + Z²), αρ_e + (1 − α)Z) of a ray inside the domain (x* = X/D),
+/// `None` outside.
+fn denominator(rho: f64, z: f64, s: Shape) -> Option<(f64, f64)> {
+    let (alpha, beta) = (s[0], s[1]);
+    let re = (beta * rho * rho + z * z).sqrt();
+    let den = alpha * re + (1.0 - alpha) * z;
+    (z > -w(alpha) * re && den > 0.0).then_some((re, den))
+}
+
 /// The eucm model's formulas ([`Projection`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Eucm;
@@ -77,10 +86,7 @@ impl Projection for Eucm {
     }
 
     fn radial_scale(&self, rho: f64, z: f64, _n: f64, s: Shape) -> Option<f64> {
-        let (alpha, beta) = (s[0], s[1]);
-        let re = (beta * rho * rho + z * z).sqrt();
-        let den = alpha * re + (1.0 - alpha) * z;
-        (z > -w(alpha) * re && den > 0.0).then(|| 1.0 / den)
+        denominator(rho, z, s).map(|(_, den)| 1.0 / den)
     }
 
     /// With ρ_e = sqrt(βρ² + Z²) and D = αρ_e + (1 − α)Z (|X| times `parts`' ρ and n):
@@ -88,9 +94,7 @@ impl Projection for Eucm {
     /// −ρ(ρ_e − Z)/D², ∂r*/∂β = −αρ³/(2ρ_e D²).
     fn radius_with_derivatives(&self, rho: f64, z: f64, _n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
         let (alpha, beta) = (s[0], s[1]);
-        let re = (beta * rho * rho + z * z).sqrt();
-        let den = alpha * re + (1.0 - alpha) * z;
-        (z > -w(alpha) * re && den > 0.0).then(|| {
+        denominator(rho, z, s).map(|(re, den)| {
             let den2 = den * den;
             let d_den = alpha * (beta - 1.0) * rho * z / re - (1.0 - alpha) * rho;
             let d_shape = [-rho * (re - z) / den2, -alpha * rho * rho * rho / (2.0 * re * den2)];

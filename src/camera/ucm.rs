@@ -4,6 +4,14 @@
 
 use super::{Camera, Distortion, Projection, ProjectionModel, Shape};
 
+/// D = Z + ξ|X| of a ray inside the domain (x* = X/D), `None` outside.
+fn denominator(z: f64, n: f64, s: Shape) -> Option<f64> {
+    let xi = s[0];
+    let inside = if xi <= 1.0 { z > -xi * n } else { z > -n / xi };
+    let den = z + xi * n;
+    (inside && den > 0.0).then_some(den)
+}
+
 /// The ucm model's formulas ([`Projection`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ucm;
@@ -55,18 +63,13 @@ impl Projection for Ucm {
     }
 
     fn radial_scale(&self, _rho: f64, z: f64, n: f64, s: Shape) -> Option<f64> {
-        let xi = s[0];
-        let inside = if xi <= 1.0 { z > -xi * n } else { z > -n / xi };
-        let den = z + xi * n;
-        (inside && den > 0.0).then(|| 1.0 / den)
+        denominator(z, n, s).map(|den| 1.0 / den)
     }
 
     /// With D = Z + ξ|X|: r* = ρ/D, dr*/dφ = |X|(|X| + ξZ)/D², ∂r*/∂ξ = −ρ|X|/D².
     fn radius_with_derivatives(&self, rho: f64, z: f64, n: f64, s: Shape) -> Option<(f64, f64, [f64; 2])> {
         let xi = s[0];
-        let inside = if xi <= 1.0 { z > -xi * n } else { z > -n / xi };
-        let den = z + xi * n;
-        (inside && den > 0.0).then(|| {
+        denominator(z, n, s).map(|den| {
             let den2 = den * den;
             (rho / den, n * (n + xi * z) / den2, [-rho * n / den2, 0.0])
         })

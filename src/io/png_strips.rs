@@ -434,9 +434,9 @@ impl<'a> Bits<'a> {
 
     /// A dynamic-Huffman block of `data` (rows of `stride` bytes; [`scan`]'s symbols) with its
     /// header and its end (the block header's three bits already written): literal/length
-    /// codes from the symbols' frequencies in a sample of the rows, two distance codes (distance 1 is the only one used; a complete
-    /// code of two is what every inflater takes), the code lengths run-length coded with
-    /// zeros' symbols 17 and 18.
+    /// codes from the symbols' frequencies in a sample of the rows, two distance codes
+    /// (distance 1 is the only one used; a complete code of two is what every inflater
+    /// takes), the code lengths run-length coded with zeros' symbols 17 and 18.
     fn block(&mut self, data: &[u8], stride: usize) {
         let mut freq = Frequencies::sampled(data, stride);
         freq[256] = 1;

@@ -378,7 +378,8 @@ pub fn write_result_files(
 }
 
 /// Write `disparity.pfm` and, with `preview`, its colour-mapped `disparity.png` (coloured and
-/// encoded strip by strip on all cores while the PFM is written) into `dir`, as `match` does. Returns the files written.
+/// encoded strip by strip on all cores while the PFM is written) into `dir`, as `match` does.
+/// Returns the files written.
 pub fn write_disparity(
     dir: &Path,
     disparity: &FloatImage,
