@@ -41,7 +41,12 @@ fn jacobians_match_central_differences() {
         // everything free, target too (one coordinate fixed is not needed for a Jacobian)
         let free_target: Vec<(usize, usize)> =
             (0..state.target.len()).flat_map(|p| (0..3).map(move |a| (p, a))).collect();
-        let settings = Settings { free_intrinsics: vec![ALL_INTRINSICS.to_vec(); 2], free_target, max_iterations: 1 };
+        let settings = Settings {
+            free_intrinsics: vec![ALL_INTRINSICS.to_vec(); 2],
+            free_target,
+            max_iterations: 1,
+            geodesic_acceleration: false,
+        };
         for o in obs.iter().step_by(37) {
             let (px, jg, jp) = jacobian(&state, &settings, o).unwrap();
             assert!((px - predict(&state, o).unwrap()).length() < 1e-9);

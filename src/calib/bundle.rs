@@ -48,6 +48,10 @@ pub struct Settings {
     /// Target coordinates (point, axis) that are estimated (empty: the target is fixed).
     pub free_target: Vec<(usize, usize)>,
     pub max_iterations: usize,
+    /// Add the geodesic acceleration (Transtrum and Sethna 2012) to each Levenberg–Marquardt
+    /// step: for models whose shape parameters trade off against the distortion terms along
+    /// a curved valley of Ω, which the plain steps follow in hundreds of small steps.
+    pub geodesic_acceleration: bool,
 }
 
 /// The outcome of an adjustment.
@@ -110,6 +114,7 @@ const MAX_BLOCK: usize = N_INTRINSICS + 6;
 /// intrinsics and, for the second camera, the relative orientation's δ rotation and
 /// translation: global slots `block_start..block_start + n_block`), its free target
 /// coordinates (global slot, ∂) and the view's pose (2×6).
+#[derive(Clone, Copy)]
 struct Linearised {
     pixel: DVec2,
     block_start: usize,
@@ -237,6 +242,9 @@ struct Normal {
     omega: f64,
     /// Per observation, observed − predicted (unweighted), where asked for.
     residuals: Vec<DVec2>,
+    /// Per observation with [`Settings::geodesic_acceleration`]: its prediction and its
+    /// Jacobian rows, weighted (for [`geodesic_step`]).
+    rows: Vec<Linearised>,
 }
 
 /// What one build of the normal equations reads.
@@ -283,6 +291,7 @@ fn build_body(problem: Problem, keep_residuals: bool, batch: usize) -> Option<No
         bp: vec![[0.0; 6]; nv],
         omega: 0.0,
         residuals: Vec::with_capacity(if keep_residuals { obs.len() } else { 0 }),
+        rows: Vec::with_capacity(if settings.geodesic_acceleration { obs.len() } else { 0 }),
     };
     let mut l = Linearised::new();
     let mut batch = BlockBatch::new(batch);
@@ -306,6 +315,9 @@ fn build_body(problem: Problem, keep_residuals: bool, batch: usize) -> Option<No
             }
         }
         n.omega += e[0] * e[0] + e[1] * e[1];
+        if settings.geodesic_acceleration {
+            n.rows.push(l);
+        }
         // the camera block and the view's pose block: summed with the batch's other
         // observations of this view and camera
         batch.push(o.view, &l, e, &mut n, g);
@@ -467,15 +479,29 @@ impl BlockBatch {
     }
 }
 
-/// Solve the damped normal equations by the Schur complement; returns (Δglobal, Δposes, S).
-fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
+/// The damped normal equations reduced by the Schur complement over the per-view poses,
+/// factored once for any number of right-hand sides ([`Reduced::solve`]).
+struct Reduced<'a> {
+    n: &'a Normal,
+    /// S = U + λ diag U − Σ W V⁻¹ Wᵀ, the reduced camera system.
+    s: Mat,
+    /// Its Cholesky factor (`None` without global parameters).
+    factor: Option<Mat>,
+    /// Per view, (V + λ diag V)⁻¹ and Y = W V⁻¹ (g × 6).
+    vinv: Vec<[[f64; 6]; 6]>,
+    y: Vec<Vec<[f64; 6]>>,
+}
+
+/// Reduce and factor the normal equations damped by `lambda`; `None` where they are not
+/// positive definite.
+fn reduce(n: &Normal, lambda: f64) -> Option<Reduced<'_>> {
     let g = n.u.n;
     let mut s = n.u.clone();
     for i in 0..g {
         s.a[i * g + i] += lambda * n.u.at(i, i) + 1e-12;
     }
-    let mut rhs = n.bg.clone();
     let mut vinv_all = Vec::with_capacity(n.v.len());
+    let mut y_all = Vec::with_capacity(n.v.len());
     for (j, v) in n.v.iter().enumerate() {
         let mut m = *v;
         for a in 0..6 {
@@ -502,25 +528,46 @@ fn solve(n: &Normal, lambda: f64) -> Option<(Vec<f64>, Vec<[f64; 6]>, Mat)> {
                 let d: f64 = (0..6).map(|a| y[i][a] * w[k][a]).sum();
                 s.a[i * g + k] -= d;
             }
-            rhs[i] -= (0..6).map(|a| y[i][a] * n.bp[j][a]).sum::<f64>();
         }
         vinv_all.push(vinv);
+        y_all.push(y);
     }
-    let dg = if g > 0 { s.cholesky()?.cholesky_solve(&rhs) } else { Vec::new() };
-    let dp = (0..n.v.len())
-        .map(|j| {
-            let mut r = [0.0; 6];
-            let mut b = n.bp[j];
-            for (a, ba) in b.iter_mut().enumerate() {
-                *ba -= (0..g).map(|i| n.w[j][i][a] * dg[i]).sum::<f64>();
+    let factor = if g > 0 { Some(s.cholesky()?) } else { None };
+    Some(Reduced { n, s, factor, vinv: vinv_all, y: y_all })
+}
+
+impl Reduced<'_> {
+    /// The step for the right-hand side (`bg`, `bp`): (Δglobal, Δposes).
+    fn solve(&self, bg: &[f64], bp: &[[f64; 6]]) -> (Vec<f64>, Vec<[f64; 6]>) {
+        let (n, g) = (self.n, self.n.u.n);
+        let mut rhs = bg.to_vec();
+        for (y, bp) in self.y.iter().zip(bp) {
+            for i in 0..g {
+                if y[i].iter().all(|v| *v == 0.0) {
+                    continue;
+                }
+                rhs[i] -= (0..6).map(|a| y[i][a] * bp[a]).sum::<f64>();
             }
-            for (a, ra) in r.iter_mut().enumerate() {
-                *ra = (0..6).map(|c| vinv_all[j][a][c] * b[c]).sum();
-            }
-            r
-        })
-        .collect();
-    Some((dg, dp, s))
+        }
+        let dg = match &self.factor {
+            Some(factor) => factor.cholesky_solve(&rhs),
+            None => Vec::new(),
+        };
+        let dp = (0..n.v.len())
+            .map(|j| {
+                let mut r = [0.0; 6];
+                let mut b = bp[j];
+                for (a, ba) in b.iter_mut().enumerate() {
+                    *ba -= (0..g).map(|i| n.w[j][i][a] * dg[i]).sum::<f64>();
+                }
+                for (a, ra) in r.iter_mut().enumerate() {
+                    *ra = (0..6).map(|c| self.vinv[j][a][c] * b[c]).sum();
+                }
+                r
+            })
+            .collect();
+        (dg, dp)
+    }
 }
 
 fn apply(state: &State, settings: &Settings, layout: &Layout, dg: &[f64], dp: &[[f64; 6]]) -> State {
@@ -546,6 +593,73 @@ fn apply(state: &State, settings: &Settings, layout: &Layout, dg: &[f64], dp: &[
     s
 }
 
+/// The finite-difference step (a fraction of the velocity) of [`geodesic_step`].
+const GEODESIC_H: f64 = 0.1;
+/// [`geodesic_step`] keeps the acceleration only where 2 |a| / |v| is below this (Transtrum and
+/// Sethna's α): beyond it the second-order model of the path does not hold.
+const GEODESIC_MAX_RATIO: f64 = 0.75;
+
+/// The Levenberg–Marquardt step `v` = (`dg`, `dp`) with geodesic acceleration (Transtrum and
+/// Sethna 2012): the predictions' second directional derivative along v, f_vv ≈ (2/h)
+/// ((f(x + h v) − f(x)) / h − J v), gives a = −(N + λ D)⁻¹ Jᵀ W f_vv and the step v + a/2,
+/// which bends with the valley instead of leaving it along its tangent. `None` (take v as it
+/// is) where a point has no image at x + h v or the acceleration is too large to trust.
+fn geodesic_step(
+    problem: Problem,
+    reduced: &Reduced,
+    dg: &[f64],
+    dp: &[[f64; 6]],
+) -> Option<(Vec<f64>, Vec<[f64; 6]>)> {
+    let Problem { state, settings, layout, obs, .. } = problem;
+    let n = reduced.n;
+    let h = GEODESIC_H;
+    let scaled_g: Vec<f64> = dg.iter().map(|v| h * v).collect();
+    let scaled_p: Vec<[f64; 6]> = dp.iter().map(|d| d.map(|v| h * v)).collect();
+    let moved = apply(state, settings, layout, &scaled_g, &scaled_p);
+    let mut bg = vec![0.0; layout.n_global];
+    let mut bp = vec![[0.0; 6]; state.poses.len()];
+    for (o, l) in obs.iter().zip(&n.rows) {
+        let f_h = predict(&moved, o)?;
+        // J v, row by row
+        let mut jv = [0.0; 2];
+        for (row, out) in jv.iter_mut().enumerate() {
+            let block = &l.block[row][..l.n_block];
+            *out = block.iter().zip(&dg[l.block_start..]).map(|(j, d)| j * d).sum::<f64>()
+                + l.target[..l.n_target].iter().map(|(i, j)| j[row] * dg[*i]).sum::<f64>()
+                + l.pose[row].iter().zip(&dp[o.view]).map(|(j, d)| j * d).sum::<f64>();
+        }
+        // the rows are weighted: w f_vv from w J
+        let w = o.weight;
+        let f_vv =
+            [(2.0 / h) * (w * (f_h.x - l.pixel.x) / h - jv[0]), (2.0 / h) * (w * (f_h.y - l.pixel.y) / h - jv[1])];
+        for a in 0..l.n_block {
+            bg[l.block_start + a] += l.block[0][a] * f_vv[0] + l.block[1][a] * f_vv[1];
+        }
+        for (i, j) in &l.target[..l.n_target] {
+            bg[*i] += j[0] * f_vv[0] + j[1] * f_vv[1];
+        }
+        for a in 0..6 {
+            bp[o.view][a] += l.pose[0][a] * f_vv[0] + l.pose[1][a] * f_vv[1];
+        }
+    }
+    let (ag, ap) = reduced.solve(&bg, &bp);
+    // |a| and |v| in the scale of the normal equations' diagonal
+    let norm2 = |g: &[f64], p: &[[f64; 6]]| {
+        let global: f64 = g.iter().enumerate().map(|(i, v)| n.u.at(i, i) * v * v).sum();
+        let poses: f64 = p.iter().zip(&n.v).map(|(d, v)| (0..6).map(|a| v[a][a] * d[a] * d[a]).sum::<f64>()).sum();
+        global + poses
+    };
+    let ratio = 2.0 * (norm2(&ag, &ap) / norm2(dg, dp)).sqrt();
+    // (a NaN ratio, from a zero step, keeps v too)
+    if ratio.is_nan() || ratio > GEODESIC_MAX_RATIO {
+        return None;
+    }
+    // a = −(N + λD)⁻¹ Jᵀ W f_vv: the step v + a/2
+    let g = dg.iter().zip(&ag).map(|(v, a)| v - 0.5 * a).collect();
+    let p = dp.iter().zip(&ap).map(|(v, a)| std::array::from_fn(|k| v[k] - 0.5 * a[k])).collect();
+    Some((g, p))
+}
+
 /// Run Levenberg–Marquardt from `state` (updated in place).
 pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit> {
     assert_eq!(settings.free_intrinsics.len(), state.cameras.len());
@@ -560,10 +674,17 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
         let n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, false)?;
         let mut improved = false;
         for _ in 0..12 {
-            let Some((dg, dp, _)) = solve(&n, lambda) else {
+            let Some(reduced) = reduce(&n, lambda) else {
                 lambda *= 10.0;
                 continue;
             };
+            let (mut dg, mut dp) = reduced.solve(&n.bg, &n.bp);
+            if settings.geodesic_acceleration {
+                let problem = Problem { state, settings, layout: &layout, target_index: &target_index, obs };
+                if let Some(step) = geodesic_step(problem, &reduced, &dg, &dp) {
+                    (dg, dp) = step;
+                }
+            }
             let candidate = apply(state, settings, &layout, &dg, &dp);
             match cost(&candidate, obs) {
                 Some(c) if c < current => {
@@ -596,7 +717,7 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
     // the covariance; a nearly degenerate system (a model's shape against its distortion)
     // gets the smallest damping that makes it positive definite, and large σ for it
-    let (_, _, s) = solve(&n, 0.0).or_else(|| solve(&n, 1e-9))?;
+    let s = reduce(&n, 0.0).or_else(|| reduce(&n, 1e-9))?.s;
     let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
     let residuals: Vec<Option<DVec2>> = std::mem::take(&mut n.residuals).into_iter().map(Some).collect();
@@ -699,8 +820,12 @@ mod tests {
                 assert!(obs.len() > 300, "{} observations", obs.len());
                 let free = crate::calib::calibrate::DistortionTerms::RadTanK4.free_for(model);
                 for free_target in [Vec::new(), vec![(3, 0), (3, 2), (17, 1), (40, 2)]] {
-                    let settings =
-                        Settings { free_intrinsics: vec![free.clone(), free.clone()], free_target, max_iterations: 1 };
+                    let settings = Settings {
+                        free_intrinsics: vec![free.clone(), free.clone()],
+                        free_target,
+                        max_iterations: 1,
+                        geodesic_acceleration: false,
+                    };
                     let layout = Layout::new(&state, &settings);
                     let slots = target_slots(&state, &settings);
                     let problem = Problem {
@@ -735,8 +860,12 @@ mod tests {
             for (obs, free_target) in
                 [(&in_order, Vec::new()), (&shuffled, Vec::new()), (&in_order, vec![(3, 0), (3, 2), (17, 1), (40, 2)])]
             {
-                let settings =
-                    Settings { free_intrinsics: vec![free.clone(), free.clone()], free_target, max_iterations: 1 };
+                let settings = Settings {
+                    free_intrinsics: vec![free.clone(), free.clone()],
+                    free_target,
+                    max_iterations: 1,
+                    geodesic_acceleration: false,
+                };
                 let layout = Layout::new(&state, &settings);
                 let slots = target_slots(&state, &settings);
                 let problem =
@@ -763,6 +892,58 @@ mod tests {
                 let flat = |v: &[[[f64; 6]; 6]]| v.iter().flatten().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(flat(&one_at_a_time.v), flat(&v), "{model}: the pose blocks");
             }
+        }
+    }
+
+    #[test]
+    fn geodesic_acceleration_reaches_the_same_minimum_in_fewer_iterations() {
+        for model in [ProjectionModel::Ucm, ProjectionModel::Eucm, ProjectionModel::Ds] {
+            let (truth, obs) = problem(model);
+            let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
+            let mut start = truth.clone();
+            for c in start.cameras.iter_mut() {
+                *c = crate::calib::calibrate::DistortionTerms::None.restrict(c);
+            }
+            let fit = |geodesic_acceleration: bool| {
+                let settings = Settings {
+                    free_intrinsics: vec![free.clone(), free.clone()],
+                    free_target: Vec::new(),
+                    max_iterations: 2000,
+                    geodesic_acceleration,
+                };
+                let mut state = start.clone();
+                let fit = adjust(&mut state, &obs, &settings).unwrap();
+                eprintln!(
+                    "{model} geodesic {geodesic_acceleration}: {} iterations, Ω {:.12}",
+                    fit.iterations, fit.omega
+                );
+                fit
+            };
+            let (plain, accelerated) = (fit(false), fit(true));
+            assert!(plain.converged && accelerated.converged, "{model}");
+            // the same minimum (the plain steps stop a little short of the valley's end)
+            assert!(
+                accelerated.omega <= plain.omega * (1.0 + 1e-12),
+                "{model}: Ω {} vs {}",
+                accelerated.omega,
+                plain.omega
+            );
+            assert!(
+                accelerated.omega >= plain.omega * (1.0 - 1e-8),
+                "{model}: Ω {} vs {}",
+                accelerated.omega,
+                plain.omega
+            );
+            let moved =
+                plain.residuals.iter().zip(&accelerated.residuals).map(|(a, b)| (a.unwrap() - b.unwrap()).length());
+            let moved = moved.fold(0.0, f64::max);
+            assert!(moved < 1e-3, "{model}: the residuals differ by up to {moved:.2e} px");
+            assert!(
+                3 * accelerated.iterations <= plain.iterations,
+                "{model}: {} vs {} iterations",
+                accelerated.iterations,
+                plain.iterations
+            );
         }
     }
 }

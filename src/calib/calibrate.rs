@@ -136,9 +136,11 @@ pub struct CalibrationOptions {
 pub const DEFAULT_MAX_OUTLIER_FRACTION: f64 = 0.05;
 
 /// Iterations a fit may take. The shape of ucm, eucm and ds trades off against the radial
-/// terms along a long curved valley of Ω, which Levenberg–Marquardt follows in small steps:
-/// on the real set in ../shared/data their radtan fits need about 350 (100 was the cap
-/// before, and they were reported as not converging); Table 1's models take 5–30.
+/// terms along a long curved valley of Ω, which plain Levenberg–Marquardt follows in small
+/// steps (about 350 for their radtan fits on the real set in ../shared/data; 100 was the cap
+/// before, and they were reported as not converging); with the geodesic acceleration their
+/// fits get (`Settings::geodesic_acceleration`) a quarter to a tenth of that. Table 1's models
+/// take 5–30.
 pub const DEFAULT_MAX_ITERATIONS: usize = 1000;
 
 /// The default level of the F-test of `--distortion auto`.

@@ -164,7 +164,12 @@ pub fn init_camera(
                 views[j].iter().map(move |&(p, px)| Obs { view: k, cam: 0, point: p, pixel: px, weight: 1.0 })
             })
             .collect();
-        let settings = Settings { free_intrinsics: vec![vec![0, 1, 2, 3]], free_target: vec![], max_iterations: 15 };
+        let settings = Settings {
+            free_intrinsics: vec![vec![0, 1, 2, 3]],
+            free_target: vec![],
+            max_iterations: 15,
+            geodesic_acceleration: false,
+        };
         let Some(fit) = adjust(&mut state, &obs, &settings) else { continue };
         if !fit.rms.is_finite() {
             continue;

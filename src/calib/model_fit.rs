@@ -183,8 +183,14 @@ pub(super) struct FitContext<'a> {
 
 /// The adjustment's settings for `terms` free in both cameras.
 fn settings(state: &State, terms: DistortionTerms, ctx: &FitContext, max_iterations: usize) -> Settings {
-    let free = terms.free_for(state.cameras[0].model);
-    Settings { free_intrinsics: vec![free.clone(), free], free_target: ctx.free_target.clone(), max_iterations }
+    let model = state.cameras[0].model;
+    let free = terms.free_for(model);
+    Settings {
+        free_intrinsics: vec![free.clone(), free],
+        free_target: ctx.free_target.clone(),
+        max_iterations,
+        geodesic_acceleration: !model.shape_names().is_empty(),
+    }
 }
 
 /// Adjust `state` on `obs` with `terms` free; an error where it fails or does not converge.
