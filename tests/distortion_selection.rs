@@ -161,3 +161,27 @@ fn the_models_of_other_tools_calibrate() {
         }
     }
 }
+
+#[test]
+fn a_base_that_misfits_the_lens_rejects_no_good_points() {
+    // A 190° equisolid lens with Gaussian noise and no outliers: stereographic with radial
+    // terms, and ucm without, cannot bend to it at the rim. Rejecting outliers with those base
+    // terms removed 218 and 169 of its good points; now the terms are chosen first.
+    let data = generate(&SynthConfig { seed: 7, ..Default::default() });
+    let n: usize = data.observations.views.iter().map(|v| v.left.len() + v.right.len()).sum();
+    for model in [ProjectionModel::Stereographic, ProjectionModel::Ucm] {
+        let cal =
+            calibrate(&data.observations, &CalibrationOptions { model: Some(model), ..Default::default() }).unwrap();
+        let base_sigma0 = cal.selection[0].candidates[0].fit.as_ref().map(|f| f.2).unwrap();
+        eprintln!(
+            "{model}: terms {}, σ̂0 {:.4} (no terms: {base_sigma0:.3}), {} of {n} observations rejected",
+            cal.distortion_terms,
+            cal.fit.sigma0,
+            cal.outliers.len()
+        );
+        assert!(base_sigma0 > 2.0, "{model}: the smallest set fits ({base_sigma0})");
+        // at most what Gaussian noise puts past the limit of sqrt(2 ln N) σ̂0
+        assert!(cal.outliers.len() <= n / 200, "{model}: {} outliers", cal.outliers.len());
+        assert!((cal.fit.sigma0 - 0.1).abs() < 0.002, "{model}: σ̂0 {}", cal.fit.sigma0);
+    }
+}

@@ -727,6 +727,22 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     Some(Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout })
 }
 
+/// Ω after one Gauss–Newton step from `state` with `settings`' parameters free, as the
+/// linearisation predicts it (Ω − δᵀb, δ the undamped step; not below 0): what freeing more
+/// terms at a fitted state would gain, for the price of one iteration. `None` where a point
+/// has no image or the normal equations are singular.
+pub fn gauss_newton_omega(state: &State, obs: &[Obs], settings: &Settings) -> Option<f64> {
+    let layout = Layout::new(state, settings);
+    let target_index = target_slots(state, settings);
+    let n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, false)?;
+    // (a nearly degenerate system, a model's shape against its distortion, gets the
+    // smallest damping that makes it positive definite, as the covariance does)
+    let (dg, dp) = reduce(&n, 0.0).or_else(|| reduce(&n, 1e-9))?.solve(&n.bg, &n.bp);
+    let gain = dg.iter().zip(&n.bg).map(|(d, b)| d * b).sum::<f64>()
+        + dp.iter().zip(&n.bp).map(|(d, b)| d.iter().zip(b).map(|(d, b)| d * b).sum::<f64>()).sum::<f64>();
+    Some((n.omega - gain).max(0.0))
+}
+
 /// (predicted pixel, ∂pixel/∂global as (u, v) per parameter, ∂pixel/∂pose as two rows).
 pub type ObservationJacobian = (DVec2, Vec<[f64; 2]>, [[f64; 6]; 2]);
 
@@ -945,5 +961,35 @@ mod tests {
                 plain.iterations
             );
         }
+    }
+
+    #[test]
+    fn gauss_newton_omega_predicts_the_drop_of_a_fit() {
+        let model = ProjectionModel::Equisolid;
+        let (truth, obs) = problem(model);
+        let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
+        let settings = Settings {
+            free_intrinsics: vec![free.clone(), free.clone()],
+            free_target: Vec::new(),
+            max_iterations: 100,
+            geodesic_acceleration: false,
+        };
+        // at a fitted state: no gain
+        let mut fitted = truth.clone();
+        let fit = adjust(&mut fitted, &obs, &settings).unwrap();
+        let at_minimum = gauss_newton_omega(&fitted, &obs, &settings).unwrap();
+        assert!((at_minimum - fit.omega).abs() <= 1e-9 * fit.omega, "{at_minimum} vs {}", fit.omega);
+        // from the fit with its distortion removed: the step nearly reaches the minimum (the
+        // pixels are nearly linear in the coefficients)
+        let mut start = fitted.clone();
+        for c in start.cameras.iter_mut() {
+            *c = crate::calib::calibrate::DistortionTerms::None.restrict(c);
+        }
+        let before = cost(&start, &obs).unwrap();
+        let predicted = gauss_newton_omega(&start, &obs, &settings).unwrap();
+        eprintln!("Ω {before:.3} → predicted {predicted:.9}, fitted {:.9}", fit.omega);
+        assert!(before > 1.5 * fit.omega);
+        // (the linear model a little optimistic: 4e-6 below the minimum here)
+        assert!((predicted - fit.omega).abs() < 1e-3 * fit.omega, "{predicted}");
     }
 }

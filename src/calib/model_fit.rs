@@ -2,7 +2,7 @@
 //! adjustment, whole views and single observations that do not fit left out, and the choice
 //! of distortion terms by the F-test (`--distortion auto`).
 
-use super::bundle::{adjust, Fit, Obs, Pose, Settings, State};
+use super::bundle::{adjust, gauss_newton_omega, Fit, Obs, Pose, Settings, State};
 use super::calibrate::{free_target_coordinates, CalibrationOptions, DistortionTerms, TermsCandidate};
 use super::init::{init_camera, relative_from_poses, CameraStart};
 use super::observations::Observations;
@@ -253,9 +253,10 @@ pub(super) const SCREEN_ITERATIONS: usize = 30;
 
 /// Fit one projection model: the first fit drops whole views that do not fit
 /// ([`bad_views`]), then outliers are removed until none is left. With `terms` = `None` the
-/// outlier rejection runs with the radial terms, then every set of [`DistortionTerms::ALL`]
-/// is fitted to the same observations and [`select_terms`] chooses; the rejection then goes
-/// on with the chosen terms.
+/// outlier rejection runs with the base terms (radial; none for the models of other tools)
+/// unless they misfit the lens ([`base_misfits`]), then every set of [`term_candidates`] is
+/// fitted to the same observations and [`select_terms`] chooses; the rejection then goes on
+/// with the chosen terms.
 pub(super) fn fit_model(
     start: &State,
     obs: &[Obs],
@@ -285,7 +286,12 @@ pub(super) fn fit_model(
         dropped_views = bad;
         fit = adjust_terms(&mut state, &kept, base, ctx)?;
     }
-    reject_outliers(&mut state, &mut kept, &mut fit, base, &mut outliers, obs.len(), ctx)?;
+    // with the terms to choose, outliers are rejected with the base terms only where they
+    // describe the lens: else the base's largest residuals are its misfit (the rim that its
+    // terms cannot bend), and the terms are chosen first
+    if terms.is_some() || !base_misfits(&state, &kept, &fit, base, ctx) {
+        reject_outliers(&mut state, &mut kept, &mut fit, base, &mut outliers, obs.len(), ctx)?;
+    }
     let (terms, candidates) = match terms {
         Some(t) => (t, Vec::new()),
         None => {
@@ -299,6 +305,35 @@ pub(super) fn fit_model(
         }
     };
     Ok(ModelFit { state, fit, kept, outliers, dropped_views, terms, candidates })
+}
+
+/// The base terms misfit the lens where freeing the largest set of [`term_candidates`] is
+/// predicted to bring σ̂0 below 1 / this of the base fit's.
+pub(super) const MISFIT_SIGMA0_RATIO: f64 = 1.25;
+
+/// The sets of distortion terms `--distortion auto` chooses from for `model`, smallest first:
+/// every set for Table 1's models; none or radtan for the models of other tools (Kalibr omni
+/// + radtan; eucm and ds are used without distortion).
+pub(super) fn term_candidates(model: ProjectionModel) -> &'static [DistortionTerms] {
+    if model.shape_names().is_empty() {
+        &DistortionTerms::ALL
+    } else {
+        &[DistortionTerms::None, DistortionTerms::RadTan]
+    }
+}
+
+/// Whether the base terms of `fit` misfit the lens: one Gauss–Newton step from the fitted
+/// `state` with the largest set of terms free predicts σ̂0 below 1 / [`MISFIT_SIGMA0_RATIO`]
+/// of the fit's (where the base is the lens' model, freeing k more terms lowers Ω by about
+/// k σ², nothing). Outliers rejected with such terms would be good points at the rim that
+/// its terms cannot reach.
+fn base_misfits(state: &State, kept: &[Obs], fit: &Fit, base: DistortionTerms, ctx: &FitContext) -> bool {
+    let largest = *term_candidates(state.cameras[0].model).last().unwrap();
+    let settings = settings(state, largest, ctx, 1);
+    // both cameras get the terms
+    let redundancy = fit.redundancy - 2 * (largest.len() as i64 - base.len() as i64);
+    let Some(omega) = gauss_newton_omega(state, kept, &settings) else { return false };
+    redundancy > 0 && MISFIT_SIGMA0_RATIO * (omega / redundancy as f64).sqrt() < fit.sigma0
 }
 
 /// The image of each camera is cut into `FIELD_CELLS` for the residual field test.
@@ -421,11 +456,7 @@ pub(super) fn select_terms(
     type Fitted = std::result::Result<(State, Fit), String>;
     // the models of other tools: none or radtan (Kalibr omni + radtan; eucm and ds are used
     // without distortion); Table 1's: every set
-    let candidates: &[DistortionTerms] = if state.cameras[0].model.shape_names().is_empty() {
-        &DistortionTerms::ALL
-    } else {
-        &[DistortionTerms::None, DistortionTerms::RadTan]
-    };
+    let candidates = term_candidates(state.cameras[0].model);
     let mut fits: Vec<(DistortionTerms, Fitted)> = candidates
         .par_iter()
         .map(|&t| {
