@@ -460,3 +460,34 @@ fn auto_with_given_terms_stops_hopeless_models_without_changing_the_result() {
         }
     }
 }
+
+#[test]
+fn the_shaped_models_start_as_the_stereographic_model() {
+    use fisheye_stereo::calib::init::{stereographic_scale, stereographic_start_as};
+    use fisheye_stereo::Camera;
+    let stereographic =
+        Camera::new(ProjectionModel::Stereographic, [1280, 960], 301.5, 303.25, 641.0, 478.5, Distortion::NONE);
+    for (model, k) in [(ProjectionModel::Ucm, 1.0), (ProjectionModel::Eucm, 2.0), (ProjectionModel::Ds, 2.0)] {
+        let scale = stereographic_scale(model).unwrap_or_else(|| panic!("{model}"));
+        assert!((scale - k).abs() < 1e-12, "{model}: {scale}");
+        let poses = vec![None, Some((glam::DMat3::IDENTITY, glam::DVec3::new(1.0, 2.0, 3.0)))];
+        let (camera, same_poses, score) = stereographic_start_as(&(stereographic, poses.clone(), 0.25), model, scale);
+        assert_eq!((camera.model, camera.shape), (model, model.default_shape()));
+        assert_eq!((same_poses, score), (poses, 0.25));
+        // every ray in front and behind, to 170° off the axis: the same pixel
+        let mut worst = 0.0f64;
+        for i in 0..=34 {
+            for j in 0..24 {
+                let (phi, azimuth) = ((5.0 * i as f64).to_radians(), (15.0 * j as f64).to_radians());
+                let ray =
+                    glam::DVec3::new(phi.sin() * azimuth.cos(), phi.sin() * azimuth.sin(), phi.cos()) * (0.5 + j as f64);
+                let (a, b) = (stereographic.project(ray).unwrap(), camera.project(ray).unwrap());
+                worst = worst.max((a - b).length());
+            }
+        }
+        assert!(worst < 1e-9, "{model}: {worst:e} px apart");
+    }
+    for model in ProjectionModel::EVERY.into_iter().filter(|m| m.shape_names().is_empty()) {
+        assert_eq!(stereographic_scale(model), None, "{model}");
+    }
+}

@@ -3,9 +3,7 @@
 
 use super::bundle::{Fit, Obs, Pose, State};
 use super::init::CameraStart;
-use super::model_fit::{
-    self, camera_starts, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start,
-};
+use super::model_fit::{self, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
 use crate::camera::{Camera, ProjectionModel};
@@ -270,7 +268,7 @@ pub fn calibrate(obs: &Observations, options: &CalibrationOptions) -> Result<Cal
         // Every model gets its own start and fit; one that cannot image the field fails there.
         None => ProjectionModel::EVERY.to_vec(),
     };
-    let cameras: Vec<CameraStarts> = models.par_iter().map(|&m| (m, camera_starts(m, obs, &lists))).collect();
+    let cameras: Vec<CameraStarts> = model_fit::every_camera_start(&models, obs, &lists);
     let mut candidates = fit_every_model(obs, options, &lists, &cameras, 0.0)?;
     // with the observations' own σ: what they leave out is estimated from the best fit and
     // added to each (a variance component), and every model fitted again with it

@@ -195,6 +195,39 @@ pub fn init_camera(
     best
 }
 
+/// k with r*(φ) = k tan(φ/2) for every φ where `model` at its default shape is the
+/// stereographic model up to scale (ucm ξ = 1, eucm α = ½ β = 1, ds ξ = 0 α = ½: k = 1, 2, 2),
+/// checked at several angles; `None` for Table 1's models and any other.
+pub fn stereographic_scale(model: ProjectionModel) -> Option<f64> {
+    if model.shape_names().is_empty() {
+        return None;
+    }
+    let shape = model.default_shape();
+    let stereographic = ProjectionModel::Stereographic;
+    let scale = |phi: f64| model.radius(phi, shape) / stereographic.radius(phi, stereographic.default_shape());
+    let k = scale(1.0);
+    let same = [0.1, 0.5, 1.5, 2.0, 2.5].iter().all(|&phi| (scale(phi) - k).abs() <= 1e-12 * k);
+    let same_field = model.max_angle(shape) == stereographic.max_angle(stereographic.default_shape());
+    (same && same_field && k.is_finite() && k > 0.0).then_some(k)
+}
+
+/// `start` (a stereographic camera's) as the start of `model`, which images as the
+/// stereographic model at its default shape with r* = `scale` tan(φ/2)
+/// ([`stereographic_scale`]): the principal distances divided by it, the rest the same.
+pub fn stereographic_start_as(start: &CameraStart, model: ProjectionModel, scale: f64) -> CameraStart {
+    let (camera, poses, score) = start;
+    let as_model = Camera::new(
+        model,
+        camera.image_size,
+        camera.cx / scale,
+        camera.cy / scale,
+        camera.xh,
+        camera.yh,
+        camera.distortion,
+    );
+    (as_model, poses.clone(), *score)
+}
+
 /// The relative orientation (eq 2) from per-view poses of both cameras: rotations averaged
 /// as quaternions, translations as the mean.
 pub fn relative_from_poses(pairs: &[(Pose, Pose)]) -> Option<crate::rig::RelativeOrientation> {

@@ -4,7 +4,7 @@
 
 use super::bundle::{adjust, gauss_newton_omega, Fit, Obs, Pose, Settings, State};
 use super::calibrate::{free_target_coordinates, CalibrationOptions, DistortionTerms, TermsCandidate};
-use super::init::{init_camera, relative_from_poses, CameraStart};
+use super::init::{init_camera, relative_from_poses, stereographic_scale, stereographic_start_as, CameraStart};
 use super::observations::Observations;
 use super::stats;
 use crate::camera::{Camera, ProjectionModel};
@@ -73,6 +73,37 @@ pub(super) fn camera_starts(
     let l = l.ok_or_else(|| format!("no {model} start found for the left camera"))?;
     let r = r.ok_or_else(|| format!("no {model} start found for the right camera"))?;
     Ok([l, r])
+}
+
+/// Per model, [`camera_starts`] (in parallel): once for the stereographic model and the
+/// models that image as it at their default shape (ucm, eucm, ds: [`stereographic_scale`]),
+/// whose starts would be the same search.
+pub(super) fn every_camera_start(
+    models: &[ProjectionModel],
+    obs: &Observations,
+    lists: &[Vec<Vec<(usize, DVec2)>>; 2],
+) -> Vec<(ProjectionModel, std::result::Result<[CameraStart; 2], String>)> {
+    let stereographic = ProjectionModel::Stereographic;
+    let shared = |m: ProjectionModel| stereographic_scale(m).is_some();
+    let mut searched: Vec<ProjectionModel> = models.iter().copied().filter(|&m| !shared(m)).collect();
+    if models.iter().any(|&m| shared(m)) && !searched.contains(&stereographic) {
+        searched.push(stereographic);
+    }
+    let starts: Vec<_> = searched.par_iter().map(|&m| (m, camera_starts(m, obs, lists))).collect();
+    let of = |m: ProjectionModel| &starts.iter().find(|(s, _)| *s == m).expect("searched").1;
+    models
+        .iter()
+        .map(|&m| match stereographic_scale(m) {
+            None => (m, of(m).clone()),
+            Some(k) => (
+                m,
+                of(stereographic)
+                    .as_ref()
+                    .map(|[l, r]| [stereographic_start_as(l, m, k), stereographic_start_as(r, m, k)])
+                    .map_err(|_| format!("no {m} start found (none for the stereographic model it starts as)")),
+            ),
+        })
+        .collect()
 }
 
 /// The start for `model` (paper section 4: a DLT-like start): each camera on its own
