@@ -479,8 +479,8 @@ fn the_shaped_models_start_as_the_stereographic_model() {
         for i in 0..=34 {
             for j in 0..24 {
                 let (phi, azimuth) = ((5.0 * i as f64).to_radians(), (15.0 * j as f64).to_radians());
-                let ray =
-                    glam::DVec3::new(phi.sin() * azimuth.cos(), phi.sin() * azimuth.sin(), phi.cos()) * (0.5 + j as f64);
+                let ray = glam::DVec3::new(phi.sin() * azimuth.cos(), phi.sin() * azimuth.sin(), phi.cos())
+                    * (0.5 + j as f64);
                 let (a, b) = (stereographic.project(ray).unwrap(), camera.project(ray).unwrap());
                 worst = worst.max((a - b).length());
             }
