@@ -536,6 +536,12 @@ fn reduce(n: &Normal, lambda: f64) -> Option<Reduced<'_>> {
     Some(Reduced { n, s, factor, vinv: vinv_all, y: y_all })
 }
 
+/// [`reduce`] undamped; a nearly degenerate system (a model's shape against its distortion)
+/// gets the smallest damping that makes it positive definite.
+fn reduce_undamped(n: &Normal) -> Option<Reduced<'_>> {
+    reduce(n, 0.0).or_else(|| reduce(n, 1e-9))
+}
+
 impl Reduced<'_> {
     /// The step for the right-hand side (`bg`, `bp`): (Δglobal, Δposes).
     fn solve(&self, bg: &[f64], bp: &[[f64; 6]]) -> (Vec<f64>, Vec<[f64; 6]>) {
@@ -715,9 +721,8 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     let n_params = layout.n_global + 6 * state.poses.len();
     let redundancy = 2 * obs.len() as i64 - n_params as i64;
     let sigma0 = if redundancy > 0 { (n.omega / redundancy as f64).sqrt() } else { f64::NAN };
-    // the covariance; a nearly degenerate system (a model's shape against its distortion)
-    // gets the smallest damping that makes it positive definite, and large σ for it
-    let s = reduce(&n, 0.0).or_else(|| reduce(&n, 1e-9))?.s;
+    // the covariance (large σ where the system is nearly degenerate)
+    let s = reduce_undamped(&n)?.s;
     let mut covariance = if layout.n_global > 0 { s.cholesky()?.cholesky_inverse() } else { Mat::zeros(0) };
     covariance.a.iter_mut().for_each(|v| *v *= sigma0 * sigma0);
     let residuals: Vec<Option<DVec2>> = std::mem::take(&mut n.residuals).into_iter().map(Some).collect();
@@ -735,9 +740,7 @@ pub fn gauss_newton_omega(state: &State, obs: &[Obs], settings: &Settings) -> Op
     let layout = Layout::new(state, settings);
     let target_index = target_slots(state, settings);
     let n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, false)?;
-    // (a nearly degenerate system, a model's shape against its distortion, gets the
-    // smallest damping that makes it positive definite, as the covariance does)
-    let (dg, dp) = reduce(&n, 0.0).or_else(|| reduce(&n, 1e-9))?.solve(&n.bg, &n.bp);
+    let (dg, dp) = reduce_undamped(&n)?.solve(&n.bg, &n.bp);
     let gain = dg.iter().zip(&n.bg).map(|(d, b)| d * b).sum::<f64>()
         + dp.iter().zip(&n.bp).map(|(d, b)| d.iter().zip(b).map(|(d, b)| d * b).sum::<f64>()).sum::<f64>();
     Some((n.omega - gain).max(0.0))
@@ -787,6 +790,7 @@ pub const ALL_INTRINSICS: [usize; N_INTRINSICS] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calib::calibrate::DistortionTerms;
     use crate::camera::{Distortion, ProjectionModel};
 
     /// A two-camera board problem with weights ≠ 1 on some observations.
@@ -822,6 +826,27 @@ mod tests {
         (state, obs)
     }
 
+    /// `terms` free in both cameras of a `model` problem.
+    fn both_cameras(
+        model: ProjectionModel,
+        terms: DistortionTerms,
+        free_target: Vec<(usize, usize)>,
+        max_iterations: usize,
+        geodesic_acceleration: bool,
+    ) -> Settings {
+        let free = terms.free_for(model);
+        Settings { free_intrinsics: vec![free.clone(), free], free_target, max_iterations, geodesic_acceleration }
+    }
+
+    /// `state` with its cameras' distortion terms zeroed.
+    fn without_distortion(state: &State) -> State {
+        let mut s = state.clone();
+        for c in s.cameras.iter_mut() {
+            *c = DistortionTerms::None.restrict(c);
+        }
+        s
+    }
+
     fn bits(n: &Normal) -> Vec<u64> {
         let flat = n.v.iter().flatten().flatten().chain(n.w.iter().flatten().flatten()).chain(n.bp.iter().flatten());
         n.u.a.iter().chain(&n.bg).chain(flat).chain([&n.omega]).map(|v| v.to_bits()).collect()
@@ -834,14 +859,8 @@ mod tests {
             for model in [ProjectionModel::Equidistant, ProjectionModel::Ucm] {
                 let (state, obs) = problem(model);
                 assert!(obs.len() > 300, "{} observations", obs.len());
-                let free = crate::calib::calibrate::DistortionTerms::RadTanK4.free_for(model);
                 for free_target in [Vec::new(), vec![(3, 0), (3, 2), (17, 1), (40, 2)]] {
-                    let settings = Settings {
-                        free_intrinsics: vec![free.clone(), free.clone()],
-                        free_target,
-                        max_iterations: 1,
-                        geodesic_acceleration: false,
-                    };
+                    let settings = both_cameras(model, DistortionTerms::RadTanK4, free_target, 1, false);
                     let layout = Layout::new(&state, &settings);
                     let slots = target_slots(&state, &settings);
                     let problem = Problem {
@@ -872,16 +891,10 @@ mod tests {
             // the cameras interleaved and the views out of order too: batches of one and of many
             let mut shuffled = in_order.clone();
             shuffled.sort_by_key(|o| (o.point % 3, o.cam, (o.view * 7) % 5));
-            let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
             for (obs, free_target) in
                 [(&in_order, Vec::new()), (&shuffled, Vec::new()), (&in_order, vec![(3, 0), (3, 2), (17, 1), (40, 2)])]
             {
-                let settings = Settings {
-                    free_intrinsics: vec![free.clone(), free.clone()],
-                    free_target,
-                    max_iterations: 1,
-                    geodesic_acceleration: false,
-                };
+                let settings = both_cameras(model, DistortionTerms::RadTan, free_target, 1, false);
                 let layout = Layout::new(&state, &settings);
                 let slots = target_slots(&state, &settings);
                 let problem =
@@ -915,18 +928,9 @@ mod tests {
     fn geodesic_acceleration_reaches_the_same_minimum_in_fewer_iterations() {
         for model in [ProjectionModel::Ucm, ProjectionModel::Eucm, ProjectionModel::Ds] {
             let (truth, obs) = problem(model);
-            let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
-            let mut start = truth.clone();
-            for c in start.cameras.iter_mut() {
-                *c = crate::calib::calibrate::DistortionTerms::None.restrict(c);
-            }
+            let start = without_distortion(&truth);
             let fit = |geodesic_acceleration: bool| {
-                let settings = Settings {
-                    free_intrinsics: vec![free.clone(), free.clone()],
-                    free_target: Vec::new(),
-                    max_iterations: 2000,
-                    geodesic_acceleration,
-                };
+                let settings = both_cameras(model, DistortionTerms::RadTan, Vec::new(), 2000, geodesic_acceleration);
                 let mut state = start.clone();
                 let fit = adjust(&mut state, &obs, &settings).unwrap();
                 eprintln!(
@@ -967,13 +971,7 @@ mod tests {
     fn gauss_newton_omega_predicts_the_drop_of_a_fit() {
         let model = ProjectionModel::Equisolid;
         let (truth, obs) = problem(model);
-        let free = crate::calib::calibrate::DistortionTerms::RadTan.free_for(model);
-        let settings = Settings {
-            free_intrinsics: vec![free.clone(), free.clone()],
-            free_target: Vec::new(),
-            max_iterations: 100,
-            geodesic_acceleration: false,
-        };
+        let settings = both_cameras(model, DistortionTerms::RadTan, Vec::new(), 100, false);
         // at a fitted state: no gain
         let mut fitted = truth.clone();
         let fit = adjust(&mut fitted, &obs, &settings).unwrap();
@@ -981,10 +979,7 @@ mod tests {
         assert!((at_minimum - fit.omega).abs() <= 1e-9 * fit.omega, "{at_minimum} vs {}", fit.omega);
         // from the fit with its distortion removed: the step nearly reaches the minimum (the
         // pixels are nearly linear in the coefficients)
-        let mut start = fitted.clone();
-        for c in start.cameras.iter_mut() {
-            *c = crate::calib::calibrate::DistortionTerms::None.restrict(c);
-        }
+        let start = without_distortion(&fitted);
         let before = cost(&start, &obs).unwrap();
         let predicted = gauss_newton_omega(&start, &obs, &settings).unwrap();
         eprintln!("Ω {before:.3} → predicted {predicted:.9}, fitted {:.9}", fit.omega);

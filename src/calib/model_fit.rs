@@ -485,8 +485,6 @@ pub(super) fn select_terms(
     ctx: &FitContext,
 ) -> (DistortionTerms, Vec<TermsCandidate>, Option<(State, Fit)>) {
     type Fitted = std::result::Result<(State, Fit), String>;
-    // the models of other tools: none or radtan (Kalibr omni + radtan; eucm and ds are used
-    // without distortion); Table 1's: every set
     let candidates = term_candidates(state.cameras[0].model);
     let mut fits: Vec<(DistortionTerms, Fitted)> = candidates
         .par_iter()
