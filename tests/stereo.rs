@@ -853,17 +853,28 @@ fn the_fast_intensity_refinement_equals_the_twin_bit_for_bit() {
     let mut next = xorshift(0x9e3779b97f4a7c15u64);
     // windows at every border, disparities that put them outside, ∞, and the last rows;
     // random disparities per pixel, and runs of one whole disparity (what the fast build
-    // takes eight pixels at a time) with ∞ among them and values at k + 0.5 and just below
-    for (w, h, runs) in [(40, 30, false), (9, 7, false), (64, 5, false), (6, 6, false), (120, 20, true), (23, 9, true)]
-    {
+    // takes eight pixels at a time) with ∞ among them and values at k + 0.5 and just below;
+    // and slanted runs, whose whole disparity steps by one (eight pixels at two of them)
+    for (w, h, runs, slanted) in [
+        (40, 30, false, false),
+        (9, 7, false, false),
+        (64, 5, false, false),
+        (6, 6, false, false),
+        (120, 20, true, false),
+        (23, 9, true, false),
+        (150, 24, true, true),
+        (31, 8, true, true),
+    ] {
         let left: Vec<u8> = (0..w * h).map(|_| next() as u8).collect();
         let right: Vec<u8> = (0..w * h).map(|i| left[(i + 2) % (w * h)].wrapping_add((next() % 7) as u8)).collect();
         let mut k = 0u64;
         let d: Vec<f32> = (0..w * h)
             .map(|i| {
                 if runs {
-                    if i % w == 0 || next().is_multiple_of(11) {
+                    if i % w == 0 || (!slanted && next().is_multiple_of(11)) {
                         k = next() % 40;
+                    } else if slanted && next().is_multiple_of(6) {
+                        k = if next().is_multiple_of(2) { k + 1 } else { k.saturating_sub(1) };
                     }
                     match next() % 16 {
                         0 => f32::INFINITY,

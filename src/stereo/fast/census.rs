@@ -48,7 +48,9 @@ pub(super) mod avx2_census {
         }
         let blocks = n.div_ceil(32);
         let bytes: &[u8] = bytemuck::cast_slice(valid);
-        let all_valid = !bytes[(y - 3) * width..(y + 4) * width].contains(&0);
+        // bools are bytes 0 or 1: their AND over blocks of 256 (vector lanes, not memchr's words)
+        let all_valid =
+            bytes[(y - 3) * width..(y + 4) * width].chunks(256).all(|b| b.iter().fold(1, |a, &v| a & v) == 1);
         // unsigned s < c as a signed comparison of both with the top bit flipped
         let bias = _mm256_set1_epi8(i8::MIN);
         let centre = &gray[y * width + 3..][..n];

@@ -85,6 +85,7 @@ kernels! {
     vertical(cl: &[u64], crr: &[u64], gray: &[u8], width: usize, height: usize, p: &SgmParams, upward: bool, out: &mut [u8]) -> () = vertical_body;
     finish_row(rows: &Rows<'_>, up: &[u8], down: &[u8], p: &SgmParams, scratch: &mut RowScratch, lrow: &mut [f32]) -> () = finish_row_body;
     downward_finish(row: &FinishRow<'_>, costs: &[u8], partial: &mut [u16], p: &SgmParams, scratch: &mut FinishScratch, lrow: &mut [f32]) -> () = downward_finish_body;
+    textured_row(gray: &[u8], width: usize, height: usize, threshold: u32, y: usize, texture: &mut TextureRows) -> () = textured_row_body;
     downward_paths_generic(row: &DownwardRow<'_>, p: &SgmParams, prev: &PathRow, cur: &mut PathRow, costs: &[u8], partial: &mut [u16]) -> () = downward_paths_body;
 }
 
@@ -122,8 +123,7 @@ impl Kernels {
         self,
         row: &DownwardRow<'_>,
         p: &SgmParams,
-        prev: &PathRow,
-        cur: &mut PathRow,
+        paths: &mut (PathRow, PathRow),
         costs: &[u8],
         partial: &mut [u16],
         stream: bool,
@@ -134,9 +134,13 @@ impl Kernels {
             // and POPCNT, and for Avx512Bitalg AVX-512 F, BW, VL and BITALG
             #[allow(unsafe_code)]
             Kernels::Avx2 | Kernels::Avx512Bitalg if registers::takes(p) => unsafe {
-                registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, prev, cur, costs, partial, stream)
+                // row y − 1's paths become row y's in place, in the first row
+                registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, &mut paths.0, costs, partial, stream)
             },
-            _ => self.downward_paths_generic(row, p, prev, cur, costs, partial),
+            _ => {
+                self.downward_paths_generic(row, p, &paths.0, &mut paths.1, costs, partial);
+                std::mem::swap(&mut paths.0, &mut paths.1);
+            }
         }
     }
 

@@ -31,6 +31,7 @@ mod refine;
 mod registers;
 mod rows;
 mod scheduler;
+mod texture;
 
 use census::*;
 use costs::*;
@@ -40,6 +41,7 @@ use paths::*;
 use refine::*;
 use rows::*;
 use scheduler::*;
+use texture::*;
 
 pub use kernels::Kernels;
 pub use refine::refine_on_intensities;

@@ -88,8 +88,18 @@ pub(super) mod avx2_refine {
         let (left_rows, right_rows) = (window_rows(left, width, y), window_rows(right, width, y));
         let mut x = 0;
         while x < row.len() {
-            if let Some(k0) = shared_disparity(width, height, y, x, row) {
-                let ssds = block_ssds(&left_rows, &right_rows, x, k0);
+            if let Some((top, below)) = close_disparities(width, height, y, x, row) {
+                // lanes at top − 1 take the SSDs one shift further (top + 1, top, top − 1, top − 2)
+                let ssds = if below == 0 {
+                    block_ssds::<3>(&left_rows, &right_rows, x, top)
+                } else {
+                    let [c, b, a, beyond] = block_ssds::<4>(&left_rows, &right_rows, x, top);
+                    let pick = |here: [i32; 8], next: [i32; 8]| -> [i32; 8] {
+                        std::array::from_fn(|i| if below >> i & 1 == 1 { next[i] } else { here[i] })
+                    };
+                    [pick(c, b), pick(b, a), pick(a, beyond)]
+                };
+                let k0: [i32; 8] = std::array::from_fn(|i| top as i32 - (below >> i & 1) as i32);
                 block_refined(k0, &ssds, &mut row[x..x + 8]);
                 x += 8;
             } else {
@@ -99,42 +109,49 @@ pub(super) mod avx2_refine {
         }
     }
 
-    /// The whole disparity k0 all of pixels x..x + 8 refine at ([`refine_window`]), where
-    /// they share one and the 16-byte loads of [`block_ssds`] stay in the rows: the first
-    /// pixel's window as [`refine_window`] finds it, the others' k0 = (d + 0.5) truncated
-    /// (∞ and NaN give i32::MIN, never a k0 ≥ 0).
+    /// Where pixels x..x + 8 refine at whole disparities k0 ([`refine_window`]) of top or
+    /// top − 1 and the 16-byte loads of [`block_ssds`] (four shifts where both occur) stay
+    /// in the rows: top and the lanes at top − 1 (bit i for pixel x + i). The first pixel's
+    /// window as [`refine_window`] finds it, the others' k0 = (d + 0.5) truncated (∞ and NaN
+    /// give i32::MIN, never a k0 ≥ 0).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn shared_disparity(width: usize, height: usize, y: usize, x: usize, row: &[f32]) -> Option<usize> {
+    fn close_disparities(width: usize, height: usize, y: usize, x: usize, row: &[f32]) -> Option<(usize, u8)> {
         const R: usize = 2;
         if x < R || x + 14 > width || x + 8 > row.len() {
             return None;
         }
-        let (k0, _) = refine_window(width, height, R, x, y, row[x])?;
-        let k0 = i32::try_from(k0).ok()?;
+        let (first, _) = refine_window(width, height, R, x, y, row[x])?;
+        let first = i32::try_from(first).ok()?;
         let d: __m256 = bytemuck::pod_read_unaligned(bytemuck::cast_slice(&row[x..x + 8]));
         let k = _mm256_cvttps_epi32(_mm256_add_ps(d, _mm256_set1_ps(0.5)));
-        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(k, _mm256_set1_epi32(k0))) != -1 {
-            return None;
-        }
-        // the windows' right columns: x − 3 − k0 .. x − 3 − k0 + 2 + 16 (so every pixel's
-        // refine_window holds too: x + 7 + R < width, first ≥ 0, first + 7 ≤ width)
-        let k0 = k0 as usize;
-        (x >= 3 + k0 && x + 15 <= width + k0).then_some(k0)
+        let at = |v: i32| _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(k, _mm256_set1_epi32(v)))) as u8;
+        let (same, above, below) = (at(first), at(first + 1), if first > 0 { at(first - 1) } else { 0 });
+        // the lanes' k0 span at most two neighbours: top and top − 1
+        let (top, lower) = match (same, above, below) {
+            (0xff, _, _) => (first, 0),
+            (_, 0, b) if same | b == 0xff => (first, b),
+            (_, a, 0) if same | a == 0xff => (first + 1, same),
+            _ => return None,
+        };
+        // the windows' right columns: x − 3 − top .. x − 3 − top + shifts − 1 + 16, so
+        // every pixel's refine_window holds too (x + 7 + R < width, first ≥ 0, first + 7 ≤ width)
+        let top = top as usize;
+        let shifts = if lower == 0 { 3 } else { 4 };
+        (x >= 3 + top && x + 12 + shifts <= width + top).then_some((top, lower))
     }
 
-    /// [`refined`] of eight pixels with the same k0, four at a time in f64 lanes: the same
+    /// [`refined`] of eight pixels with their k0, four at a time in f64 lanes: the same
     /// operations in the same order on the same values (IEEE division and the conversion
     /// to f32 round alike in lanes).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn block_refined(k0: usize, ssds: &[[i32; 8]; 3], d: &mut [f32]) {
+    fn block_refined(k0: [i32; 8], ssds: &[[i32; 8]; 3], d: &mut [f32]) {
         for h in 0..2 {
-            let lanes = |s: usize| {
-                _mm256_cvtepi32_pd(bytemuck::pod_read_unaligned::<__m128i>(bytemuck::cast_slice(
-                    &ssds[s][4 * h..4 * h + 4],
-                )))
+            let four = |v: &[i32; 8]| {
+                _mm256_cvtepi32_pd(bytemuck::pod_read_unaligned::<__m128i>(bytemuck::cast_slice(&v[4 * h..4 * h + 4])))
             };
+            let lanes = |s: usize| four(&ssds[s]);
             let (c, b, a) = (lanes(0), lanes(1), lanes(2));
             let denom = _mm256_add_pd(_mm256_sub_pd(a, _mm256_mul_pd(_mm256_set1_pd(2.0), b)), c);
             let minimum = _mm256_and_pd(
@@ -142,7 +159,7 @@ pub(super) mod avx2_refine {
                 _mm256_and_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(b, a), _mm256_cmp_pd::<_CMP_LE_OQ>(b, c)),
             );
             let offset = _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(0.5), _mm256_sub_pd(a, c)), denom);
-            let v: [f32; 4] = bytemuck::cast(_mm256_cvtpd_ps(_mm256_add_pd(_mm256_set1_pd(k0 as f64), offset)));
+            let v: [f32; 4] = bytemuck::cast(_mm256_cvtpd_ps(_mm256_add_pd(four(&k0), offset)));
             let take = _mm256_movemask_pd(minimum);
             for (i, (d, v)) in d[4 * h..4 * h + 4].iter_mut().zip(v).enumerate() {
                 if take >> i & 1 == 1 {
@@ -152,10 +169,15 @@ pub(super) mod avx2_refine {
         }
     }
 
-    /// Per disparity s (k0 + 1, k0, k0 − 1), the SSDs of the 5×5 windows of pixels x..x + 8.
+    /// Per disparity top + 1 − s (s = 0..S), the SSDs of the 5×5 windows of pixels x..x + 8.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn block_ssds(left_rows: &[&[u8]; 5], right_rows: &[&[u8]; 5], x: usize, k0: usize) -> [[i32; 8]; 3] {
+    fn block_ssds<const S: usize>(
+        left_rows: &[&[u8]; 5],
+        right_rows: &[&[u8]; 5],
+        x: usize,
+        top: usize,
+    ) -> [[i32; 8]; S] {
         let zero = _mm256_setzero_si256();
         let sixteen = |r: &[u8], at: usize| -> __m256i {
             _mm256_cvtepu8_epi16(bytemuck::pod_read_unaligned::<__m128i>(&r[at..at + 16]))
@@ -165,7 +187,7 @@ pub(super) mod avx2_refine {
             // order the unpacks leave them (c 0..4, 8..12 | 4..8, 12..16)
             let (mut low, mut high) = (zero, zero);
             for (l, r) in left_rows.iter().zip(right_rows) {
-                let e = _mm256_sub_epi16(sixteen(l, x - 2), sixteen(r, x - 3 - k0 + s));
+                let e = _mm256_sub_epi16(sixteen(l, x - 2), sixteen(r, x - 3 - top + s));
                 // e² ≤ 255² fits 16 bits unsigned
                 let e2 = _mm256_mullo_epi16(e, e);
                 low = _mm256_add_epi32(low, _mm256_unpacklo_epi16(e2, zero));

@@ -71,8 +71,7 @@ macro_rules! row_kernels {
             pub(in super::super) fn producer<const K: usize>(
                 row: &DownwardRow<'_>,
                 p: &SgmParams,
-                prev: &PathRow,
-                cur: &mut PathRow,
+                paths: &mut PathRow,
                 costs: &[u8],
                 partial: &mut [u16],
                 stream: bool,
@@ -87,26 +86,27 @@ macro_rules! row_kernels {
                 let here = &row.gray[y * width..(y + 1) * width];
                 let above = &row.gray[y.saturating_sub(1) * width..][..width];
                 // P2 of the row's four predecessors, in vector loops (outside the image: any)
-                penalties.row(here, above, &mut cur.penalties);
-                let [down, down_right, down_left] = &mut cur.paths;
-                let [down_min, down_right_min, down_left_min] = &mut cur.mins;
+                penalties.row(here, above, &mut paths.penalties);
+                // the paths of row y − 1 become row y's in place, left to right: ↓ reads the
+                // slot it writes, ↙ the next one (not yet written), ↘ the one before, which
+                // is read into registers before this pixel overwrites it
+                let [down, down_right, down_left] = &mut paths.paths;
+                let [down_min, down_right_min, down_left_min] = &mut paths.mins;
+                let mut above_left =
+                    ([_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K], 0u8);
                 let mut forward = [_mm256_setzero_si256(); K];
                 let mut forward_min = 0u8;
                 let outputs = costs
                     .chunks_exact(nd)
                     .zip(partial.chunks_exact_mut(nd))
                     .zip(down.chunks_exact_mut(slot).zip(down_right.chunks_exact_mut(slot)))
-                    .zip(down_left.chunks_exact_mut(slot))
-                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()).zip(down_left_min.iter_mut()))
-                    .zip(&cur.penalties)
+                    .zip(down_min.iter_mut().zip(down_right_min.iter_mut()))
+                    .zip(&paths.penalties)
                     .take(width);
                 for (
                     x,
                     (
-                        (
-                            (((cost_row, partial_out), (down_out, down_right_out)), down_left_out),
-                            ((down_m, down_right_m), down_left_m),
-                        ),
+                        (((cost_row, partial_out), (down_out, down_right_out)), (down_m, down_right_m)),
                         &[p2_down, p2_down_right, p2_down_left, p2_forward],
                     ),
                 ) in outputs.enumerate()
@@ -114,30 +114,27 @@ macro_rules! row_kernels {
                     // C(x, ·), made with the row's census (costs_row)
                     let c: [__m256i; K] = std::array::from_fn(|i| load(&cost_row[32 * i..]));
                     // ↓ and ↘ from the row above (step_across)
-                    let (d, dm) = if y == 0 {
-                        (c, hmin(&c))
-                    } else {
-                        let s = &prev.paths[0][x * slot..][..slot];
-                        step_slot(s, prev.mins[0][x], &c, p1, p2_down)
-                    };
+                    let (d, dm) = if y == 0 { (c, hmin(&c)) } else { step_slot(down_out, *down_m, &c, p1, p2_down) };
+                    let this_above = if y == 0 { above_left } else { load_slot::<K>(down_right_out, *down_right_m) };
                     let (dr, drm) = if y == 0 || x == 0 {
                         (c, hmin(&c))
                     } else {
-                        let s = &prev.paths[1][(x - 1) * slot..][..slot];
-                        step_slot(s, prev.mins[1][x - 1], &c, p1, p2_down_right)
+                        let (lo, mid, hi, m) = &above_left;
+                        step_regs(lo, mid, hi, *m, &c, p1, p2_down_right)
                     };
+                    above_left = this_above;
+                    let (down_left_out, next) = down_left[x * slot..].split_at_mut(slot);
                     let (dl, dlm) = if y == 0 || x + 1 == width {
                         (c, hmin(&c))
                     } else {
-                        let s = &prev.paths[2][(x + 1) * slot..][..slot];
-                        step_slot(s, prev.mins[2][x + 1], &c, p1, p2_down_left)
+                        step_slot(&next[..slot], down_left_min[x + 1], &c, p1, p2_down_left)
                     };
                     for i in 0..K {
                         store(&mut down_out[1 + 32 * i..], d[i]);
                         store(&mut down_right_out[1 + 32 * i..], dr[i]);
                         store(&mut down_left_out[1 + 32 * i..], dl[i]);
                     }
-                    (*down_m, *down_right_m, *down_left_m) = (dm, drm, dlm);
+                    (*down_m, *down_right_m, down_left_min[x]) = (dm, drm, dlm);
                     // → from the previous pixel, in registers
                     (forward, forward_min) = if x == 0 {
                         (c, hmin(&c))
@@ -345,6 +342,21 @@ macro_rules! row_kernels {
                 }
             }
 
+            /// A padded slot (n + 2 bytes, 255 at both ends) in registers at d − 1, d, d + 1,
+            /// with its minimum `m`.
+            #[inline]
+            #[target_feature(enable = $features)]
+            #[allow(clippy::type_complexity)]
+            fn load_slot<const K: usize>(s: &[u8], m: u8) -> ([__m256i; K], [__m256i; K], [__m256i; K], u8) {
+                let s = &s[..32 * K + 2];
+                (
+                    std::array::from_fn(|i| load(&s[32 * i..])),
+                    std::array::from_fn(|i| load(&s[32 * i + 1..])),
+                    std::array::from_fn(|i| load(&s[32 * i + 2..])),
+                    m,
+                )
+            }
+
             /// A step from a padded slot of the row above (n + 2 bytes, 255 at both ends).
             #[inline]
             #[target_feature(enable = $features)]
@@ -398,13 +410,12 @@ pub(super) unsafe fn producer(
     bitalg: bool,
     row: &DownwardRow<'_>,
     p: &SgmParams,
-    prev: &PathRow,
-    cur: &mut PathRow,
+    paths: &mut PathRow,
     costs: &[u8],
     partial: &mut [u16],
     stream: bool,
 ) {
-    by_k!(bitalg, p, producer(row, p, prev, cur, costs, partial, stream))
+    by_k!(bitalg, p, producer(row, p, paths, costs, partial, stream))
 }
 
 /// [`downward_finish_body`] in registers; `bitalg` as for [`costs_row`].

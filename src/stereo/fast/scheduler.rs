@@ -18,8 +18,8 @@ pub(super) struct SweepState {
     /// Per row, whether the consumer refined it during the sweep, in time it would
     /// otherwise have waited for the producer (the rest is refined after the sweep).
     pub(super) refined: Vec<bool>,
-    /// The consumer's texture test of its row (`sgm::textured_row`: column sums, result).
-    pub(super) texture: (Vec<u16>, Vec<bool>),
+    /// The consumer's texture test of its row.
+    pub(super) texture: TextureRows,
     /// Census rows not in use ([`CENSUS_ROWS`] in all: the others are in flight).
     pub(super) census_rows: Vec<CensusRow>,
     /// Each thread's scratch for the right census rows it makes.
@@ -43,7 +43,7 @@ impl SweepState {
             regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
             above: vec![f32::INFINITY; width],
             refined: vec![false; height],
-            texture: (vec![0; width], vec![false; width]),
+            texture: TextureRows::new(width),
             census_rows: (0..CENSUS_ROWS).map(|_| CensusRow::new(width, nd)).collect(),
             census_scratch: [(); 2].map(|()| (vec![0; 6 * width], vec![false; width])),
             one_thread: std::thread::available_parallelism().map_or(1, |n| n.get()) < 2,
@@ -124,18 +124,16 @@ pub(super) fn run_downward(
             drop(queue);
             wait_a_little(&mut waits);
         };
-        let (prev, cur) = (&paths.0, &mut paths.1);
-        isa.downward_paths(&row.inputs(gray, width, y), p, prev, cur, &row.costs, job.partial(), stream);
+        isa.downward_paths(&row.inputs(gray, width, y), p, paths, &row.costs, job.partial(), stream);
         job.y = y;
-        std::mem::swap(&mut paths.0, &mut paths.1);
         row
     };
-    let (columns, texture_row) = texture;
+    texture.start_frame();
     let mut consume = |scratch: &mut FinishScratch, job: &mut RowJob, row: CensusRow, lrow: &mut [f32]| {
         let y = job.y;
-        crate::stereo::cpu::sgm::textured_row(gray, width, height, p.texture_threshold, y, texture_row, columns);
+        isa.textured_row(gray, width, height, p.texture_threshold, y, texture);
         let left_ok = &row.left_ok;
-        let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: texture_row };
+        let rows = FinishRow { image: gray, y, gray: &gray[width * y..width * (y + 1)], left_ok, tex: &texture.row };
         isa.finish_downward(&rows, &row.costs, job.partial(), p, scratch, lrow);
         if let Some(r) = regions.as_mut() {
             r.add_row(y, lrow, (y > 0).then_some(&above[..]));
