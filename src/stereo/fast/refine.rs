@@ -159,13 +159,15 @@ pub(super) mod avx2_refine {
                 _mm256_and_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(b, a), _mm256_cmp_pd::<_CMP_LE_OQ>(b, c)),
             );
             let offset = _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(0.5), _mm256_sub_pd(a, c)), denom);
-            let v: [f32; 4] = bytemuck::cast(_mm256_cvtpd_ps(_mm256_add_pd(four(&k0), offset)));
-            let take = _mm256_movemask_pd(minimum);
-            for (i, (d, v)) in d[4 * h..4 * h + 4].iter_mut().zip(v).enumerate() {
-                if take >> i & 1 == 1 {
-                    *d = v;
-                }
-            }
+            let v = _mm256_cvtpd_ps(_mm256_add_pd(four(&k0), offset));
+            // the lanes' masks as four 32-bit ones (the low halves of the 64-bit ones), then
+            // a blend: no branch per pixel on whether its SSDs form a minimum
+            let take =
+                _mm256_permutevar8x32_epi32(_mm256_castpd_si256(minimum), _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6));
+            let out = &mut d[4 * h..4 * h + 4];
+            let old: __m128 = bytemuck::pod_read_unaligned(bytemuck::cast_slice(out));
+            let new = _mm_blendv_ps(old, v, _mm_castsi128_ps(_mm256_castsi256_si128(take)));
+            out.copy_from_slice(&bytemuck::cast::<__m128, [f32; 4]>(new));
         }
     }
 
