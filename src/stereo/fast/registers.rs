@@ -30,8 +30,8 @@ macro_rules! row_kernels {
         pub(super) mod $module {
             use super::super::*;
             use super::{
-                hmin, hmin16, pair_sums, shift_down, shift_up, step_regs, $popcount, Penalties, AHEAD, NEAR,
-                NEAR_CENTRE,
+                hmin, hmin16, hmin_lanes, pair_sums, shift_down, shift_up, step_along, step_regs, $popcount, Penalties,
+                AHEAD, NEAR, NEAR_CENTRE,
             };
             use std::arch::x86_64::*;
 
@@ -95,7 +95,7 @@ macro_rules! row_kernels {
                 let mut above_left =
                     ([_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K], [_mm256_setzero_si256(); K], 0u8);
                 let mut forward = [_mm256_setzero_si256(); K];
-                let mut forward_min = 0u8;
+                let mut forward_min = _mm256_setzero_si256();
                 let outputs = costs
                     .chunks_exact(nd)
                     .zip(partial.chunks_exact_mut(nd))
@@ -137,10 +137,10 @@ macro_rules! row_kernels {
                     (*down_m, *down_right_m, down_left_min[x]) = (dm, drm, dlm);
                     // → from the previous pixel, in registers
                     (forward, forward_min) = if x == 0 {
-                        (c, hmin(&c))
+                        (c, hmin_lanes(&c))
                     } else {
                         let (lo, hi) = (shift_up(&forward), shift_down(&forward));
-                        step_regs(&lo, &forward, &hi, forward_min, &c, p1, p2_forward)
+                        step_along(&lo, &forward, &hi, forward_min, &c, p1, p2_forward)
                     };
                     // the four paths' sum as u16 in the interleaved order of [`PARTIAL_ORDER`]:
                     // two paths' bytes side by side, each pair added by one multiply-add
@@ -187,7 +187,7 @@ macro_rules! row_kernels {
                 Penalties::new(p).towards_right(row.gray, backward_p2);
                 let zero = _mm256_setzero_si256();
                 let mut backward = [_mm256_setzero_si256(); K];
-                let mut backward_min = 0u8;
+                let mut backward_min = _mm256_setzero_si256();
                 for x in (0..width).rev() {
                     if x >= AHEAD {
                         let q = (x - AHEAD) * nd;
@@ -203,10 +203,10 @@ macro_rules! row_kernels {
                     }
                     // ← from the pixel on the right, in registers
                     (backward, backward_min) = if x == width - 1 {
-                        (c, hmin(&c))
+                        (c, hmin_lanes(&c))
                     } else {
                         let (lo, hi) = (shift_up(&backward), shift_down(&backward));
-                        step_regs(&lo, &backward, &hi, backward_min, &c, p1, backward_p2[x])
+                        step_along(&lo, &backward, &hi, backward_min, &c, p1, backward_p2[x])
                     };
                     // S, and (S << bits | d)
                     let part = &partial[x * nd..(x + 1) * nd];
@@ -542,8 +542,42 @@ fn step_regs<const K: usize>(
     p1: __m256i,
     p2: u8,
 ) -> ([__m256i; K], u8) {
-    let jump = _mm256_set1_epi8(m.wrapping_add(p2) as i8);
-    let m = _mm256_set1_epi8(m as i8);
+    let out = step_lanes(lo, mid, hi, _mm256_set1_epi8(m as i8), c, p1, p2);
+    (out, hmin(&out))
+}
+
+/// [`step_regs`] along a row (→, ←), the minimum kept in every lane from one pixel to the
+/// next: it never goes through a general register, which shortens the chain from pixel to
+/// pixel (the same bytes).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn step_along<const K: usize>(
+    lo: &[__m256i; K],
+    mid: &[__m256i; K],
+    hi: &[__m256i; K],
+    m: __m256i,
+    c: &[__m256i; K],
+    p1: __m256i,
+    p2: u8,
+) -> ([__m256i; K], __m256i) {
+    let out = step_lanes(lo, mid, hi, m, c, p1, p2);
+    (out, hmin_lanes(&out))
+}
+
+/// The bytes of a path step, the predecessor's minimum m in every lane.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn step_lanes<const K: usize>(
+    lo: &[__m256i; K],
+    mid: &[__m256i; K],
+    hi: &[__m256i; K],
+    m: __m256i,
+    c: &[__m256i; K],
+    p1: __m256i,
+    p2: u8,
+) -> [__m256i; K] {
+    // m + P2 wrapping, as the scalar step's u8 arithmetic
+    let jump = _mm256_add_epi8(m, _mm256_set1_epi8(p2 as i8));
     let mut out = [_mm256_setzero_si256(); K];
     for (i, out) in out.iter_mut().enumerate() {
         let best = _mm256_min_epu8(
@@ -552,13 +586,27 @@ fn step_regs<const K: usize>(
         );
         *out = _mm256_add_epi8(c[i], _mm256_sub_epi8(best, m));
     }
-    (out, hmin(&out))
+    out
 }
 
 /// The smallest byte of K registers.
 #[inline]
 #[target_feature(enable = "avx2")]
 fn hmin<const K: usize>(v: &[__m256i; K]) -> u8 {
+    _mm_cvtsi128_si32(hmin_low(v)) as u8
+}
+
+/// [`hmin`] in every byte lane.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmin_lanes<const K: usize>(v: &[__m256i; K]) -> __m256i {
+    _mm256_broadcastb_epi8(hmin_low(v))
+}
+
+/// The smallest byte of K registers in the low byte (the u16 lane 0 of `_mm_minpos_epu16`).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmin_low<const K: usize>(v: &[__m256i; K]) -> __m128i {
     let mut a = v[0];
     for &b in &v[1..] {
         a = _mm256_min_epu8(a, b);
@@ -566,7 +614,7 @@ fn hmin<const K: usize>(v: &[__m256i; K]) -> u8 {
     let x = _mm_min_epu8(_mm256_castsi256_si128(a), _mm256_extracti128_si256::<1>(a));
     // each u16 the smaller of its bytes, its high byte 0; then the u16 minimum
     let x = _mm_min_epu8(x, _mm_srli_epi16::<8>(x));
-    _mm_cvtsi128_si32(_mm_minpos_epu16(x)) as u8
+    _mm_minpos_epu16(x)
 }
 
 /// The smallest u16 of a register.
