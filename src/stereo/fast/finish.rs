@@ -26,6 +26,10 @@ pub(super) fn downward_finish_body(
 ) {
     let nd = p.max_disparity;
     let width = row.gray.len();
+    if scratch.down_left.0.paths[0].is_empty() {
+        // made for the register kernels (↙ in their producer), then given these: from row 0
+        scratch.down_left = (PathRow::new(width, nd), PathRow::new(width, nd));
+    }
     let p1 = p.p1 as u8;
     let mut m = 0u8;
     let [h0, h1] = &mut scratch.h;

@@ -116,6 +116,16 @@ impl Kernels {
 }
 
 impl Kernels {
+    /// Whether the downward sweep's producer updates one row of paths in place (the register
+    /// kernels), else it reads one and writes the other.
+    pub(super) fn paths_in_place(self, p: &SgmParams) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 | Kernels::Avx512Bitalg => registers::takes(p),
+            _ => false,
+        }
+    }
+
     /// [`downward_paths_body`] with the costs of this instruction set.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -138,6 +148,10 @@ impl Kernels {
                 registers::producer(matches!(self, Kernels::Avx512Bitalg), row, p, &mut paths.0, costs, partial, stream)
             },
             _ => {
+                if paths.1.paths[0].is_empty() {
+                    // made for the register kernels (one row), then given others
+                    paths.1 = PathRow::new(row.width, p.max_disparity);
+                }
                 self.downward_paths_generic(row, p, &paths.0, &mut paths.1, costs, partial);
                 std::mem::swap(&mut paths.0, &mut paths.1);
             }

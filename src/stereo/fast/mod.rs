@@ -92,7 +92,8 @@ pub fn disparities(
 
 /// The fast CPU matcher for `width × height` pairs with its buffers, allocated once
 /// (downward paths: 8·w·h bytes of speckle labels, 4·w·h of the map and the sweep's row
-/// buffers, [`RING`]·2·w·D + 7·w·D bytes and 18 row inputs of 14·w + 7·D + w·D, all kept
+/// buffers, [`RING`]·2·w·D bytes of sums and 3·w·(D + 2) of paths (12·w·(D + 2) with the
+/// generic kernels, which keep two rows of each) and 18 row inputs of 14·w + 7·D + w·D, all kept
 /// from frame to frame, the map unless [`FastMatcher::match_gray_owned`] hands it over; cross
 /// paths: 2·w·h·D + 30·w·h bytes, and per frame ≈ 6·w·D bytes per thread).
 pub struct FastMatcher {
@@ -129,8 +130,11 @@ impl FastMatcher {
             return None;
         }
         let n = width * height;
+        let isa = Kernels::detected();
         let buffers = match p.paths {
-            SgmPaths::Downward => Buffers::Downward { sweep: Box::new(SweepState::new(width, height, p)) },
+            SgmPaths::Downward => {
+                Buffers::Downward { sweep: Box::new(SweepState::new(width, height, p, isa.paths_in_place(p))) }
+            }
             SgmPaths::Cross => {
                 let volume = n * p.max_disparity;
                 // written once here (not calloc'ed), so that no frame touches a fresh page:
@@ -147,7 +151,7 @@ impl FastMatcher {
         };
         // the map is made by the first frame, whose threads touch its pages first
         let disparity = Vec::new();
-        Some(FastMatcher { width, height, p: *p, isa: Kernels::detected(), buffers, disparity })
+        Some(FastMatcher { width, height, p: *p, isa, buffers, disparity })
     }
 
     /// The same matcher with another set of kernels (for tests and comparisons; the

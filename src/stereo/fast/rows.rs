@@ -41,6 +41,16 @@ pub(super) struct PathRow {
 }
 
 impl PathRow {
+    /// A row that holds nothing (where the register kernels update one row in place).
+    pub(super) fn empty() -> Self {
+        PathRow {
+            paths: [Vec::new(), Vec::new(), Vec::new()],
+            mins: [Vec::new(), Vec::new(), Vec::new()],
+            forward: [Vec::new(), Vec::new()],
+            penalties: Vec::new(),
+        }
+    }
+
     pub(super) fn new(width: usize, nd: usize) -> Self {
         let slots = || vec![u8::MAX; width * (nd + 2)];
         PathRow {
@@ -88,10 +98,16 @@ pub(super) struct FinishScratch {
 }
 
 impl FinishScratch {
-    pub(super) fn new(width: usize, nd: usize) -> Self {
+    /// `in_place`: the register kernels, whose producer runs ↙ (no rows of it here).
+    pub(super) fn new(width: usize, nd: usize, in_place: bool) -> Self {
+        let down_left = if in_place {
+            (PathRow::empty(), PathRow::empty())
+        } else {
+            (PathRow::new(width, nd), PathRow::new(width, nd))
+        };
         FinishScratch {
             h: [vec![u8::MAX; nd + 2], vec![u8::MAX; nd + 2]],
-            down_left: (PathRow::new(width, nd), PathRow::new(width, nd)),
+            down_left,
             sum: vec![0; nd],
             left_best: vec![(0, f32::INFINITY); width],
             right_best: vec![0; SPREAD * (width + nd)],

@@ -34,12 +34,14 @@ pub(super) struct SweepState {
 }
 
 impl SweepState {
-    pub(super) fn new(width: usize, height: usize, p: &SgmParams) -> Self {
+    /// `in_place`: the kernels update one row of paths ([`Kernels::paths_in_place`]).
+    pub(super) fn new(width: usize, height: usize, p: &SgmParams, in_place: bool) -> Self {
         let nd = p.max_disparity;
+        let second = if in_place { PathRow::empty() } else { PathRow::new(width, nd) };
         SweepState {
             jobs: (0..RING).map(|_| RowJob::new(width * nd)).collect(),
-            paths: (PathRow::new(width, nd), PathRow::new(width, nd)),
-            scratch: FinishScratch::new(width, nd),
+            paths: (PathRow::new(width, nd), second),
+            scratch: FinishScratch::new(width, nd, in_place),
             regions: (p.speckle_size > 0).then(|| SpeckleRegions::new(width, height, p.speckle_range)),
             above: vec![f32::INFINITY; width],
             refined: vec![false; height],
