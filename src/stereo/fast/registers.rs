@@ -140,7 +140,7 @@ macro_rules! row_kernels {
                         (c, hmin_lanes(&c))
                     } else {
                         let (lo, hi) = (shift_up(&forward), shift_down(&forward));
-                        step_along(&lo, &forward, &hi, forward_min, &c, p1, p2_forward)
+                        step_along([&lo, &forward, &hi], forward_min, &c, p1, p2_forward)
                     };
                     // the four paths' sum as u16 in the interleaved order of [`PARTIAL_ORDER`]:
                     // two paths' bytes side by side, each pair added by one multiply-add
@@ -206,7 +206,7 @@ macro_rules! row_kernels {
                         (c, hmin_lanes(&c))
                     } else {
                         let (lo, hi) = (shift_up(&backward), shift_down(&backward));
-                        step_along(&lo, &backward, &hi, backward_min, &c, p1, backward_p2[x])
+                        step_along([&lo, &backward, &hi], backward_min, &c, p1, backward_p2[x])
                     };
                     // S, and (S << bits | d)
                     let part = &partial[x * nd..(x + 1) * nd];
@@ -542,40 +542,31 @@ fn step_regs<const K: usize>(
     p1: __m256i,
     p2: u8,
 ) -> ([__m256i; K], u8) {
-    let out = step_lanes(lo, mid, hi, _mm256_set1_epi8(m as i8), c, p1, p2);
+    let out = step_lanes([lo, mid, hi], _mm256_set1_epi8(m as i8), c, p1, p2);
     (out, hmin(&out))
 }
 
-/// [`step_regs`] along a row (→, ←), the minimum kept in every lane from one pixel to the
-/// next: it never goes through a general register, which shortens the chain from pixel to
-/// pixel (the same bytes).
+/// A step along a row (→, ←) from the predecessor (its d − 1, d, d + 1 as for [`step_regs`]),
+/// the minimum kept in every lane from one pixel to the next: it never goes through a general
+/// register, which shortens the chain from pixel to pixel (the same bytes).
 #[inline]
 #[target_feature(enable = "avx2")]
-fn step_along<const K: usize>(
-    lo: &[__m256i; K],
-    mid: &[__m256i; K],
-    hi: &[__m256i; K],
-    m: __m256i,
-    c: &[__m256i; K],
-    p1: __m256i,
-    p2: u8,
-) -> ([__m256i; K], __m256i) {
-    let out = step_lanes(lo, mid, hi, m, c, p1, p2);
+fn step_along<const K: usize>(at: Neighbours<K>, m: __m256i, c: &[__m256i; K], p1: __m256i, p2: u8) -> Step<K> {
+    let out = step_lanes(at, m, c, p1, p2);
     (out, hmin_lanes(&out))
 }
+
+/// A predecessor at d − 1, d, d + 1.
+type Neighbours<'a, const K: usize> = [&'a [__m256i; K]; 3];
+
+/// A step's bytes and their minimum in every lane.
+type Step<const K: usize> = ([__m256i; K], __m256i);
 
 /// The bytes of a path step, the predecessor's minimum m in every lane.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn step_lanes<const K: usize>(
-    lo: &[__m256i; K],
-    mid: &[__m256i; K],
-    hi: &[__m256i; K],
-    m: __m256i,
-    c: &[__m256i; K],
-    p1: __m256i,
-    p2: u8,
-) -> [__m256i; K] {
+fn step_lanes<const K: usize>(at: Neighbours<K>, m: __m256i, c: &[__m256i; K], p1: __m256i, p2: u8) -> [__m256i; K] {
+    let [lo, mid, hi] = at;
     // m + P2 wrapping, as the scalar step's u8 arithmetic
     let jump = _mm256_add_epi8(m, _mm256_set1_epi8(p2 as i8));
     let mut out = [_mm256_setzero_si256(); K];
