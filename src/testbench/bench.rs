@@ -473,11 +473,32 @@ impl StereoPair {
         median_ms(runs, || self.fast_matcher(p, kernels)?.match_gray((gl, vl), (gr, vr)).map(|_| ()))
     }
 
-    /// Median ms of the default parameters' frame with the matcher kept, and one shot.
-    pub fn time(&self, runs: usize, kernels: crate::stereo::fast::Kernels) -> Result<[f64; 2]> {
+    /// Median ms of the default parameters' frame with the matcher kept, and one shot; and how
+    /// the kept matcher's last frame handed its sums over, with the round trip it measured
+    /// between its two threads ([`crate::stereo::fast::FastMatcher::last_handover`]).
+    pub fn time(&self, runs: usize, kernels: crate::stereo::fast::Kernels) -> Result<([f64; 2], Option<HandoverSeen>)> {
         let p = crate::stereo::SgmParams::default();
-        let kept = self.time_kept(runs, &mut self.fast_matcher(&p, kernels)?)?;
-        Ok([kept, self.time_one_shot(runs, &p, kernels)?])
+        let mut matcher = self.fast_matcher(&p, kernels)?;
+        let kept = self.time_kept(runs, &mut matcher)?;
+        Ok(([kept, self.time_one_shot(runs, &p, kernels)?], matcher.last_handover()))
+    }
+}
+
+/// A frame's hand-over of the sums and the round trip between the threads it measured.
+pub type HandoverSeen = (Handover, Option<std::time::Duration>);
+
+/// "cached, 180 ns", "streamed, 420 ns", "one thread": a [`HandoverSeen`] in a table.
+pub fn describe_handover(h: Option<HandoverSeen>) -> String {
+    match h {
+        None => "one thread".into(),
+        Some((mode, trip)) => {
+            let mode = if mode == Handover::Streamed { "streamed" } else { "cached" };
+            match trip {
+                Some(t) if t.as_micros() >= 2 => format!("{mode}, {:.0} µs", t.as_secs_f64() * 1e6),
+                Some(t) => format!("{mode}, {} ns", t.as_nanos()),
+                None => mode.to_string(),
+            }
+        }
     }
 }
 
@@ -543,4 +564,21 @@ pub fn run_stereo(
     })?;
     row(label("CPU reference twin census + SGM 5 downward paths + LR check"), t);
     Ok((rows, adapter))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    /// The bench's words for where the matcher's threads ran, as the README reads them.
+    #[test]
+    fn a_handover_is_described_by_its_mode_and_round_trip() {
+        let seen = |mode, nanos| Some((mode, Some(Duration::from_nanos(nanos))));
+        assert_eq!(describe_handover(seen(Handover::Cached, 180)), "cached, 180 ns");
+        assert_eq!(describe_handover(seen(Handover::Streamed, 431)), "streamed, 431 ns");
+        assert_eq!(describe_handover(seen(Handover::Cached, 9_664)), "cached, 10 µs");
+        assert_eq!(describe_handover(Some((Handover::Streamed, None))), "streamed");
+        assert_eq!(describe_handover(None), "one thread");
+    }
 }

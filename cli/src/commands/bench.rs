@@ -232,10 +232,13 @@ fn stereo_against_opencv(
     let (first, version) = opencv()?;
     let mut ours = vec![[ms_of(rows, b::MATCH_KEPT)?, ms_of(rows, b::MATCH_ONE_SHOT)?]];
     let mut theirs = vec![first];
+    let mut handovers = vec!["(main table)".to_string()];
     let pair = b::StereoPair::demo().ok()?;
     for _ in 1..ROUNDS {
         eprintln!("… another round, ours and OpenCV's");
-        ours.push(pair.time(runs, kernels).ok()?);
+        let (times, handover) = pair.time(runs, kernels).ok()?;
+        ours.push(times);
+        handovers.push(b::describe_handover(handover));
         theirs.push(opencv()?.0);
     }
     let mut t = format!(
@@ -255,6 +258,13 @@ fn stereo_against_opencv(
             verdict(ratio, Some(goal))
         ));
     }
+    // where the host put the two threads decides much of a round (README, "Speed")
+    t.push_str(&format!(
+        "\nthe kept matcher's hand-over of its sums and the round trip between its two threads, by round \
+         (above {} ns: two dies, streamed; microseconds: both threads on one core): {}\n",
+        fisheye_stereo::stereo::fast::HANDOVER_ROUND_TRIP.as_nanos(),
+        handovers.join(" / ")
+    ));
     Some(t)
 }
 
