@@ -99,7 +99,8 @@ pub(super) fn step_padded(pad: &[u8], m: u8, c: &[u8], p1: u8, p2: u8, out: &mut
     let mut least = u8::MAX;
     let (lo, mid, hi) = (&pad[..n], &pad[1..n + 1], &pad[2..n + 2]);
     for (((o, &c), (&a, &b)), &h) in out[..n].iter_mut().zip(&c[..n]).zip(lo.iter().zip(mid)).zip(hi) {
-        let best = b.min(jump).min(a.saturating_add(p1)).min(h.saturating_add(p1));
+        // min(a + P1, h + P1) as min(a, h) + P1: a saturating add keeps the order
+        let best = b.min(jump).min(a.min(h).saturating_add(p1));
         let v = c.wrapping_add(best.wrapping_sub(m));
         *o = v;
         least = least.min(v);

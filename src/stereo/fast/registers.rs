@@ -573,7 +573,8 @@ fn step_lanes<const K: usize>(at: Neighbours<K>, m: __m256i, c: &[__m256i; K], p
     for (i, out) in out.iter_mut().enumerate() {
         let best = _mm256_min_epu8(
             _mm256_min_epu8(mid[i], jump),
-            _mm256_min_epu8(_mm256_adds_epu8(lo[i], p1), _mm256_adds_epu8(hi[i], p1)),
+            // min(lo + P1, hi + P1) as min(lo, hi) + P1: a saturating add keeps the order
+            _mm256_adds_epu8(_mm256_min_epu8(lo[i], hi[i]), p1),
         );
         *out = _mm256_add_epi8(c[i], _mm256_sub_epi8(best, m));
     }
