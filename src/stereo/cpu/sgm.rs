@@ -132,8 +132,8 @@ pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, o
 }
 
 /// Row y of [`textured_into`] (`columns`: a scratch of `width`): per column the sum of the
-/// horizontal differences |I(x) − I(x + 1)| over rows y − 3..=y + 3, then a running sum of
-/// 6 columns — the same integers as summing each window.
+/// horizontal differences |I(x) − I(x + 1)| over rows y − 3..=y + 3 ([`texture_columns`]),
+/// then each window the sum of its 6 columns ([`texture_of_columns`]).
 pub fn textured_row(
     gray: &[u8],
     width: usize,
@@ -143,23 +143,49 @@ pub fn textured_row(
     row: &mut [bool],
     columns: &mut [u16],
 ) {
+    if texture_tested(width, height, threshold, y, row) {
+        texture_columns(gray, width, y, columns);
+        texture_of_columns(columns, threshold, row);
+    }
+}
+
+/// Whether [`textured_row`] tests row y; `row` is filled with the answer of the rows it
+/// does not test (all true without a threshold, else false).
+#[inline(always)]
+pub(crate) fn texture_tested(width: usize, height: usize, threshold: u32, y: usize, row: &mut [bool]) -> bool {
     row.fill(threshold == 0);
-    if threshold == 0 || width < 7 || height < 7 || y < 3 || y + 3 >= height {
-        return;
-    }
+    threshold > 0 && width >= 7 && height >= 7 && y >= 3 && y + 3 < height
+}
+
+/// |I(x) − I(x + 1)| along row r (`width` − 1 values).
+#[inline(always)]
+pub(crate) fn texture_differences(gray: &[u8], width: usize, r: usize) -> impl Iterator<Item = u16> + '_ {
+    let g = &gray[r * width..(r + 1) * width];
+    g.iter().zip(&g[1..]).map(|(&a, &b)| a.abs_diff(b) as u16)
+}
+
+/// Per column x of row y, Σ |I(x) − I(x + 1)| over rows y − 3..=y + 3 (≤ 7·255; the last
+/// column 0).
+#[inline(always)]
+pub(crate) fn texture_columns(gray: &[u8], width: usize, y: usize, columns: &mut [u16]) {
+    let columns = &mut columns[..width];
     columns.fill(0);
-    for g in gray[(y - 3) * width..(y + 4) * width].chunks_exact(width) {
-        for ((c, &a), &b) in columns.iter_mut().zip(g).zip(&g[1..]) {
-            *c += a.abs_diff(b) as u16;
+    for r in y - 3..=y + 3 {
+        for (c, d) in columns.iter_mut().zip(texture_differences(gray, width, r)) {
+            *c += d;
         }
     }
-    // window of pixel x: columns x − 3..=x + 2
-    let mut sum: u32 = columns[..6].iter().map(|&c| c as u32).sum();
-    for x in 3..width - 3 {
-        if x > 3 {
-            sum = sum + columns[x + 2] as u32 - columns[x - 4] as u32;
-        }
-        row[x] = sum >= threshold;
+}
+
+/// The texture test of a row from its column sums: pixel x's window is columns x − 3..=x + 2
+/// (a sum ≤ 6·7·255 < 2¹⁶, in u16 lanes).
+#[inline(always)]
+pub(crate) fn texture_of_columns(columns: &[u16], threshold: u32, row: &mut [bool]) {
+    let width = row.len();
+    let (c, n) = (&columns[..width], width - 6);
+    let sums = c[..n].iter().zip(&c[1..]).zip(&c[2..]).zip(&c[3..]).zip(&c[4..]).zip(&c[5..]);
+    for (t, (((((&a, &b), &c), &d), &e), &f)) in row[3..3 + n].iter_mut().zip(sums) {
+        *t = a.wrapping_add(b).wrapping_add(c).wrapping_add(d).wrapping_add(e).wrapping_add(f) as u32 >= threshold;
     }
 }
 

@@ -33,36 +33,21 @@ pub(super) fn textured_row_body(
     y: usize,
     texture: &mut TextureRows,
 ) {
+    use crate::stereo::cpu::sgm::{texture_columns, texture_differences, texture_of_columns, texture_tested};
     let TextureRows { columns, row, at } = texture;
-    row.fill(threshold == 0);
-    if threshold == 0 || width < 7 || height < 7 || y < 3 || y + 3 >= height {
+    if !texture_tested(width, height, threshold, y, row) {
         *at = None;
         return;
     }
-    let differences = |r: usize| {
-        let g = &gray[r * width..(r + 1) * width];
-        g.iter().zip(&g[1..]).map(|(&a, &b)| a.abs_diff(b) as u16)
-    };
-    let columns = &mut columns[..width];
     if *at == Some(y - 1) {
         // exact integers (≤ 7·255): one row leaves the window, one comes in
-        for ((c, out), new) in columns.iter_mut().zip(differences(y - 4)).zip(differences(y + 3)) {
+        let (out, new) = (texture_differences(gray, width, y - 4), texture_differences(gray, width, y + 3));
+        for ((c, out), new) in columns[..width].iter_mut().zip(out).zip(new) {
             *c = c.wrapping_sub(out).wrapping_add(new);
         }
     } else {
-        columns.fill(0);
-        for r in y - 3..=y + 3 {
-            for (c, d) in columns.iter_mut().zip(differences(r)) {
-                *c += d;
-            }
-        }
+        texture_columns(gray, width, y, columns);
     }
     *at = Some(y);
-    // window of pixel x: columns x − 3..=x + 2, ≤ 6·7·255 < 2¹⁶
-    let n = width - 6;
-    let c = &columns[..width];
-    let sums = c[..n].iter().zip(&c[1..]).zip(&c[2..]).zip(&c[3..]).zip(&c[4..]).zip(&c[5..]);
-    for (t, (((((&a, &b), &c), &d), &e), &f)) in row[3..3 + n].iter_mut().zip(sums) {
-        *t = a.wrapping_add(b).wrapping_add(c).wrapping_add(d).wrapping_add(e).wrapping_add(f) as u32 >= threshold;
-    }
+    texture_of_columns(columns, threshold, row);
 }
