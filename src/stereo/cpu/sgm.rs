@@ -132,8 +132,8 @@ pub fn textured_into(gray: &[u8], width: usize, height: usize, threshold: u32, o
 }
 
 /// Row y of [`textured_into`] (`columns`: a scratch of `width`): per column the sum of the
-/// horizontal differences |I(x) − I(x + 1)| over rows y − 3..=y + 3 ([`texture_columns`]),
-/// then each window the sum of its 6 columns ([`texture_of_columns`]).
+/// horizontal differences |I(x) − I(x + 1)| over rows y − 3..=y + 3 (`texture_columns`),
+/// then each window the sum of its 6 columns (`texture_of_columns`).
 pub fn textured_row(
     gray: &[u8],
     width: usize,
