@@ -668,14 +668,36 @@ fn geodesic_step(
 
 /// Run Levenberg–Marquardt from `state` (updated in place).
 pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit> {
+    adjust_from(state, obs, settings, None).map(|(fit, _)| fit)
+}
+
+/// Where a Levenberg–Marquardt run ([`adjust_from`]) stopped: its damping, Ω, iterations and
+/// whether it had converged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Progress {
+    lambda: f64,
+    omega: f64,
+    iterations: usize,
+    converged: bool,
+}
+
+/// [`adjust`], or where `from` is the progress of a run on the same `state`, observations and
+/// settings that `max_iterations` cut short, the rest of that run: the same steps, bit for
+/// bit, as one run with the larger limit. Returns the fit and where the run stopped.
+pub(crate) fn adjust_from(
+    state: &mut State,
+    obs: &[Obs],
+    settings: &Settings,
+    from: Option<Progress>,
+) -> Option<(Fit, Progress)> {
     assert_eq!(settings.free_intrinsics.len(), state.cameras.len());
     let layout = Layout::new(state, settings);
     let target_index = target_slots(state, settings);
-    let mut lambda = 1e-3;
-    let mut current = cost(state, obs)?;
-    let mut iterations = 0;
-    let mut converged = false;
-    while iterations < settings.max_iterations {
+    let Progress { mut lambda, omega: mut current, mut iterations, mut converged } = match from {
+        Some(progress) => progress,
+        None => Progress { lambda: 1e-3, omega: cost(state, obs)?, iterations: 0, converged: false },
+    };
+    while !converged && iterations < settings.max_iterations {
         iterations += 1;
         let n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, false)?;
         let mut improved = false;
@@ -711,10 +733,8 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
             // No step lowers the cost: at a minimum up to round-off.
             converged = true;
         }
-        if converged {
-            break;
-        }
     }
+    let progress = Progress { lambda, omega: current, iterations, converged };
     // at the final state, with every observation's residual (each has an image: else the
     // build fails)
     let mut n = build(Problem { state, settings, layout: &layout, target_index: &target_index, obs }, true)?;
@@ -729,7 +749,8 @@ pub fn adjust(state: &mut State, obs: &[Obs], settings: &Settings) -> Option<Fit
     // in pixels, unweighted (what OpenCV's calibration functions return)
     let sum_sq: f64 = residuals.iter().flatten().map(|r| r.x * r.x + r.y * r.y).sum();
     let rms = (sum_sq / obs.len().max(1) as f64).sqrt();
-    Some(Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout })
+    let fit = Fit { omega: n.omega, redundancy, sigma0, rms, iterations, converged, residuals, covariance, layout };
+    Some((fit, progress))
 }
 
 /// Ω after one Gauss–Newton step from `state` with `settings`' parameters free, as the
@@ -964,6 +985,40 @@ mod tests {
                 accelerated.iterations,
                 plain.iterations
             );
+        }
+    }
+
+    #[test]
+    fn a_run_cut_short_goes_on_to_the_same_fit_bit_for_bit() {
+        // Table 1's plain steps and a shaped model's accelerated ones, without and with
+        // free target coordinates
+        for (model, geodesic) in [(ProjectionModel::Equisolid, false), (ProjectionModel::Eucm, true)] {
+            let (truth, obs) = problem(model);
+            let start = without_distortion(&truth);
+            for free_target in [Vec::new(), vec![(3, 0), (17, 1), (40, 2)]] {
+                let settings = |max| both_cameras(model, DistortionTerms::RadTan, free_target.clone(), max, geodesic);
+                let mut whole = start.clone();
+                let (one_run, _) = adjust_from(&mut whole, &obs, &settings(500), None).unwrap();
+                assert!(one_run.converged && one_run.iterations > 4, "{model}: {} iterations", one_run.iterations);
+                let mut resumed = start.clone();
+                let (short, progress) = adjust_from(&mut resumed, &obs, &settings(3), None).unwrap();
+                assert!(!short.converged && short.iterations == 3, "{model}");
+                let (rest, end) = adjust_from(&mut resumed, &obs, &settings(500), Some(progress)).unwrap();
+                let state_bits = |s: &State| {
+                    let poses = s.poses.iter().flat_map(|(r, t)| r.to_cols_array().into_iter().chain(t.to_array()));
+                    let cams = s.cameras.iter().flat_map(|c| c.intrinsics());
+                    let target = s.target.iter().flat_map(|p| p.to_array());
+                    poses.chain(cams).chain(target).map(f64::to_bits).collect::<Vec<_>>()
+                };
+                assert_eq!(state_bits(&whole), state_bits(&resumed), "{model}");
+                assert_eq!(rest.omega.to_bits(), one_run.omega.to_bits(), "{model}");
+                assert_eq!((rest.iterations, rest.converged), (one_run.iterations, true), "{model}");
+                assert_eq!(rest.residuals, one_run.residuals, "{model}");
+                // a converged run goes no further
+                let mut again = resumed.clone();
+                let (same, _) = adjust_from(&mut again, &obs, &settings(500), Some(end)).unwrap();
+                assert_eq!((same.iterations, same.omega.to_bits()), (rest.iterations, rest.omega.to_bits()));
+            }
         }
     }
 

@@ -3,7 +3,7 @@
 
 use super::bundle::{Fit, Obs, Pose, State};
 use super::init::CameraStart;
-use super::model_fit::{self, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Start};
+use super::model_fit::{self, common_sigma, distortion_rms_px, fit_model, start_for_model, ModelFit, Screen, Start};
 use super::observations::Observations;
 use super::quality::{quality_json, selection_json, skipped_json};
 use crate::camera::{Camera, ProjectionModel};
@@ -424,15 +424,16 @@ fn fit_every_model(
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
-    let stopped = hopeless_models(&starts, options);
+    let screened: Vec<std::sync::Mutex<Option<Screened>>> =
+        hopeless_models(&starts, options).into_iter().map(|s| std::sync::Mutex::new(Some(s))).collect();
     let mut table = Vec::new();
     let mut fits: Vec<(ProjectionModel, ModelFit)> = Vec::new();
     let fit_one = |k: usize| {
-        let ((model, st), stop) = (&starts[k], &stopped[k]);
-        let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| match stop {
-            Some(why) => Err(why.clone()),
-            None => fit_model(&st.state, &st.obs, options.distortion, options)
-                .map(|m| (m, st.used.clone(), st.skipped.clone())),
+        let (model, st) = &starts[k];
+        let screen = screened[k].lock().unwrap_or_else(|e| e.into_inner()).take().expect("each model fits once");
+        let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| {
+            fit_model(&st.state, &st.obs, options.distortion, options, screen?)
+                .map(|m| (m, st.used.clone(), st.skipped.clone()))
         });
         (*model, r)
     };
@@ -501,34 +502,38 @@ fn fit_every_model(
 /// 3.8 px to the winner's 0.1 px (ucm, ds and stereographic on the bench's set).
 pub const HOPELESS_SIGMA0_RATIO: f64 = 10.0;
 
-/// For `--model auto` with given terms: per start, why the model is not fitted further
-/// (`None`: it is). Every model's first fit runs [`model_fit::SCREEN_ITERATIONS`] at most,
-/// in parallel; a model is stopped where its σ̂0 then exceeds [`HOPELESS_SIGMA0_RATIO`] × the
-/// lowest σ̂0 of a first fit that had converged by then. The decision depends on the data
-/// alone, not on timing.
+/// Per start, whether the model is fitted and, where it was screened, the screen its first
+/// fit goes on from ([`model_fit::screen`]); or why it is not fitted further.
+type Screened = std::result::Result<Option<Screen>, String>;
+
+/// For `--model auto` with given terms: per start, [`Screened`]. Every model's first fit runs
+/// [`model_fit::SCREEN_ITERATIONS`] at most, in parallel; a model is stopped where its σ̂0
+/// then exceeds [`HOPELESS_SIGMA0_RATIO`] × the lowest σ̂0 of a first fit that had converged
+/// by then; the others' fits go on from their screens (the same steps as unscreened). The
+/// decision depends on the data alone, not on timing.
 fn hopeless_models(
     starts: &[(ProjectionModel, std::result::Result<Start, String>)],
     options: &CalibrationOptions,
-) -> Vec<Option<String>> {
+) -> Vec<Screened> {
     if starts.len() < 2 || options.distortion.is_none() {
-        return vec![None; starts.len()];
+        return starts.iter().map(|_| Ok(None)).collect();
     }
-    let screens: Vec<Option<(f64, bool)>> = starts
+    let screens: Vec<Option<Screen>> = starts
         .par_iter()
         .map(|(_, st)| {
             st.as_ref().ok().and_then(|st| model_fit::screen(&st.state, &st.obs, options.distortion, options))
         })
         .collect();
-    let best = screens.iter().flatten().filter(|s| s.1).map(|s| s.0).fold(f64::INFINITY, f64::min);
+    let best = screens.iter().flatten().filter(|s| s.converged).map(|s| s.sigma0).fold(f64::INFINITY, f64::min);
     screens
-        .iter()
+        .into_iter()
         .map(|s| match s {
-            Some((sigma0, _)) if *sigma0 > HOPELESS_SIGMA0_RATIO * best => Some(format!(
+            Some(Screen { sigma0, .. }) if sigma0 > HOPELESS_SIGMA0_RATIO * best => Err(format!(
                 "not fitted further: σ̂0 {sigma0:.3} after at most {} iterations of its first fit, more than \
 {HOPELESS_SIGMA0_RATIO}× the best first fit's {best:.3}",
                 model_fit::SCREEN_ITERATIONS
             )),
-            _ => None,
+            s => Ok(s),
         })
         .collect()
 }

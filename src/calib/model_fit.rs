@@ -2,7 +2,7 @@
 //! adjustment, whole views and single observations that do not fit left out, and the choice
 //! of distortion terms by the F-test (`--distortion auto`).
 
-use super::bundle::{adjust, gauss_newton_omega, Fit, Obs, Pose, Settings, State};
+use super::bundle::{adjust_from, gauss_newton_omega, Fit, Obs, Pose, Progress, Settings, State};
 use super::calibrate::{free_target_coordinates, CalibrationOptions, DistortionTerms, TermsCandidate};
 use super::init::{init_camera, relative_from_poses, stereographic_scale, stereographic_start_as, CameraStart};
 use super::observations::Observations;
@@ -231,7 +231,19 @@ pub(super) fn adjust_terms(
     terms: DistortionTerms,
     ctx: &FitContext,
 ) -> std::result::Result<Fit, String> {
-    let fit = adjust(state, obs, &settings(state, terms, ctx, ctx.options.max_iterations))
+    adjust_terms_from(state, obs, terms, ctx, None)
+}
+
+/// [`adjust_terms`], going on from `from` where that is the progress of the same adjustment
+/// cut short ([`adjust_from`]).
+fn adjust_terms_from(
+    state: &mut State,
+    obs: &[Obs],
+    terms: DistortionTerms,
+    ctx: &FitContext,
+    from: Option<Progress>,
+) -> std::result::Result<Fit, String> {
+    let (fit, _) = adjust_from(state, obs, &settings(state, terms, ctx, ctx.options.max_iterations), from)
         .ok_or_else(|| "the adjustment failed (a point left the model's field)".to_string())?;
     if !fit.converged {
         return Err(format!("did not converge in {} iterations (last σ̂0 = {:.3} px)", fit.iterations, fit.sigma0));
@@ -264,19 +276,28 @@ fn first_fit_setup<'a>(
     (state, base, ctx)
 }
 
-/// The first [`SCREEN_ITERATIONS`] of a model's first fit, apart from the fit itself (which
-/// starts again from `start`, so that screening changes no result): its σ̂0 then and whether
-/// that fit had converged. `None` where the adjustment failed.
+/// The first [`SCREEN_ITERATIONS`] of a model's first fit: its σ̂0 then, whether it had
+/// converged, and where it stopped, from which [`fit_model`] goes on (the same steps as a fit
+/// that had not been screened). `None` where the adjustment failed.
 pub(super) fn screen(
     start: &State,
     obs: &[Obs],
     terms: Option<DistortionTerms>,
     options: &CalibrationOptions,
-) -> Option<(f64, bool)> {
+) -> Option<Screen> {
     let (mut state, base, ctx) = first_fit_setup(start, terms, options);
     let settings = settings(&state, base, &ctx, options.max_iterations.min(SCREEN_ITERATIONS));
-    let fit = adjust(&mut state, obs, &settings)?;
-    fit.sigma0.is_finite().then_some((fit.sigma0, fit.converged))
+    let (fit, progress) = adjust_from(&mut state, obs, &settings, None)?;
+    fit.sigma0.is_finite().then_some(Screen { sigma0: fit.sigma0, converged: fit.converged, state, progress })
+}
+
+/// What [`screen`] found of a model's first fit.
+pub(super) struct Screen {
+    pub(super) sigma0: f64,
+    pub(super) converged: bool,
+    /// The state and progress the first fit goes on from.
+    state: State,
+    progress: Progress,
 }
 
 /// How far [`screen`] runs a model's first fit.
@@ -288,17 +309,23 @@ pub(super) const SCREEN_ITERATIONS: usize = 30;
 /// unless they misfit the lens ([`base_misfits`]), then every set of [`term_candidates`] is
 /// fitted to the same observations and [`select_terms`] chooses; the rejection then goes on
 /// with the chosen terms.
+/// `screened`: [`screen`]'s run of this fit's first iterations, which it goes on from.
 pub(super) fn fit_model(
     start: &State,
     obs: &[Obs],
     terms: Option<DistortionTerms>,
     options: &CalibrationOptions,
+    screened: Option<Screen>,
 ) -> std::result::Result<ModelFit, String> {
     let (mut state, base, ctx) = first_fit_setup(start, terms, options);
     let ctx = &ctx;
     let mut kept = obs.to_vec();
     let mut outliers = Vec::new();
-    let mut fit = adjust_terms(&mut state, &kept, base, ctx)?;
+    let from = screened.map(|screen| {
+        state = screen.state;
+        screen.progress
+    });
+    let mut fit = adjust_terms_from(&mut state, &kept, base, ctx, from)?;
     let bad = bad_views(&kept, &fit, state.poses.len());
     let mut dropped_views: Vec<(usize, String)> = Vec::new();
     if !bad.is_empty() && state.poses.len() - bad.len() >= 3 {
