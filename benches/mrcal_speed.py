@@ -9,8 +9,9 @@ Writes the observations@1 file's corners as mrcal's corners cache (one row per b
 in the target's order, '-' where a corner was not seen; the target must be a planar grid with
 x fastest), runs mrcal-calibrate-cameras on it (LENSMODEL_OPENCV8 by default, FOCAL 350 px as
 the seed) and prints its wall time and RMS; with --ours, each round also times
-`BINARY calibrate` on the same file (the default --model auto, and --distortion radial),
-alternating with mrcal in one run. Not part of the test suite: a side-by-side check.
+`BINARY calibrate` on the same file (the default --model auto, --distortion radial, and the
+model the default chose given with --model, its terms still chosen: one model, as mrcal fits
+one), alternating with mrcal in one run. Not part of the test suite: a side-by-side check.
 """
 import json
 import subprocess
@@ -50,14 +51,23 @@ def timed(cmd):
     return time.perf_counter() - start, run
 
 
-print("| round | mrcal " + model + " s | its RMS | ours default s | ours --distortion radial s |")
-print("|---|---:|---|---:|---:|")
+def ours_timed(name, *extra):
+    t, r = timed([ours, "calibrate", positional[0], "--out", f"{work}/{name}.json", "--force", *extra])
+    return f"{t:.2f}" + ("" if r.returncode == 0 else f" (exit {r.returncode})"), r.returncode == 0
+
+
+print("| round | mrcal " + model + " s | its RMS | ours default s | ours --distortion radial s "
+      "| ours, the default's model alone s |")
+print("|---|---:|---|---:|---:|---:|")
 for k in range(rounds):
     seconds, run = timed(command)
     rms = [l for l in (run.stdout + run.stderr).splitlines() if l.startswith("RMS reprojection error")]
     row = [f"{seconds:.2f}" + ("" if run.returncode == 0 else f" (exit {run.returncode})"),
            rms[0].split(":")[1].strip() if rms else "–"]
-    for extra in ([], ["--distortion", "radial"]) if ours else ():
-        t, r = timed([ours, "calibrate", positional[0], "--out", f"{work}/cal.json", "--force", *extra])
-        row.append(f"{t:.2f}" + ("" if r.returncode == 0 else f" (exit {r.returncode})"))
-    print(f"| {k + 1} | " + " | ".join(row + ["–"] * (4 - len(row))) + " |")
+    if ours:
+        default, ok = ours_timed("default")
+        row += [default, ours_timed("radial", "--distortion", "radial")[0]]
+        if ok:
+            chosen = json.load(open(f"{work}/default.json"))["left"]["model"]
+            row.append(ours_timed("alone", "--model", chosen)[0] + f" ({chosen})")
+    print(f"| {k + 1} | " + " | ".join(row + ["–"] * (5 - len(row))) + " |")
