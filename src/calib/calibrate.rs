@@ -407,7 +407,7 @@ struct Candidates {
     selection: Vec<ModelCandidate>,
 }
 
-/// Per model, both cameras' starts ([`camera_starts`]) or why there are none.
+/// Per model, both cameras' starts ([`model_fit::camera_starts`]) or why there are none.
 type CameraStarts = (ProjectionModel, std::result::Result<[CameraStart; 2], String>);
 
 /// Start and fit every model of `cameras` (all of them for `--model auto`), in parallel, the
