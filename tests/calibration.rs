@@ -422,8 +422,8 @@ fn starts_from_targets_that_fill_only_a_corner() {
 /// `--model auto` with the terms given stops the models whose first fit is hopeless (more
 /// than 10× the best σ̂0 after 30 iterations) and still returns what fitting them all did:
 /// the winner's fit goes on from its screen with the same steps as a fit from its start, so
-/// the rig equals the winner's fit alone (never screened) bit for bit; the stopped ones are named in the selection with their reason, and fitted
-/// fully each is far from the winner.
+/// the rig equals the winner's fit alone (never screened) bit for bit; the stopped ones are
+/// named in the selection with their reason, and fitted fully each is far from the winner.
 #[test]
 fn auto_with_given_terms_stops_hopeless_models_without_changing_the_result() {
     let data = generate(&SynthConfig { views: 12, seed: 7, ..Default::default() });

@@ -424,13 +424,11 @@ fn fit_every_model(
     if starts.iter().all(|(_, s)| s.is_err()) {
         return Err(err(starts[0].1.as_ref().err().cloned().unwrap_or_default()));
     }
-    let screened: Vec<std::sync::Mutex<Option<Screened>>> =
-        hopeless_models(&starts, options).into_iter().map(|s| std::sync::Mutex::new(Some(s))).collect();
+    let mut screened: Vec<Option<Screened>> = hopeless_models(&starts, options).into_iter().map(Some).collect();
     let mut table = Vec::new();
     let mut fits: Vec<(ProjectionModel, ModelFit)> = Vec::new();
-    let fit_one = |k: usize| {
+    let fit_one = |k: usize, screen: Screened| {
         let (model, st) = &starts[k];
-        let screen = screened[k].lock().unwrap_or_else(|e| e.into_inner()).take().expect("each model fits once");
         let r = st.as_ref().map_err(|e| e.clone()).and_then(|st| {
             fit_model(&st.state, &st.obs, options.distortion, options, screen?)
                 .map(|m| (m, st.used.clone(), st.skipped.clone()))
@@ -446,7 +444,8 @@ fn fit_every_model(
     rayon::scope_fifo(|scope| {
         for &k in &order {
             let (slot, fit_one) = (&slots[k], &fit_one);
-            scope.spawn_fifo(move |_| *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(fit_one(k)));
+            let screen = screened[k].take().expect("each model fits once");
+            scope.spawn_fifo(move |_| *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(fit_one(k, screen)));
         }
     });
     let results: Vec<_> = slots
